@@ -14,12 +14,10 @@ computes, per skill over all its N demos:
 Parts (``parts``):
 
 * ``"oracle"``: the ground-truth parts of each object (:meth:`ObjectParts.ground_truth`).
-* ``"extracted"``: **HOOK** — parts found from the demonstrations by
-  :mod:`skillprior.perception` (``extract_parts`` per demo, ``match_parts`` across the task's
-  demos), see :func:`extracted_parts`. Labels then go through ``part_match`` (each extracted
-  part's best-IoU ground-truth part). The perception package is being written; until its API is
-  final this path is untested against real extractions and raises ``NotImplementedError`` if the
-  package is missing.
+* ``"extracted"``: parts found from the demonstrations by :mod:`skillprior.perception`
+  (extracted per demo, matched across the task's demos, cached on disk), see
+  :func:`extracted_parts`. Labels then go through ``part_match`` (each extracted part's
+  best-IoU ground-truth part).
 
 Everything is numpy float64 except the DMP fit (torch, converted).
 """
@@ -43,6 +41,7 @@ from skillprior.features import (
     segment_features,
     stack_demos,
 )
+from skillprior.perception.task_parts import task_parts
 from skillprior.sim.dataset import TaskData, read_task
 
 PARTS = ("oracle", "extracted")
@@ -106,25 +105,16 @@ def oracle_parts(data: TaskData) -> tuple[list[dict[str, ObjectParts]], None]:
 
 
 def extracted_parts(data: TaskData):
-    """HOOK(parts=extracted): parts from :mod:`skillprior.perception`, matched across demos.
+    """Parts found from the demonstrations, matched across them
+    (:func:`skillprior.perception.task_parts.task_parts`: cached, with the file's static
+    environment, the table, as an interaction partner).
 
     Returns per demo {"o1": ObjectParts, ...} with the matched (consistent) part labels — the
     detected parts and, as the last part of each object, its rest — and the
     ``part_match`` for :func:`relevance_labels`: per object, per extracted part, the
     ground-truth part it overlaps most (by IoU, majority over the demos) or None.
-    Written against the perception package's documented API (``extract_parts(objects, time)``
-    → {name: PartSet with ``labels`` (P,), ``n_parts``}; ``match_parts(list) → (list, report)``).
     """
-    try:
-        from skillprior.perception import environment_clouds, extract_parts, match_parts
-    except ImportError as err:  # pragma: no cover - depends on the perception package
-        raise NotImplementedError(
-            "parts=extracted needs skillprior.perception.extract_parts/match_parts "
-            f"(not importable: {err}); use parts=oracle"
-        ) from err
-    environment = environment_clouds(data.attrs.get("environment"))  # the table, if recorded
-    per_demo = [extract_parts(d.objects, d.time, environment=environment) for d in data.demos]
-    matched, _report = match_parts(per_demo)
+    matched = task_parts(data).matched
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))
     # The rest of each object (its points in no detected part) is one more part, so that an
     # object without detected parts, e.g. a distractor, still has features; it is used only

@@ -21,46 +21,32 @@ from __future__ import annotations
 import json
 import logging
 import os
-import time
 from pathlib import Path
 
 import numpy as np
 
 from skillprior.perception.environment import environment_clouds
-from skillprior.perception.parts import (
-    PartConfig,
-    extract_parts,
-    match_parts,
-    part_iou,
-    per_part_iou,
-)
+from skillprior.perception.parts import PartConfig, part_iou, per_part_iou
+from skillprior.perception.task_parts import task_parts
 from skillprior.sim.dataset import TaskData, read_task
 
 log = logging.getLogger(__name__)
 
 
 def evaluate_task(data: TaskData, mode: str = "grabcut", config: PartConfig | None = None,
-                  progress: bool = False, environment: bool = True
+                  progress: bool = False, environment: bool = True, cache: bool = True
                   ) -> tuple[dict, list, object]:
     """Extract, match and score the parts of one task's demos.
 
     ``environment``: use the file's static environment (``data.attrs["environment"]``, if any)
-    as an interaction partner. Returns (metrics, matched parts per demo {object key: PartSet},
-    MatchReport).
+    as an interaction partner; ``cache``: read and fill the part cache
+    (:func:`skillprior.perception.task_parts.task_parts`). Returns (metrics, matched parts per
+    demo {object key: PartSet}, MatchReport).
     """
-    from tqdm import tqdm
-
-    config = config or PartConfig()
+    parts = task_parts(data, mode=mode, config=config, environment=environment,
+                       progress=progress, cache=cache)
+    matched, report, seconds = parts.matched, parts.report, parts.seconds
     env = environment_clouds(data.attrs.get("environment")) if environment else {}
-    per_demo, seconds = [], []
-    for demo in tqdm(data.demos, desc=f"parts {data.task}", disable=not progress):
-        objects = {key: {"points": tr.points, "normals": tr.normals, "pose": tr.pose,
-                         "gt_part": tr.gt_part} for key, tr in demo.objects.items()}
-        start = time.perf_counter()
-        per_demo.append(extract_parts(objects, demo.time, config=config, mode=mode,
-                                      environment=env))
-        seconds.append(time.perf_counter() - start)
-    matched, report = match_parts(per_demo)
     ious = []
     per_object: dict[str, dict] = {}  # slot -> names, role, IoU per interacting gt part
     for d, demo in enumerate(data.demos):
@@ -90,7 +76,8 @@ def evaluate_task(data: TaskData, mode: str = "grabcut", config: PartConfig | No
         "fewer_parts_fraction": float(report.frac_fewer),
         "objects_without_parts": [{"demo": int(d), "object": str(k)}
                                   for d, k in report.without_parts],
-        "seconds_per_demo": float(np.median(seconds)),
+        "seconds_per_demo": float(np.median(seconds)),  # of the run that filled the cache
+        "from_cache": parts.cached,
         # per relevant object slot: mean IoU, and per interacting gt part its mean IoU and the
         # number of demos in which it interacted
         "per_object": {
@@ -158,15 +145,17 @@ def task_files(data) -> list[Path]:
     return [path]
 
 
-def evaluate(data, out_dir, mode: str = "grabcut", environment: bool = True) -> dict:
-    """Evaluate every task file in ``data``; writes PNGs and metrics.json into ``out_dir``."""
+def evaluate(data, out_dir, mode: str = "grabcut", environment: bool = True,
+             cache: bool = True) -> dict:
+    """Evaluate every task file in ``data``; writes PNGs and metrics.json into ``out_dir``.
+    ``cache``: read and fill the part cache (the experiments reuse its extractions)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tasks = {}
     for file in task_files(data):
         task = read_task(file)
         metrics, matched, report = evaluate_task(task, mode=mode, progress=True,
-                                                 environment=environment)
+                                                 environment=environment, cache=cache)
         votes = list(report.prototype.values())
         prototype = max(set(votes), key=votes.count) if votes else 0
         metrics["png"] = str(plot_task_parts(task, matched, prototype,
@@ -201,7 +190,8 @@ def main() -> None:
     @hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
     def app(cfg) -> None:
         summary = evaluate(cfg.data, HydraConfig.get().runtime.output_dir, mode=cfg.mode,
-                           environment=bool(cfg.get("environment", True)))
+                           environment=bool(cfg.get("environment", True)),
+                           cache=bool(cfg.get("cache", True)))
         print(json.dumps(summary, allow_nan=False))
 
     app()

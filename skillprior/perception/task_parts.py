@@ -1,0 +1,139 @@
+"""The parts of one task: extracted from every demonstration, matched across them, cached on disk.
+
+    parts = task_parts(read_task("outputs/data/pour.h5"))   # TaskParts(matched, report, seconds)
+
+Extraction (:func:`extract_parts` per demo, then :func:`match_parts`) takes a minute or more per
+task, and the part evaluation, every experiment with extracted parts and the execution
+experiment each need it for the same task files. :func:`task_parts` therefore keeps each result
+in a cache directory, keyed by a digest of everything the result depends on:
+
+* the demonstrations' object tracks and times and the file's static environment;
+* ``mode``, the :class:`PartConfig` and whether the environment is used;
+* the source of :mod:`skillprior.perception` itself, so that a code change is a cache miss.
+
+The cache directory is ``$SKILLPRIOR_CACHE_DIR/parts`` (default ``~/.cache/skillprior/parts``);
+``cache=False`` bypasses it. Entries are pickles written atomically (a crashed write leaves no
+entry), and an entry that cannot be read is recomputed and replaced.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import logging
+import os
+import pickle
+import tempfile
+import time
+from collections.abc import Mapping
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+from skillprior.perception.environment import environment_clouds
+from skillprior.perception.parts import MatchReport, PartConfig, PartSet, extract_parts, match_parts
+
+log = logging.getLogger(__name__)
+
+CACHE_ENV = "SKILLPRIOR_CACHE_DIR"
+FORMAT = 1  # bump when TaskParts changes shape
+
+
+@dataclass(frozen=True)
+class TaskParts:
+    """One task's matched parts: per demo {object key: PartSet}, the match report, and the
+    extraction's wall time per demo (s; those of the run that filled the cache)."""
+
+    matched: list[dict[str, PartSet]]
+    report: MatchReport
+    seconds: list[float]
+    cached: bool = False  # read from the cache rather than computed now
+
+
+def cache_dir() -> Path:
+    """Where part extractions are cached (``$SKILLPRIOR_CACHE_DIR/parts``)."""
+    root = os.environ.get(CACHE_ENV) or Path.home() / ".cache" / "skillprior"
+    return Path(root) / "parts"
+
+
+def _source_digest() -> str:
+    h = hashlib.sha256()
+    for path in sorted(Path(__file__).parent.glob("*.py")):
+        h.update(path.name.encode())
+        h.update(path.read_bytes())
+    return h.hexdigest()
+
+
+def _update(h, x) -> None:
+    a = np.ascontiguousarray(x)
+    h.update(f"{a.dtype.str}{a.shape}".encode())
+    h.update(a.tobytes())
+
+
+def cache_key(data, mode: str, config: PartConfig, environment: bool) -> str:
+    """Hex digest of everything the extraction of ``data``'s parts depends on."""
+    h = hashlib.sha256(f"v{FORMAT}|{mode}|{config!r}|{environment}|".encode())
+    h.update(_source_digest().encode())
+    h.update(repr(data.attrs.get("environment") if environment else None).encode())
+    for demo in data.demos:
+        _update(h, demo.time)
+        for key in sorted(demo.objects):
+            track = demo.objects[key]
+            h.update(key.encode())
+            for x in (track.points, track.normals, track.pose, track.gt_part):
+                _update(h, x)
+    return h.hexdigest()
+
+
+def extract_task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
+                       environment: bool = True, progress: bool = False) -> TaskParts:
+    """Extract every demo's parts (with the file's environment when ``environment``) and match
+    them across the demos; no cache."""
+    from tqdm import tqdm
+
+    config = config or PartConfig()
+    env = environment_clouds(data.attrs.get("environment")) if environment else {}
+    per_demo, seconds = [], []
+    for demo in tqdm(data.demos, desc=f"parts {data.task}", disable=not progress):
+        start = time.perf_counter()
+        per_demo.append(extract_parts(demo.objects, demo.time, config=config, mode=mode,
+                                      environment=env))
+        seconds.append(time.perf_counter() - start)
+    matched, report = match_parts(per_demo)
+    return TaskParts(matched, report, seconds)
+
+
+def task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
+               environment: bool = True, progress: bool = False, cache: bool = True,
+               directory: str | os.PathLike | None = None) -> TaskParts:
+    """:func:`extract_task_parts`, read from the cache (``directory``, default
+    :func:`cache_dir`) when it holds this extraction, computed and stored otherwise."""
+    config = config or PartConfig()
+    if not cache:
+        return extract_task_parts(data, mode, config, environment, progress)
+    path = Path(directory or cache_dir()) / f"{data.task}-{mode}-" \
+        f"{cache_key(data, mode, config, environment)[:32]}.pkl"
+    if path.is_file():
+        try:
+            with path.open("rb") as f:
+                entry = pickle.load(f)
+            if isinstance(entry, Mapping) and entry.get("format") == FORMAT:
+                log.info("parts of %s from the cache (%s)", data.task, path)
+                return TaskParts(entry["matched"], entry["report"], entry["seconds"], True)
+        except Exception as err:  # a truncated or stale entry: recompute
+            log.warning("ignoring the unreadable part cache entry %s (%s)", path, err)
+    result = extract_task_parts(data, mode, config, environment, progress)
+    entry = {"format": FORMAT, "task": data.task, "matched": result.matched,
+             "report": result.report, "seconds": result.seconds}
+    tmp = None
+    try:
+        path.parent.mkdir(parents=True, exist_ok=True)
+        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+        with os.fdopen(fd, "wb") as f:
+            pickle.dump(entry, f, protocol=pickle.HIGHEST_PROTOCOL)
+        os.replace(tmp, path)
+    except OSError as err:  # a read-only or full disk costs speed, not results
+        log.warning("could not cache the parts of %s in %s (%s)", data.task, path.parent, err)
+        if tmp is not None and os.path.exists(tmp):
+            os.unlink(tmp)
+    return result

@@ -1,0 +1,70 @@
+"""The on-disk cache of a task's extracted parts (skillprior.perception.task_parts)."""
+
+from dataclasses import replace
+
+import numpy as np
+import pytest
+
+from skillprior.experiments import fake
+from skillprior.perception import PartConfig
+from skillprior.perception.task_parts import cache_dir, cache_key, task_parts
+
+
+@pytest.fixture(scope="module")
+def data():
+    return fake.fake_task("place", n_per_set=2, n_sets=1)
+
+
+def _labels(parts):
+    return [{k: np.asarray(p.labels) for k, p in demo.items()} for demo in parts.matched]
+
+
+def test_second_call_reads_the_cache_and_gives_the_same_parts(data, tmp_path):
+    first = task_parts(data, directory=tmp_path)
+    assert not first.cached and len(list(tmp_path.glob("*.pkl"))) == 1
+    second = task_parts(data, directory=tmp_path)
+    assert second.cached
+    for a, b in zip(_labels(first), _labels(second), strict=True):
+        assert a.keys() == b.keys()
+        for k in a:
+            np.testing.assert_array_equal(a[k], b[k])
+    assert second.report.frac_mode == first.report.frac_mode
+
+
+def test_cache_false_neither_reads_nor_writes(data, tmp_path):
+    out = task_parts(data, mode="oracle", cache=False, directory=tmp_path)
+    assert not out.cached and not list(tmp_path.iterdir())
+
+
+def test_key_changes_with_config_mode_environment_and_data(data):
+    cfg = PartConfig()
+    key = cache_key(data, "grabcut", cfg, True)
+    assert key == cache_key(data, "grabcut", PartConfig(), True)
+    assert key != cache_key(data, "oracle", cfg, True)
+    assert key != cache_key(data, "grabcut", cfg, False)
+    changed = [f for f in cfg.__dataclass_fields__
+               if isinstance(getattr(cfg, f), float)][:1]
+    assert changed, "PartConfig has no float field to vary"
+    assert key != cache_key(data, "grabcut",
+                            replace(cfg, **{changed[0]: getattr(cfg, changed[0]) * 1.5}), True)
+    moved = replace(data, demos=list(data.demos))
+    track = moved.demos[0].objects["o1"]
+    pose = track.pose.copy()
+    pose[-1, 0] += 1e-3
+    moved.demos[0] = replace(moved.demos[0],
+                             objects={**moved.demos[0].objects, "o1": replace(track, pose=pose)})
+    assert key != cache_key(moved, "grabcut", cfg, True)
+
+
+def test_an_unreadable_entry_is_recomputed_and_replaced(data, tmp_path):
+    task_parts(data, mode="oracle", directory=tmp_path)
+    (entry,) = tmp_path.glob("*.pkl")
+    entry.write_bytes(b"truncated")
+    again = task_parts(data, mode="oracle", directory=tmp_path)
+    assert not again.cached
+    assert task_parts(data, mode="oracle", directory=tmp_path).cached
+
+
+def test_default_directory_follows_the_environment_variable(monkeypatch, tmp_path):
+    monkeypatch.setenv("SKILLPRIOR_CACHE_DIR", str(tmp_path))
+    assert cache_dir() == tmp_path / "parts"
