@@ -350,6 +350,29 @@ def test_aggregate_writes_charts_and_readme_table(tmp_path):
     assert "No goal_prediction results" in readme_table(tmp_path / "outputs", "goal_prediction")
 
 
+def test_aggregate_execution_runs_per_skill_with_success_in_percent(tmp_path):
+    run = tmp_path / "outputs" / "execution" / "run"
+    outcomes = {"place": [1.0, 0.0, 1.0, 1.0], "tilt": [0.0, 0.0, 1.0, 0.0]}
+    trials = [{"prior": "meta", "task": s, "skill": s, "execution": i, "repetition": i,
+               "success": ok, "goal_error_cm": 1.0 + i}
+              for s, oks in outcomes.items() for i, ok in enumerate(oks)]
+    run_once(run, {"seed": 0}, lambda: {"summary": {"meta": {"success": {"overall": 0.5}}},
+                                        "trials": trials}, "execution")
+    agg = aggregate(run)
+    rows = {(r["value"], r["metric"]): r for r in agg["rows"]}
+    assert agg["unit"] == "skill"
+    assert rows[("place", "success")]["mean"] == pytest.approx(0.75)
+    assert rows[("overall", "success")]["mean"] == pytest.approx(0.5)
+    assert rows[("overall", "goal_error_cm")]["n"] == 8
+    assert [Path(f).name for f in agg["files"] if f.endswith(".png")] == ["fig_execution.png"]
+    md = (run / "aggregate" / "results.md").read_text()
+    sem = np.std(outcomes["place"]) / 2  # the rows' std is numpy's (ddof 0)
+    assert f"| place | 75.0 ± {100 * sem:.1f} |" in md  # percent, ± 1 s.e. over 4 executions
+    table = readme_table(tmp_path / "outputs", "execution")
+    sem = np.std(outcomes["place"] + outcomes["tilt"]) / np.sqrt(8)
+    assert table.splitlines()[2].startswith(f"| meta | 50.0 ± {100 * sem:.1f} | 77.8 |")
+
+
 @pytest.mark.slow
 def test_extracted_parts_hook_runs_on_a_small_fake_task():
     pytest.importorskip("skillprior.perception")

@@ -16,6 +16,7 @@ PAPER = {
         "uniform": {"rmse_cm": 9.86},
         "all": {"rmse_cm": 11.9},
     },
+    "execution": {"meta": {"success": 0.778}},  # the real PR2, Sec. V-C
     "relevant_fraction": 0.0997,
     "execution_success": 0.778,
 }

@@ -25,7 +25,8 @@ median (a goal-prediction mean can be dominated by one extrapolating trial), n.
 
 Charts (PNG, matplotlib's Agg canvas): feature selection — accuracy, recall, precision per skill,
 meta (red) vs uniform (blue) bars with ± 1 std error bars (paper Figs. 8–10); goal prediction —
-RMSE per skill and method with ± 1 standard error (Fig. 11's error bars); curriculum — recall
+RMSE per skill and method with ± 1 standard error (Fig. 11's error bars); execution — success
+rate per skill and prior (± 1 standard error); curriculum — recall
 and precision vs the number of earlier skills (± 1 std band).
 
 :func:`readme_table` renders the latest aggregate (or run) of an experiment next to the paper's
@@ -54,13 +55,17 @@ from skillprior.experiments.runs import FAILURE_FILE, METRICS_FILE, read_metrics
 AGGREGATE_DIR = "aggregate"
 RESULTS_JSON = "results.json"
 UNITS = {"feature_selection": "skill", "goal_prediction": "skill", "curriculum": "n_earlier",
-         "train": "skill"}
+         "train": "skill", "execution": "skill"}
 KEYS = {"feature_selection": SCORES, "goal_prediction": ("rmse_cm", *SCORES),
-        "curriculum": SCORES, "train": (*SCORES, "train_rmse_cm")}
+        "curriculum": SCORES, "train": (*SCORES, "train_rmse_cm"),
+        "execution": ("success", "goal_error_cm")}
 MARKDOWN_KEYS = {"goal_prediction": ("rmse_cm",),
-                 "train": ("precision", "recall", "train_rmse_cm")}
+                 "train": ("precision", "recall", "train_rmse_cm"),
+                 "execution": ("success",)}
 """Columns of the Markdown table where not all keys (the CSV has all)."""
-PERCENT = {"precision", "recall", "accuracy"}
+README_KEYS = {"goal_prediction": ("rmse_cm",), "execution": ("success",)}
+"""Columns of :func:`readme_table` where not the feature-selection scores."""
+PERCENT = {"precision", "recall", "accuracy", "success"}
 COLOURS = {"meta": "tab:red", "uniform": "tab:blue", "ground_truth": "tab:green",
            "all": "tab:gray"}
 
@@ -278,7 +283,7 @@ def markdown(agg: Mapping, sources: Sequence[str] = ()) -> str:
             continue
         priors = list(dict.fromkeys(r["prior"] for r in rows))
         values = list(dict.fromkeys(str(r["value"]) for r in rows))
-        spread = "sem" if exp == "goal_prediction" else "std"
+        spread = "sem" if exp in ("goal_prediction", "execution") else "std"
         keys = MARKDOWN_KEYS.get(exp, agg["keys"])
         cols = [(k, p) for k in keys for p in priors]
         unit_note = "%" if any(k in PERCENT for k in keys) else ""
@@ -295,8 +300,8 @@ def markdown(agg: Mapping, sources: Sequence[str] = ()) -> str:
         n = max(r["n"] for r in rows if str(r["value"]) == "overall")
         out.write(f"\nmean ± {'1 standard error' if spread == 'sem' else '1 std'} over "
                   f"{n} trials per prior"
-                  + (f"; {unit_note}: precision, recall, accuracy in percent" if unit_note
-                     else "") + (", RMSE in cm" if any("rmse" in k for k in keys) else "")
+                  + (f"; {unit_note}: {', '.join(k for k in keys if k in PERCENT)} in percent"
+                     if unit_note else "") + (", RMSE in cm" if any("rmse" in k for k in keys) else "")
                   + ".\n\n")
     return out.getvalue()
 
@@ -427,6 +432,11 @@ def charts(agg: Mapping, out_dir: Path) -> list[Path]:
                                    priors, values, "sem",
                                    f"goal prediction error (± 1 s.e.){partial}"))
             continue
+        if exp == "execution":
+            paths.append(bar_chart(out_dir / f"fig_execution{suffix}.png", rows, "success",
+                                   priors, values, "sem",
+                                   f"skill execution success rate (± 1 s.e.){partial}"))
+            continue
         for m in ("accuracy", "recall", "precision"):
             shown = [p for p in priors if p in ("meta", "uniform")] or priors
             paths.append(bar_chart(out_dir / f"fig_{m}{suffix}.png", rows, m, shown, values,
@@ -497,14 +507,14 @@ def readme_table(root: str | os.PathLike = "outputs", experiment: str = "feature
     label = group or next(iter(agg["groups"]))
     rows = [r for r in agg["rows"] if r["group"] == label and r["value"] == "overall"]
     paper = PAPER.get(experiment, {})
-    keys = ["rmse_cm"] if experiment == "goal_prediction" else list(SCORES)
+    keys = list(README_KEYS.get(experiment, SCORES))
     priors = list(dict.fromkeys(r["prior"] for r in rows))
     out = io.StringIO()
-    unit = "cm" if experiment == "goal_prediction" else "%"
+    unit = "%" if keys[0] in PERCENT else "cm"
     out.write("| prior | " + " | ".join(f"{k} ({unit}), ours" + f" | {k}, paper"
                                          for k in keys) + " |\n")
     out.write("|---" * (2 * len(keys) + 1) + "|\n")
-    spread = "sem" if experiment == "goal_prediction" else "std"
+    spread = "sem" if experiment in ("goal_prediction", "execution") else "std"
     for p in priors:
         cells = []
         for k in keys:
