@@ -9,7 +9,10 @@
    (:func:`skillprior.perception.evaluate.evaluate`; Fig. 5-like PNGs in ``parts/``).
 3. The experiments (feature selection, goal prediction), each with extracted and oracle parts,
    through the experiment app's own configs (``conf/experiment/``), one run directory each.
-4. A results table next to the paper's numbers; the last stdout line is one JSON object.
+4. Per experiment run, its aggregate (CSV, Markdown, the paper's bar charts as PNGs) in
+   ``<run>/aggregate/``; then one results table next to the paper's numbers (``results.md``,
+   which ``scripts/readme_results.py`` copies into the README). The last stdout line is one JSON
+   object with the results and the wall time of each stage (``timings_s``).
 """
 
 from __future__ import annotations
@@ -19,12 +22,10 @@ import logging
 import time
 from pathlib import Path
 
-from skillprior.experiments.paper import PAPER
-
 log = logging.getLogger(__name__)
 
-SCORES = {"feature_selection": ("precision", "recall", "accuracy"),
-          "goal_prediction": ("rmse_cm",)}
+TITLES = {"feature_selection": "Feature selection (Figs. 8–10)",
+          "goal_prediction": "Goal prediction (Fig. 11)"}
 
 
 def ensure_task_files(data_dir, seed: int, tasks=None, progress: bool = True) -> dict[str, Path]:
@@ -46,22 +47,18 @@ def ensure_task_files(data_dir, seed: int, tasks=None, progress: bool = True) ->
     return files
 
 
-def results_table(results: dict) -> str:
-    """Markdown: our overall means per experiment, parts and prior, beside the paper's."""
-    lines = ["| experiment | parts | prior | metric | ours | paper |", "|---|---|---|---|---|---|"]
-    for (experiment, parts), summary in results.items():
-        for prior, scores in summary.items():
-            if not isinstance(scores, dict):
-                continue
-            for metric in SCORES[experiment]:
-                ours = scores.get(metric)
-                paper = PAPER.get(experiment, {}).get(prior, {}).get(metric)
-                fmt = ((lambda v: f"{v:.2f} cm") if metric == "rmse_cm"
-                       else (lambda v: f"{100 * v:.1f} %"))
-                lines.append(f"| {experiment} | {parts} | {prior} | {metric} | "
-                             f"{'—' if ours is None else fmt(ours)} | "
-                             f"{'—' if paper is None else fmt(paper)} |")
-    return "\n".join(lines)
+def results_table(aggregates: dict) -> str:
+    """Markdown: per experiment, our overall means for each kind of parts beside the paper's.
+
+    ``aggregates``: (experiment, parts) → (aggregate of its run directory, the directory)."""
+    from skillprior.experiments.results import comparison_table
+
+    sections = []
+    for experiment in dict.fromkeys(e for e, _ in aggregates):
+        by_parts = {p: found for (e, p), found in aggregates.items() if e == experiment}
+        sections.append(f"#### {TITLES.get(experiment, experiment)}\n\n"
+                        + comparison_table(experiment, by_parts))
+    return "\n".join(sections)
 
 
 def main() -> None:
@@ -71,37 +68,44 @@ def main() -> None:
     @hydra.main(config_path="../conf", config_name="pipeline", version_base="1.3")
     def app(cfg) -> None:
         from skillprior.experiments.app import run_experiment
-        from skillprior.experiments.runs import write_json_atomic
+        from skillprior.experiments.results import aggregate
+        from skillprior.experiments.runs import write_json_atomic, write_text_atomic
         from skillprior.perception.evaluate import evaluate
 
         run_dir = Path(HydraConfig.get().runtime.output_dir)
         timings = {}
-        start = time.perf_counter()
+        start = begin = time.perf_counter()
         ensure_task_files(cfg.data_dir, int(cfg.seed))
         timings["demonstrations_s"] = time.perf_counter() - start
 
         start = time.perf_counter()
         parts = evaluate(cfg.data_dir, run_dir / "parts")
         timings["parts_s"] = time.perf_counter() - start
-        print(f"part extraction: mean IoU {parts['mean_part_iou']}, mode number of parts "
+        iou = parts["mean_part_iou"]
+        print(f"part extraction: mean IoU {'none' if iou is None else f'{iou:.2f}'}, "
+              "mode number of parts "
               f"{100 * parts['mode_parts_fraction']:.1f} % of object instances", flush=True)
 
-        results = {}
+        results, aggregates = {}, {}
         for experiment in cfg.experiments:
             for part_mode in cfg.parts:
                 overrides = [f"experiment={experiment}", f"parts={part_mode}",
                              f"data_dir={cfg.data_dir}", f"seed={cfg.seed}",
                              *list(cfg.overrides)]
                 exp_cfg = hydra.compose(config_name="experiment", overrides=overrides)
+                exp_dir = run_dir / f"{experiment}-{part_mode}"
                 start = time.perf_counter()
-                metrics, _ = run_experiment(exp_cfg, run_dir / f"{experiment}-{part_mode}")
+                metrics, _ = run_experiment(exp_cfg, exp_dir)
                 timings[f"{experiment}-{part_mode}_s"] = time.perf_counter() - start
                 results[(experiment, part_mode)] = metrics["summary"]
+                aggregates[(experiment, part_mode)] = (aggregate(exp_dir), str(exp_dir))
                 print(f"{experiment} ({part_mode} parts) done in "
-                      f"{timings[f'{experiment}-{part_mode}_s']:.0f} s", flush=True)
+                      f"{timings[f'{experiment}-{part_mode}_s']:.0f} s; charts in "
+                      f"{exp_dir / 'aggregate'}", flush=True)
+        timings["total_s"] = time.perf_counter() - begin
 
-        table = results_table(results)
-        (run_dir / "results.md").write_text(table + "\n")
+        table = results_table(aggregates)
+        write_text_atomic(run_dir / "results.md", table + "\n")
         print("\n" + table + "\n")
         summary = {"parts": {k: parts[k] for k in ("mean_part_iou", "mode_parts_fraction")},
                    "results": {f"{e}/{p}": s for (e, p), s in results.items()},

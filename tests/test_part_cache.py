@@ -68,3 +68,20 @@ def test_an_unreadable_entry_is_recomputed_and_replaced(data, tmp_path):
 def test_default_directory_follows_the_environment_variable(monkeypatch, tmp_path):
     monkeypatch.setenv("SKILLPRIOR_CACHE_DIR", str(tmp_path))
     assert cache_dir() == tmp_path / "parts"
+
+
+def test_an_object_without_parts_is_reported_once_per_task(data, tmp_path):
+    import warnings
+
+    from skillprior.perception import PerceptionWarning
+
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        parts = task_parts(data, cache=False)
+    without = {k for _, k in parts.report.without_parts}
+    assert without, "the fake place task has a distractor that never interacts"
+    messages = [str(w.message) for w in caught if issubclass(w.category, PerceptionWarning)]
+    assert len(messages) == len(without)
+    n = sum(1 for _, k in parts.report.without_parts if k == sorted(without)[0])
+    assert f"{sorted(without)[0]} never interacts" in messages[0]
+    assert f"in {n} of {len(data.demos)} demos" in messages[0]

@@ -30,7 +30,8 @@ rate per skill and prior (± 1 standard error); curriculum — recall
 and precision vs the number of earlier skills (± 1 std band).
 
 :func:`readme_table` renders the latest aggregate (or run) of an experiment next to the paper's
-numbers, as Markdown for the README.
+numbers, as Markdown for the README; :func:`comparison_table` does so for given aggregates
+(the main job's, one per kind of parts).
 """
 
 from __future__ import annotations
@@ -50,7 +51,13 @@ import yaml
 
 from skillprior.experiments.metrics import SCORES, mean_std
 from skillprior.experiments.paper import PAPER
-from skillprior.experiments.runs import FAILURE_FILE, METRICS_FILE, read_metrics, write_json_atomic
+from skillprior.experiments.runs import (
+    FAILURE_FILE,
+    METRICS_FILE,
+    read_metrics,
+    write_json_atomic,
+    write_text_atomic,
+)
 
 AGGREGATE_DIR = "aggregate"
 RESULTS_JSON = "results.json"
@@ -301,8 +308,8 @@ def markdown(agg: Mapping, sources: Sequence[str] = ()) -> str:
         out.write(f"\nmean ± {'1 standard error' if spread == 'sem' else '1 std'} over "
                   f"{n} trials per prior"
                   + (f"; {unit_note}: {', '.join(k for k in keys if k in PERCENT)} in percent"
-                     if unit_note else "") + (", RMSE in cm" if any("rmse" in k for k in keys) else "")
-                  + ".\n\n")
+                     if unit_note else "")
+                  + (", RMSE in cm" if any("rmse" in k for k in keys) else "") + ".\n\n")
     return out.getvalue()
 
 
@@ -314,7 +321,7 @@ def write_rows_csv(path: str | os.PathLike, rows: Sequence[Mapping]) -> Path:
     w = csv.DictWriter(buf, fieldnames=fields, extrasaction="ignore", lineterminator="\n")
     w.writeheader()
     w.writerows(rows)
-    return _write_text(path, buf.getvalue())
+    return write_text_atomic(path, buf.getvalue())
 
 
 def write_trials_csv(path: str | os.PathLike, trials: Sequence[Mapping]) -> Path:
@@ -325,15 +332,7 @@ def write_trials_csv(path: str | os.PathLike, trials: Sequence[Mapping]) -> Path
     w.writeheader()
     for t in trials:
         w.writerow({k: json.dumps(v) if isinstance(v, dict | list) else v for k, v in t.items()})
-    return _write_text(Path(path), buf.getvalue())
-
-
-def _write_text(path: Path, text: str) -> Path:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.parent / f".{path.name}.{os.getpid()}.tmp"
-    tmp.write_text(text, encoding="utf-8")
-    os.replace(tmp, path)
-    return path
+    return write_text_atomic(Path(path), buf.getvalue())
 
 
 # --------------------------------------------------------------------------------------------
@@ -461,7 +460,7 @@ def aggregate(sources: str | os.PathLike | Sequence[str | os.PathLike],
     out = Path(out_dir) if out_dir is not None else sources[0] / AGGREGATE_DIR
     out.mkdir(parents=True, exist_ok=True)
     files = [write_rows_csv(out / "results.csv", agg["rows"]),
-             _write_text(out / "results.md", markdown(agg, [str(s) for s in sources]))]
+             write_text_atomic(out / "results.md", markdown(agg, [str(s) for s in sources]))]
     if plots and agg["rows"]:
         files += charts(agg, out)
     agg["sources"] = [str(s) for s in sources]
@@ -493,9 +492,52 @@ def _latest(root: Path, experiment: str) -> tuple[dict, str] | None:
     return aggregate_records([rec]), str(rec.path)
 
 
+def comparison_table(experiment: str, aggregates: Mapping[str | None, tuple[Mapping, str]],
+                     group: str | None = None) -> str:
+    """Markdown: per source and prior, our overall means ± spread beside the paper's numbers.
+
+    ``aggregates``: label (e.g. ``"extracted"``; None for a single unlabelled source) → (an
+    aggregate as :func:`aggregate_records` returns it, where it came from). A labelled table
+    gets a first ``parts`` column. Each source adds a note with its runs, trials, origin and,
+    if partial, a **PARTIAL** mark.
+    """
+    paper = PAPER.get(experiment, {})
+    keys = list(README_KEYS.get(experiment, SCORES))
+    unit = "%" if keys[0] in PERCENT else "cm"
+    spread = "sem" if experiment in ("goal_prediction", "execution") else "std"
+    labelled = any(label is not None for label in aggregates)
+    out = io.StringIO()
+    head = ["parts"] if labelled else []
+    head += ["prior"] + [c for k in keys for c in (f"{k} ({unit}), ours", f"{k}, paper")]
+    out.write("| " + " | ".join(head) + " |\n" + "|---" * len(head) + "|\n")
+    notes = []
+    for label, (agg, where) in aggregates.items():
+        name = group or next(iter(agg["groups"]))
+        rows = [r for r in agg["rows"] if r["group"] == name and r["value"] == "overall"]
+        for p in dict.fromkeys(r["prior"] for r in rows):
+            cells = [label] if labelled else []
+            cells.append(p)
+            for k in keys:
+                r = next((r for r in rows if r["prior"] == p and r["metric"] == k), None)
+                cells += ["—" if r is None else f"{_fmt(r['mean'], k)} ± {_fmt(r[spread], k)}",
+                          _fmt(paper.get(p, {}).get(k), k)]
+            out.write("| " + " | ".join(str(c) for c in cells) + " |\n")
+        g = agg["groups"][name]
+        n = max((r["n"] for r in rows), default=0)
+        note = (f"{f'{label}: ' if labelled else ''}{g['runs_complete']} of "
+                f"{g['runs_expected']} runs, {n} trials per prior "
+                f"(± 1 {'s.e.' if spread == 'sem' else 'std'}), from `{where}`")
+        if g["partial"]:
+            note += " — **PARTIAL** (some runs missing or failed)"
+        notes.append(note)
+    out.write("\n" + ";\n".join(notes) + ".\n")
+    return out.getvalue()
+
+
 def readme_table(root: str | os.PathLike = "outputs", experiment: str = "feature_selection",
                  group: str | None = None) -> str:
-    """Markdown: our latest numbers of ``experiment`` (overall means ± std) beside the paper's.
+    """Markdown: our latest numbers of ``experiment`` (overall means ± spread) beside the
+    paper's (:func:`comparison_table`).
 
     Looks for the newest aggregate (``results.json``) under ``root``, else the newest complete
     run; says so when there is none or when the aggregate is partial.
@@ -503,33 +545,7 @@ def readme_table(root: str | os.PathLike = "outputs", experiment: str = "feature
     found = _latest(Path(root), experiment)
     if found is None:
         return f"_No {experiment} results under `{root}` yet._\n"
-    agg, where = found
-    label = group or next(iter(agg["groups"]))
-    rows = [r for r in agg["rows"] if r["group"] == label and r["value"] == "overall"]
-    paper = PAPER.get(experiment, {})
-    keys = list(README_KEYS.get(experiment, SCORES))
-    priors = list(dict.fromkeys(r["prior"] for r in rows))
-    out = io.StringIO()
-    unit = "%" if keys[0] in PERCENT else "cm"
-    out.write("| prior | " + " | ".join(f"{k} ({unit}), ours" + f" | {k}, paper"
-                                         for k in keys) + " |\n")
-    out.write("|---" * (2 * len(keys) + 1) + "|\n")
-    spread = "sem" if experiment in ("goal_prediction", "execution") else "std"
-    for p in priors:
-        cells = []
-        for k in keys:
-            r = next((r for r in rows if r["prior"] == p and r["metric"] == k), None)
-            ours = "—" if r is None else f"{_fmt(r['mean'], k)} ± {_fmt(r[spread], k)}"
-            cells += [ours, _fmt(paper.get(p, {}).get(k), k)]
-        out.write(f"| {p} | " + " | ".join(cells) + " |\n")
-    g = agg["groups"][label]
-    n = max((r["n"] for r in rows), default=0)
-    note = (f"\n{g['runs_complete']} of {g['runs_expected']} runs, {n} trials per prior "
-            f"(± 1 {'s.e.' if spread == 'sem' else 'std'}), from `{where}`")
-    if g["partial"]:
-        note += " — **PARTIAL** (some runs missing or failed)"
-    out.write(note + ".\n")
-    return out.getvalue()
+    return comparison_table(experiment, {None: found}, group)
 
 
 def main(argv=None) -> None:

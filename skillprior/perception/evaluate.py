@@ -162,8 +162,10 @@ def evaluate(data, out_dir, mode: str = "grabcut", environment: bool = True,
                                              out / f"parts_{task.task}.png"))
         metrics["file"] = str(file)
         tasks[task.task] = metrics
-        log.info("%s: IoU %s, mode parts %.1f %%", task.task, metrics["mean_part_iou"],
-                 100 * metrics["mode_parts_fraction"])
+        iou = metrics["mean_part_iou"]
+        log.info("%s: mean part IoU %s, mode number of parts %.1f %%%s", task.task,
+                 "none" if iou is None else f"{iou:.2f}", 100 * metrics["mode_parts_fraction"],
+                 " (from the part cache)" if metrics["from_cache"] else "")
     scored = {t: m for t, m in tasks.items() if m["mean_part_iou"] is not None}
     weights = [m["n_demos"] for m in tasks.values()]
     summary = {

@@ -128,7 +128,7 @@ class PerceptionWarning(UserWarning):
 
 
 def _warn(msg: str) -> None:
-    log.info(msg)
+    log.debug(msg)  # shown as a warning: not logged twice
     warnings.warn(msg, PerceptionWarning, stacklevel=3)
 
 

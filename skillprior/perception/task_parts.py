@@ -24,6 +24,8 @@ import os
 import pickle
 import tempfile
 import time
+import warnings
+from collections import Counter
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -31,7 +33,14 @@ from pathlib import Path
 import numpy as np
 
 from skillprior.perception.environment import environment_clouds
-from skillprior.perception.parts import MatchReport, PartConfig, PartSet, extract_parts, match_parts
+from skillprior.perception.parts import (
+    MatchReport,
+    PartConfig,
+    PartSet,
+    PerceptionWarning,
+    extract_parts,
+    match_parts,
+)
 
 log = logging.getLogger(__name__)
 
@@ -94,12 +103,23 @@ def extract_task_parts(data, mode: str = "grabcut", config: PartConfig | None = 
     config = config or PartConfig()
     env = environment_clouds(data.attrs.get("environment")) if environment else {}
     per_demo, seconds = [], []
-    for demo in tqdm(data.demos, desc=f"parts {data.task}", disable=not progress):
-        start = time.perf_counter()
-        per_demo.append(extract_parts(demo.objects, demo.time, config=config, mode=mode,
-                                      environment=env))
-        seconds.append(time.perf_counter() - start)
-    matched, report = match_parts(per_demo)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        for demo in tqdm(data.demos, desc=f"parts {data.task}", disable=not progress):
+            start = time.perf_counter()
+            per_demo.append(extract_parts(demo.objects, demo.time, config=config, mode=mode,
+                                          environment=env))
+            seconds.append(time.perf_counter() - start)
+        matched, report = match_parts(per_demo)
+    # An object that never interacts (a distractor, usually) is reported once per task, not
+    # once per demo; every other warning is passed on.
+    for w in caught:
+        if not (issubclass(w.category, PerceptionWarning) and "never interacts" in str(w.message)):
+            warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    for key, n in sorted(Counter(k for _, k in report.without_parts).items()):
+        warnings.warn(f"{data.task}: {key} never interacts with another object or the "
+                      f"environment in {n} of {len(data.demos)} demos, so it has no parts "
+                      "there", PerceptionWarning, stacklevel=2)
     return TaskParts(matched, report, seconds)
 
 

@@ -1,0 +1,87 @@
+"""Copy the main job's results table into the README, between its results markers.
+
+    .venv/bin/python scripts/readme_results.py                      # the newest complete run
+    .venv/bin/python scripts/readme_results.py outputs/pipeline/2026-12-14/19-37-50
+
+The block between ``<!-- pipeline-results:begin -->`` and ``<!-- pipeline-results:end -->`` is
+replaced by the run's ``results.md`` (the table ``python -m skillprior.pipeline`` printed), under
+a line that names the run, its wall time per stage and the machine. The README is written
+atomically; a run without a complete ``metrics.json`` is refused.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+from pathlib import Path
+
+BEGIN, END = "<!-- pipeline-results:begin -->", "<!-- pipeline-results:end -->"
+STAGES = {"demonstrations_s": "demonstrations", "parts_s": "part extraction and scoring",
+          "total_s": "total"}
+
+
+def latest_run(root: Path) -> Path:
+    """The newest pipeline run directory under ``root`` (``<date>/<time>``, as Hydra names
+    them) with a metrics.json."""
+    runs = sorted(p.parent for p in root.glob("*/*/metrics.json"))
+    if not runs:
+        raise FileNotFoundError(f"no finished pipeline run under {root} (run `make run`)")
+    return runs[-1]
+
+
+def _minutes(seconds: float) -> str:
+    return f"{seconds / 60:.1f} min" if seconds >= 90 else f"{seconds:.0f} s"
+
+
+def render(run: Path) -> str:
+    """The README block for one pipeline run directory."""
+    metrics_path, table_path = run / "metrics.json", run / "results.md"
+    for p in (metrics_path, table_path):
+        if not p.is_file():
+            raise FileNotFoundError(f"{p} is missing: {run} is not a finished pipeline run")
+    metrics = json.loads(metrics_path.read_text())
+    timings = metrics.get("timings_s") or {}
+    stages = [f"{STAGES.get(k, k.removesuffix('_s').replace('-', ', ').replace('_', ' '))} "
+              f"{_minutes(v)}" for k, v in timings.items()]
+    parts = metrics.get("parts") or {}
+    lines = [f"From `{run}` (`make run`, {os.cpu_count()} CPUs, {platform.machine()}); "
+             f"wall time: {'; '.join(stages)}.", ""]
+    if parts.get("mean_part_iou") is not None:
+        lines += [f"Part extraction: mean IoU {parts['mean_part_iou']:.2f}; "
+                  f"{100 * parts['mode_parts_fraction']:.1f} % of object instances have their "
+                  "mode number of parts (paper: 87.4 %).", ""]
+    return "\n".join([BEGIN, *lines, table_path.read_text().strip(), END])
+
+
+def replace_block(text: str, block: str) -> str:
+    """``text`` with the marked block replaced by ``block`` (which includes the markers)."""
+    if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
+        raise ValueError(f"the README needs exactly one {BEGIN} … {END} block")
+    head, rest = text.split(BEGIN)
+    return head + block + rest.split(END, 1)[1]
+
+
+def main(argv=None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("run", nargs="?", type=Path, help="pipeline run directory "
+                        "(default: the newest under outputs/pipeline)")
+    parser.add_argument("--readme", type=Path, default=Path("README.md"))
+    args = parser.parse_args(argv)
+    try:
+        run = args.run or latest_run(Path("outputs/pipeline"))
+        text = replace_block(args.readme.read_text(), render(run))
+    except (FileNotFoundError, ValueError) as err:
+        print(f"readme_results: {err}", file=sys.stderr)
+        return 2
+    tmp = args.readme.with_name(f".{args.readme.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, args.readme)
+    print(f"{args.readme}: results from {run}")
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
