@@ -1,7 +1,12 @@
 # The main job (`make run`): demonstrations → parts → feature selection and goal prediction,
 # with extracted and oracle parts, at the paper's scale (python -m skillprior.pipeline).
+defaults:
+  - sim: default                  # conf/sim/: how the demonstrations are generated
+  - _self_
+
 seed: 0
 data_dir: outputs/data            # the six task files; reused when valid and made with `seed`
+                                  # and the sim settings, generated otherwise
 parts: [extracted, oracle]
 experiments: [feature_selection, goal_prediction]
 overrides: []                     # extra overrides for every experiment, e.g. ["ssvs=paper"]

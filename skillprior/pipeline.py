@@ -4,7 +4,8 @@
     python -m skillprior.pipeline parts=[oracle] experiments=[feature_selection]
 
 1. Demonstrations: the six tasks' files in ``data_dir`` (15 demos each) are reused when they are
-   valid task files made with ``seed``; the others are generated (SAPIEN, about 3 min for all).
+   valid task files made with ``seed`` and the ``sim`` settings (``conf/sim/``); the others are
+   generated (SAPIEN, about 3 min for all).
 2. Parts: extracted from the demonstrations and scored against the ground truth
    (:func:`skillprior.perception.evaluate.evaluate`; Fig. 5-like PNGs in ``parts/``).
 3. The experiments (feature selection, goal prediction), each with extracted and oracle parts,
@@ -28,23 +29,38 @@ TITLES = {"feature_selection": "Feature selection (Figs. 8–10)",
           "goal_prediction": "Goal prediction (Fig. 11)"}
 
 
-def ensure_task_files(data_dir, seed: int, tasks=None, progress: bool = True) -> dict[str, Path]:
-    """task → file: reuse valid files of the same seed, generate the rest."""
+def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
+                      progress: bool = True) -> dict[str, Path]:
+    """task → file: reuse valid files made with the same seed and ``sim`` settings (a
+    ``conf/sim/`` config; None: the defaults) and valid files the simulator did not make (other
+    data, e.g. a real robot's, is never overwritten); generate the rest."""
     from skillprior.sim.dataset import read_task, validate, write_task
-    from skillprior.sim.generate import generate_task
+    from skillprior.sim.generate import generate_task, made_with, sim_settings, simulated
     from skillprior.sim.tasks import TASK_NAMES
 
     data_dir = Path(data_dir)
+    settings = sim_settings(sim)
     files = {}
     for task in tasks or TASK_NAMES:
         path = data_dir / f"{task}.h5"
-        if path.is_file() and not validate(path) and read_task(path).seed == seed:
+        data = read_task(path) if path.is_file() and not validate(path) else None
+        if data is not None and not simulated(data):
+            log.info("reusing %s (not made by the simulator: used as it is)", path)
+        elif data is not None and made_with(data, seed, settings):
             log.info("reusing %s", path)
         else:
             log.info("generating %s (seed %d)", path, seed)
-            write_task(path, generate_task(task, seed, progress=progress))
+            write_task(path, generate_task(task, seed, progress=progress, **settings))
         files[task] = path
     return files
+
+
+def _shown(path: Path) -> str:
+    """``path`` relative to the working directory when inside it (for tables a person reads)."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)
 
 
 def results_table(aggregates: dict) -> str:
@@ -75,7 +91,7 @@ def main() -> None:
         run_dir = Path(HydraConfig.get().runtime.output_dir)
         timings = {}
         start = begin = time.perf_counter()
-        ensure_task_files(cfg.data_dir, int(cfg.seed))
+        ensure_task_files(cfg.data_dir, int(cfg.seed), sim=cfg.sim)
         timings["demonstrations_s"] = time.perf_counter() - start
 
         start = time.perf_counter()
@@ -98,7 +114,7 @@ def main() -> None:
                 metrics, _ = run_experiment(exp_cfg, exp_dir)
                 timings[f"{experiment}-{part_mode}_s"] = time.perf_counter() - start
                 results[(experiment, part_mode)] = metrics["summary"]
-                aggregates[(experiment, part_mode)] = (aggregate(exp_dir), str(exp_dir))
+                aggregates[(experiment, part_mode)] = (aggregate(exp_dir), _shown(exp_dir))
                 print(f"{experiment} ({part_mode} parts) done in "
                       f"{timings[f'{experiment}-{part_mode}_s']:.0f} s; charts in "
                       f"{exp_dir / 'aggregate'}", flush=True)

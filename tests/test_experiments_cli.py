@@ -56,11 +56,19 @@ def test_configs_compose_for_every_experiment_prior_and_launcher():
                           return_hydra_config=True)
             assert cfg.hydra.launcher._target_.startswith("hydra_plugins.")
         slurm = cfg.hydra.launcher
+        basic = compose("experiment", overrides=["hydra/launcher=basic"],
+                        return_hydra_config=True).hydra.launcher
+        assert basic._target_.endswith("basic_launcher.BasicLauncher")
         assert slurm.partition and slurm.timeout_min == 60 and slurm.cpus_per_task == 4
         for prior in ("meta", "uniform", "ground_truth", "all"):
             cfg = compose("train", overrides=[f"prior={prior}", "task=cut"])
             assert cfg.prior.kind == prior and cfg.task.tasks == ["cut"]
             assert cfg.task.cut.skills == ["cut_prep", "cut"]
+    with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
+        for name, n_per_set in (("default", 5), ("quick", 2)):
+            for app in ("generate", "pipeline"):
+                cfg = compose(app, overrides=[f"sim={name}"])
+                assert cfg.sim.n_per_set == n_per_set and cfg.sim.demonstrator.rate_hz == 30.0
 
 
 def test_experiment_app_prints_json_last_and_resumes(data_dir, tmp_path):

@@ -87,11 +87,43 @@ def test_same_seed_same_file(tilt_seed5, tmp_path):
     assert not np.array_equal(other.demos[0].hand_pos[:5], again.demos[0].hand_pos[:5])
 
 
+def test_made_with_compares_the_seed_and_the_sim_settings(tilt_seed5):
+    from skillprior.experiments.fake import fake_task
+    from skillprior.sim.generate import made_with, sim_settings, simulated
+
+    data = read_task(tilt_seed5[1])  # as the pipeline sees a file on disk
+    assert simulated(data) and not simulated(fake_task("tilt", n_per_set=1, n_sets=1))
+    same = sim_settings({"n_per_set": 1, "object_sets": [0]})
+    assert made_with(data, 5, same)
+    assert not made_with(data, 6, same)
+    assert not made_with(data, 5, sim_settings({"n_per_set": 2, "object_sets": [0]}))
+    assert not made_with(data, 5, sim_settings({"n_per_set": 1}))  # all three object sets
+    assert not made_with(data, 5, sim_settings({"n_per_set": 1, "object_sets": [0],
+                                                "demonstrator": {"wobble_sd": 0.0}}))
+    with pytest.raises(ValueError, match="unknown sim settings \\['n_demos'\\]"):
+        sim_settings({"n_demos": 3})
+
+
+def test_the_main_job_reuses_matching_files_and_regenerates_the_others(tilt_seed5, tmp_path):
+    import shutil
+
+    from skillprior.pipeline import ensure_task_files
+
+    path = tmp_path / "tilt.h5"
+    shutil.copy(tilt_seed5[1], path)
+    sim = {"n_per_set": 1, "object_sets": [0]}
+    stamp = path.stat().st_mtime_ns
+    assert ensure_task_files(tmp_path, 5, ["tilt"], sim, progress=False) == {"tilt": path}
+    assert path.stat().st_mtime_ns == stamp  # same seed and settings: reused
+    ensure_task_files(tmp_path, 6, ["tilt"], sim, progress=False)
+    assert read_task(path).seed == 6  # another seed: generated anew
+
+
 def test_cli_end_to_end(tilt_seed5, tmp_path):
     """``python -m skillprior.sim.generate`` writes the same file as the library call."""
     out = tmp_path / "cli" / "tilt.h5"
     cmd = [sys.executable, "-m", "skillprior.sim.generate", "task=tilt", "seed=5",
-           f"out={out}", "n_per_set=1", "object_sets=[0]", "progress=false",
+           f"out={out}", "sim.n_per_set=1", "sim.object_sets=[0]", "progress=false",
            f"hydra.run.dir={tmp_path / 'run'}"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)

@@ -73,6 +73,8 @@ MARKDOWN_KEYS = {"goal_prediction": ("rmse_cm",),
 README_KEYS = {"goal_prediction": ("rmse_cm",), "execution": ("success",)}
 """Columns of :func:`readme_table` where not the feature-selection scores."""
 PERCENT = {"precision", "recall", "accuracy", "success"}
+LABELS = {"rmse_cm": "goal RMSE", "success": "success rate"}
+"""Column names of :func:`comparison_table` where not the key itself."""
 COLOURS = {"meta": "tab:red", "uniform": "tab:blue", "ground_truth": "tab:green",
            "all": "tab:gray"}
 
@@ -508,7 +510,8 @@ def comparison_table(experiment: str, aggregates: Mapping[str | None, tuple[Mapp
     labelled = any(label is not None for label in aggregates)
     out = io.StringIO()
     head = ["parts"] if labelled else []
-    head += ["prior"] + [c for k in keys for c in (f"{k} ({unit}), ours", f"{k}, paper")]
+    names = [LABELS.get(k, k) for k in keys]
+    head += ["prior"] + [c for k in names for c in (f"{k} ({unit}), ours", f"{k}, paper")]
     out.write("| " + " | ".join(head) + " |\n" + "|---" * len(head) + "|\n")
     notes = []
     for label, (agg, where) in aggregates.items():

@@ -2,7 +2,8 @@
 
     python -m skillprior.sim.generate task=place seed=0 out=outputs/data/place.h5
     python -m skillprior.sim.generate task=all seed=0             # outputs/data/<task>.h5
-    python -m skillprior.sim.generate task=cut n_per_set=1 png=true
+    python -m skillprior.sim.generate task=cut sim.n_per_set=1 png=true
+    python -m skillprior.sim.generate task=all sim=quick           # 2 demos per object set
 
 A Hydra app (``conf/generate.yaml``; run directory under ``outputs/generate/``). ``task`` is the
 project's ``conf/task/`` group (``task=all`` composes the six); without ``out`` each task goes
@@ -29,7 +30,7 @@ from __future__ import annotations
 
 import logging
 import time
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import fields
 from pathlib import Path
 from typing import Any
@@ -160,6 +161,37 @@ def _config(cfg) -> DemonstratorConfig:
     return DemonstratorConfig(**given)
 
 
+def sim_settings(sim: Mapping[str, Any] | None) -> dict[str, Any]:
+    """:func:`generate_task`'s keyword arguments from a ``conf/sim/`` config (None: defaults):
+    ``n_per_set``, ``object_sets``, ``config`` (the :class:`DemonstratorConfig`)."""
+    sim = dict(sim or {})
+    unknown = sorted(set(sim) - {"n_per_set", "object_sets", "demonstrator"})
+    if unknown:
+        raise ValueError(f"unknown sim settings {unknown}; known: n_per_set, object_sets, "
+                         "demonstrator")
+    sets = sim.get("object_sets")
+    return {"n_per_set": int(sim.get("n_per_set", 5)),
+            "object_sets": None if sets is None else [int(k) for k in sets],
+            "config": _config(sim.get("demonstrator"))}
+
+
+def simulated(data: TaskData) -> bool:
+    """Whether ``data`` was written by this generator (not by other code or a real robot)."""
+    made = data.attrs.get("generator")
+    return isinstance(made, Mapping) and made.get("module") == "skillprior.sim.generate"
+
+
+def made_with(data: TaskData, seed: int, settings: Mapping[str, Any]) -> bool:
+    """Whether ``data`` was generated with ``seed`` and :func:`sim_settings`' ``settings``."""
+    made = data.attrs.get("generator") or {}
+    task = get_task(data.task)
+    sets = settings["object_sets"]
+    sets = list(range(len(task.object_sets))) if sets is None else list(sets)
+    return (data.seed == int(seed) and made.get("n_per_set") == settings["n_per_set"]
+            and list(made.get("object_sets") or []) == sets
+            and made.get("demonstrator") == settings["config"].as_dict())
+
+
 @hydra.main(config_path="../../conf", config_name="generate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     """The Hydra entry point (``conf/generate.yaml``; ``task`` is the ``conf/task/`` group)."""
@@ -167,15 +199,12 @@ def main(cfg: DictConfig) -> None:
     png_dir = None
     if cfg.png:
         png_dir = Path(HydraConfig.get().runtime.output_dir) / "png"
-    sets = None if cfg.object_sets is None else [int(k) for k in cfg.object_sets]
     if cfg.out is None:  # where the other apps read each task (conf/task/<name>.yaml)
         targets = [(n, Path(cfg.task[n].file) if n in cfg.task and "file" in cfg.task[n]
                     else Path(cfg.data_dir) / f"{n}.h5") for n in names]
     else:
         targets = _targets(names, cfg.out)
-    kwargs = {"n_per_set": int(cfg.n_per_set), "object_sets": sets,
-              "config": _config(cfg.demonstrator), "png_dir": png_dir,
-              "progress": bool(cfg.progress)}
+    kwargs = {**sim_settings(cfg.sim), "png_dir": png_dir, "progress": bool(cfg.progress)}
     for name, path in targets:
         print(write_tasks(name, seed=int(cfg.seed), out=path, **kwargs)[0])
 
