@@ -381,3 +381,33 @@ def test_min_feature_std_treats_tiny_variation_as_constant():
     assert not bool(strict.selected[2]) and float(strict.weights[2].abs().max()) == 0.0
     with pytest.raises(ValueError, match="min_feature_std"):
         select_features(phi, y, prior, num_samples=10, warmup=0, min_feature_std=-1.0)
+
+
+def test_parallel_and_serial_sweeps_are_distinct_compiled_functions():
+    """numba caches compiled code per Python function, whatever the flags: a loop compiled both
+    serially and with parallel=True shares one cache entry, and a later process loads whichever
+    was compiled first. Each batch loop must therefore be a function of its own."""
+    pairs = [(_sweeps._collapsed_serial, _sweeps._collapsed_parallel),
+             (_sweeps._paper_serial, _sweeps._paper_parallel)]
+    for serial, parallel in pairs:
+        assert serial.py_func is not parallel.py_func
+        assert serial.py_func.__qualname__ != parallel.py_func.__qualname__
+        assert parallel.targetoptions.get("parallel") and not serial.targetoptions.get("parallel")
+
+
+@pytest.mark.parametrize("kernel", ["collapsed", "paper"])
+def test_parallel_batches_give_the_serial_results(kernel):
+    """Each problem draws from its own stream (keyed by its index in the batch): the first 35
+    problems of a batch of 70 (>= PARALLEL_MIN_BATCH: the parallel loop) get what they get as a
+    batch of their own (the serial loop)."""
+    rng = np.random.default_rng(7)
+    phi = rng.normal(size=(70, 6, 5))
+    y = rng.normal(size=(70, 5, 3))
+    prior = rng.uniform(0.1, 0.5, size=(70, 6))
+    assert 35 < _sweeps.PARALLEL_MIN_BATCH <= 70
+    whole = select_features(phi, y, prior, kernel=kernel, num_samples=30, warmup=5,
+                            num_chains=1, seed=3)
+    half = select_features(phi[:35], y[:35], prior[:35], kernel=kernel, num_samples=30,
+                           warmup=5, num_chains=1, seed=3)
+    torch.testing.assert_close(whole.inclusion_prob[:35], half.inclusion_prob)
+    assert torch.equal(whole.selected[:35], half.selected)

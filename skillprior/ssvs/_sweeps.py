@@ -457,16 +457,26 @@ def _collapsed_one(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_r
             sigma2[k] = _inv_gamma(state, a_shape + 0.5 * n, b_rate + 0.5 * rss)
 
 
-def _collapsed_batch(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, key,
-                     sample_w, w, prob, lam, v, tproj, sproj, fresh):
-    for bi in prange(phi.shape[0]):
+# The serial and the parallel batch loops are two functions, not one function compiled twice:
+# numba's on-disk cache is keyed by the Python function, not by its flags, so one function
+# compiled serially and in parallel shares one cache entry, and whichever compiled first is what
+# every later process loads (it was the serial loop: the "parallel" sweeps ran on one thread).
+@njit(cache=True)
+def _collapsed_serial(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, key,
+                      sample_w, w, prob, lam, v, tproj, sproj, fresh):
+    for bi in range(phi.shape[0]):
         _collapsed_one(phi[bi], y[bi], logit_prior[bi], gamma[bi], sigma2[bi], spike, slab,
                        a_shape, b_rate, key, bi, sample_w, w[bi], prob[bi], lam[bi], v[bi],
                        tproj[bi], sproj[bi], fresh[bi:bi + 1])
 
 
-_collapsed_serial = njit(cache=True)(_collapsed_batch)
-_collapsed_parallel = njit(cache=True, parallel=True)(_collapsed_batch)
+@njit(cache=True, parallel=True)
+def _collapsed_parallel(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, key,
+                        sample_w, w, prob, lam, v, tproj, sproj, fresh):
+    for bi in prange(phi.shape[0]):
+        _collapsed_one(phi[bi], y[bi], logit_prior[bi], gamma[bi], sigma2[bi], spike, slab,
+                       a_shape, b_rate, key, bi, sample_w, w[bi], prob[bi], lam[bi], v[bi],
+                       tproj[bi], sproj[bi], fresh[bi:bi + 1])
 
 
 def collapsed_sweep(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, key,
@@ -505,15 +515,20 @@ def _paper_one(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_ra
         gamma[j] = 1.0 if _uniform(state) < p1 else 0.0
 
 
-def _paper_batch(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, key,
-                 prob):
-    for bi in prange(phi.shape[0]):
+@njit(cache=True)
+def _paper_serial(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, key,
+                  prob):
+    for bi in range(phi.shape[0]):
         _paper_one(phi[bi], y[bi], logit_prior[bi], gamma[bi], sigma2[bi], w[bi], spike, slab,
                    a_shape, b_rate, key, bi, prob[bi])
 
 
-_paper_serial = njit(cache=True)(_paper_batch)
-_paper_parallel = njit(cache=True, parallel=True)(_paper_batch)
+@njit(cache=True, parallel=True)
+def _paper_parallel(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, key,
+                    prob):  # a function of its own: see _collapsed_serial
+    for bi in prange(phi.shape[0]):
+        _paper_one(phi[bi], y[bi], logit_prior[bi], gamma[bi], sigma2[bi], w[bi], spike, slab,
+                   a_shape, b_rate, key, bi, prob[bi])
 
 
 def paper_sweep(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, key, prob):
