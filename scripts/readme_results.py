@@ -18,6 +18,8 @@ import platform
 import sys
 from pathlib import Path
 
+import yaml
+
 BEGIN, END = "<!-- pipeline-results:begin -->", "<!-- pipeline-results:end -->"
 STAGES = {"demonstrations_s": "demonstrations", "parts_s": "part extraction and scoring",
           "total_s": "total"}
@@ -47,7 +49,10 @@ def render(run: Path) -> str:
     stages = [f"{STAGES.get(k, k.removesuffix('_s').replace('-', ', ').replace('_', ' '))} "
               f"{_minutes(v)}" for k, v in timings.items()]
     parts = metrics.get("parts") or {}
-    lines = [f"From `{run}` (`make run`, {os.cpu_count()} CPUs, {platform.machine()}); "
+    overrides = run / ".hydra" / "overrides.yaml"
+    given = (yaml.safe_load(overrides.read_text()) or []) if overrides.is_file() else []
+    command = " ".join(["python -m skillprior.pipeline", *map(str, given)])
+    lines = [f"From `{run}` (`{command}`, {os.cpu_count()} CPUs, {platform.machine()}); "
              f"wall time: {'; '.join(stages)}.", ""]
     if parts.get("mean_part_iou") is not None:
         lines += [f"Part extraction: mean IoU {parts['mean_part_iou']:.2f}; "

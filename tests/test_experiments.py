@@ -354,7 +354,7 @@ def test_aggregate_execution_runs_per_skill_with_success_in_percent(tmp_path):
     run = tmp_path / "outputs" / "execution" / "run"
     outcomes = {"place": [1.0, 0.0, 1.0, 1.0], "tilt": [0.0, 0.0, 1.0, 0.0]}
     trials = [{"prior": "meta", "task": s, "skill": s, "execution": i, "repetition": i,
-               "success": ok, "goal_error_cm": 1.0 + i}
+               "success": ok, "goal_error_cm": [1.0 + i, 0.0, 0.0], "goal_distance_cm": 1.0 + i}
               for s, oks in outcomes.items() for i, ok in enumerate(oks)]
     run_once(run, {"seed": 0}, lambda: {"summary": {"meta": {"success": {"overall": 0.5}}},
                                         "trials": trials}, "execution")
@@ -363,7 +363,7 @@ def test_aggregate_execution_runs_per_skill_with_success_in_percent(tmp_path):
     assert agg["unit"] == "skill"
     assert rows[("place", "success")]["mean"] == pytest.approx(0.75)
     assert rows[("overall", "success")]["mean"] == pytest.approx(0.5)
-    assert rows[("overall", "goal_error_cm")]["n"] == 8
+    assert rows[("overall", "goal_distance_cm")]["mean"] == pytest.approx(2.5)
     assert [Path(f).name for f in agg["files"] if f.endswith(".png")] == ["fig_execution.png"]
     md = (run / "aggregate" / "results.md").read_text()
     sem = np.std(outcomes["place"]) / 2  # the rows' std is numpy's (ddof 0)

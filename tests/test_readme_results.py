@@ -16,6 +16,8 @@ def _run(root: Path, name: str, table: str) -> Path:
     run = root / "2026-12-14" / name
     run.mkdir(parents=True)
     (run / "results.md").write_text(table + "\n")
+    (run / ".hydra").mkdir()
+    (run / ".hydra" / "overrides.yaml").write_text("- data_dir=/tmp/d\n")
     (run / "metrics.json").write_text(json.dumps({
         "parts": {"mean_part_iou": 0.5, "mode_parts_fraction": 0.996},
         "timings_s": {"parts_s": 200.0, "feature_selection-oracle_s": 60.0, "total_s": 900.0}}))
@@ -33,6 +35,7 @@ def test_the_block_is_replaced_and_the_rest_kept(tmp_path):
     assert "old table" not in text and "| parts | prior |" in text
     assert "part extraction and scoring 3.3 min" in text and "total 15.0 min" in text
     assert "feature selection, oracle 60 s" in text and "99.6 %" in text
+    assert "(`python -m skillprior.pipeline data_dir=/tmp/d`, " in text
 
 
 def test_the_newest_finished_run_is_the_default(tmp_path):

@@ -997,7 +997,10 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                     trials.append({"prior": name, "task": t, "skill": o.skill, "execution": i,
                                    "repetition": i, "success": float(o.success),
                                    "reason": o.reason, "started_from": o.started_from,
-                                   "goal_error_cm": o.goal_error_cm, "steps": o.steps,
+                                   "goal_error_cm": o.goal_error_cm,
+                                   "goal_distance_cm": (None if o.goal_error_cm is None else
+                                                        float(np.linalg.norm(o.goal_error_cm))),
+                                   "steps": o.steps,
                                    "objects": scene.describe()["objects"],
                                    "object_sets": list(scene.object_sets), "seed": scene.seed,
                                    "details": o.details, "png": png})

@@ -65,7 +65,7 @@ UNITS = {"feature_selection": "skill", "goal_prediction": "skill", "curriculum":
          "train": "skill", "execution": "skill"}
 KEYS = {"feature_selection": SCORES, "goal_prediction": ("rmse_cm", *SCORES),
         "curriculum": SCORES, "train": (*SCORES, "train_rmse_cm"),
-        "execution": ("success", "goal_error_cm")}
+        "execution": ("success", "goal_distance_cm")}
 MARKDOWN_KEYS = {"goal_prediction": ("rmse_cm",),
                  "train": ("precision", "recall", "train_rmse_cm"),
                  "execution": ("success",)}
