@@ -11,6 +11,10 @@ defaults:
   - task: all
   - ssvs: collapsed
   - experiment: feature_selection
+  # null: every prior of the experiment, on the same demos and scenes (paired); prior=<name>
+  # (conf/prior/) runs that prior alone, e.g. -m prior=meta,uniform seed='range(10)' (the
+  # aggregate pools a sweep's priors side by side)
+  - prior: null
   - _self_
 
 seed: 0

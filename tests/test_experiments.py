@@ -380,3 +380,17 @@ def test_extracted_parts_hook_runs_on_a_small_fake_task():
 
     sd = task_skills(fake.fake_task("place", n_per_set=2, n_sets=1), parts="extracted")["place"]
     assert sd.parts == "extracted" and sd.n_features > 0 and sd.labels.any()
+
+
+def test_chosen_prior_replaces_the_experiments_priors():
+    from skillprior.experiments.app import chosen_prior
+
+    config = {"experiment": {"name": "execution", "priors": ["meta"]},
+              "priors": {"meta": {"kind": "meta", "ridge": 0.01}}}
+    assert chosen_prior(config) is config  # no prior chosen: every prior of the experiment
+    out = chosen_prior({**config, "prior": {"kind": "uniform", "c": None}})
+    assert out["priors"] == {"uniform": {"kind": "uniform", "c": None}}
+    assert out["experiment"]["priors"] is None and config["experiment"]["priors"] == ["meta"]
+    with pytest.raises(ValueError, match="prior=all: the curriculum grows the meta prior"):
+        chosen_prior({"experiment": {"name": "curriculum"}, "priors": {},
+                      "prior": {"kind": "all"}})

@@ -56,6 +56,8 @@ def test_configs_compose_for_every_experiment_prior_and_launcher():
                           return_hydra_config=True)
             assert cfg.hydra.launcher._target_.startswith("hydra_plugins.")
         slurm = cfg.hydra.launcher
+        assert "prior" not in compose("experiment")  # every prior of the experiment
+        assert compose("experiment", overrides=["prior=uniform"]).prior.kind == "uniform"
         basic = compose("experiment", overrides=["hydra/launcher=basic"],
                         return_hydra_config=True).hydra.launcher
         assert basic._target_.endswith("basic_launcher.BasicLauncher")
@@ -137,6 +139,26 @@ def test_submitit_local_multirun_end_to_end(data_dir, tmp_path):
     assert not agg["partial"]
     (group,) = agg["groups"].values()
     assert group["runs_complete"] == group["runs_expected"] == 2
+
+
+def test_a_prior_sweep_runs_each_prior_alone_and_aggregates_them_side_by_side(data_dir,
+                                                                               tmp_path):
+    sweep = tmp_path / "sweep"
+    _run("skillprior.experiment", "-m", "experiment=feature_selection", "prior=meta,uniform",
+         "experiment.skills=[place]", "experiment.repetitions=1", f"data_dir={data_dir}", *TINY,
+         f"hydra.sweep.dir={sweep}")
+    for job, prior in (("0", "meta"), ("1", "uniform")):
+        metrics = json.loads((sweep / job / "metrics.json").read_text())
+        assert set(metrics["summary"]) == {prior}
+        assert {t["prior"] for t in metrics["trials"]} == {prior}
+    agg = aggregate(sweep, plots=False)
+    (group,) = agg["groups"].values()  # the priors are pooled into one group
+    assert group["runs_complete"] == 2 and not agg["partial"]
+    assert {r["prior"] for r in agg["rows"]} == {"meta", "uniform"}
+    # the curriculum grows the meta prior only
+    proc = _run("skillprior.experiment", "experiment=curriculum", "prior=uniform",
+                f"data_dir={data_dir}", *TINY, f"hydra.run.dir={tmp_path / 'cur'}", check=False)
+    assert proc.returncode != 0 and "the curriculum grows the meta prior" in proc.stderr
 
 
 def test_a_failed_run_in_a_sweep_is_reported_and_a_relaunch_skips_finished_runs(

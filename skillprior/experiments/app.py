@@ -71,6 +71,20 @@ def check_task_skills(skills, config: Mapping) -> None:
             raise ValueError(f"task {t!r}: the file holds skills {got}, the config lists {want}")
 
 
+def chosen_prior(config: dict) -> dict:
+    """``config`` with its ``priors`` narrowed to the one chosen by ``prior=<name>`` (the
+    ``conf/prior/`` group, null by default: every prior of the experiment)."""
+    chosen = config.get("prior")
+    if not chosen:
+        return config
+    name = str(chosen["kind"])
+    experiment = config["experiment"]
+    if experiment["name"] == "curriculum" and name != "meta":
+        raise ValueError(f"prior={name}: the curriculum grows the meta prior; it has no "
+                         f"{name} variant (use prior=meta or leave prior out)")
+    return {**config, "priors": {name: chosen}, "experiment": {**experiment, "priors": None}}
+
+
 def _save_resolved(run_dir: Path, config: dict) -> None:
     path = run_dir / RESOLVED_CONFIG
     path.parent.mkdir(parents=True, exist_ok=True)
@@ -125,7 +139,7 @@ def _with_artefacts(run_dir: Path, result: dict) -> dict:
 def run_experiment(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:
     """Run (or resume) the experiment ``cfg.experiment.name`` in ``run_dir``."""
     run_dir = Path(run_dir)
-    config = job_config(cfg)
+    config = chosen_prior(job_config(cfg))
     _save_resolved(run_dir, config)
     name = config["experiment"]["name"]
     if name == "execution":  # trains, then runs SAPIEN scenes: writes skills and PNGs

@@ -13,8 +13,9 @@ For a sweep the EXPECTED jobs are the sweep's override combinations (expanded fr
 * ``incomplete`` — the directory exists but holds neither (killed, or still running);
 * ``missing`` — no directory at all (never started).
 
-Runs are grouped by their overrides without the ``over`` keys (default ``seed``): each group is
-one configuration, whose trials are pooled over its runs (every run's repetitions). A group with
+Runs are grouped by their overrides without the ``over`` keys (default ``seed`` and ``prior``):
+each group is one configuration, whose trials are pooled over its runs (every run's repetitions,
+each trial keeping its prior). A group with
 any run not complete is **partial**: the table says so in a ``partial`` column and the Markdown
 lists every missing, incomplete and failed run by its overrides — nothing is averaged over fewer
 runs silently.
@@ -60,6 +61,9 @@ from skillprior.experiments.runs import (
 )
 
 AGGREGATE_DIR = "aggregate"
+POOLED = ("seed", "prior")
+"""Override keys pooled within a group by default: seeds (repetitions), and priors (each trial
+names its prior, so a ``-m prior=meta,uniform`` sweep's priors stand side by side)."""
 RESULTS_JSON = "results.json"
 UNITS = {"feature_selection": "skill", "goal_prediction": "skill", "curriculum": "n_earlier",
          "train": "skill", "execution": "skill"}
@@ -206,7 +210,7 @@ def _fmt(v: float | None, metric: str, digits: int = 1) -> str:
     return f"{100 * v:.{digits}f}" if metric in PERCENT else f"{v:.{digits + 1}f}"
 
 
-def aggregate_records(records: Sequence[RunRecord], over: Sequence[str] = ("seed",)) -> dict:
+def aggregate_records(records: Sequence[RunRecord], over: Sequence[str] = POOLED) -> dict:
     """Pool the complete runs' trials per group; rows of mean/std/n/sem; statuses listed."""
     complete = [r for r in records if r.status == "complete"]
     names = {r.metrics.get("experiment") for r in complete}
@@ -450,7 +454,7 @@ def charts(agg: Mapping, out_dir: Path) -> list[Path]:
 
 
 def aggregate(sources: str | os.PathLike | Sequence[str | os.PathLike],
-              out_dir: str | os.PathLike | None = None, over: Sequence[str] = ("seed",),
+              out_dir: str | os.PathLike | None = None, over: Sequence[str] = POOLED,
               plots: bool = True) -> dict:
     """Aggregate sweep and/or run directories; write CSV, Markdown, JSON and PNGs to
     ``out_dir`` (default ``<first source>/aggregate``). Returns the aggregate with ``files``."""
@@ -555,8 +559,8 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description="Aggregate sweep/run directories.")
     parser.add_argument("sources", nargs="+", help="sweep directories or run directories")
     parser.add_argument("--out", default=None, help="output folder (default: <first>/aggregate)")
-    parser.add_argument("--over", nargs="*", default=["seed"],
-                        help="override keys pooled within a group (default: seed)")
+    parser.add_argument("--over", nargs="*", default=list(POOLED),
+                        help="override keys pooled within a group (default: seed prior)")
     parser.add_argument("--no-plots", action="store_true")
     args = parser.parse_args(argv)
     agg = aggregate(args.sources, args.out, args.over, plots=not args.no_plots)
