@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import json
 import logging
+import os
 import time
 from pathlib import Path
 
@@ -33,8 +34,9 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
                       progress: bool = True) -> dict[str, Path]:
     """task → file: reuse valid files made with the same seed and ``sim`` settings (a
     ``conf/sim/`` config; None: the defaults) and valid files the simulator did not make (other
-    data, e.g. a real robot's, is never overwritten); generate the rest."""
-    from skillprior.sim.dataset import read_task, validate, write_task
+    data, e.g. a real robot's, is never overwritten); generate the rest. A file that is not a
+    valid task file is kept as ``<task>.invalid.h5`` before its task is generated."""
+    from skillprior.sim.dataset import DatasetError, read_task, write_task
     from skillprior.sim.generate import generate_task, made_with, sim_settings, simulated
     from skillprior.sim.tasks import TASK_NAMES
 
@@ -43,7 +45,14 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
     files = {}
     for task in tasks or TASK_NAMES:
         path = data_dir / f"{task}.h5"
-        data = read_task(path) if path.is_file() and not validate(path) else None
+        data = None
+        if path.is_file():
+            try:
+                data = read_task(path)
+            except DatasetError as err:
+                kept = path.with_name(f"{task}.invalid.h5")
+                log.warning("%s is not a valid task file (%s); kept as %s", path, err, kept)
+                os.replace(path, kept)
         if data is not None and not simulated(data):
             log.info("reusing %s (not made by the simulator: used as it is)", path)
         elif data is not None and made_with(data, seed, settings):

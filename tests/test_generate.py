@@ -100,6 +100,11 @@ def test_made_with_compares_the_seed_and_the_sim_settings(tilt_seed5):
     assert not made_with(data, 5, sim_settings({"n_per_set": 1}))  # all three object sets
     assert not made_with(data, 5, sim_settings({"n_per_set": 1, "object_sets": [0],
                                                 "demonstrator": {"wobble_sd": 0.0}}))
+    for bad, match in (({"n_per_set": 0}, "n_per_set must be an integer >= 1"),
+                       ({"object_sets": [7]}, "distinct indices in 0..2"),
+                       ({"object_sets": [0, 0]}, "distinct indices")):
+        with pytest.raises(ValueError, match=match):
+            generate_task("tilt", **bad, progress=False)
     with pytest.raises(ValueError, match="unknown sim settings \\['n_demos'\\]"):
         sim_settings({"n_demos": 3})
 
@@ -117,6 +122,10 @@ def test_the_main_job_reuses_matching_files_and_regenerates_the_others(tilt_seed
     assert path.stat().st_mtime_ns == stamp  # same seed and settings: reused
     ensure_task_files(tmp_path, 6, ["tilt"], sim, progress=False)
     assert read_task(path).seed == 6  # another seed: generated anew
+    path.write_bytes(b"not a task file")
+    ensure_task_files(tmp_path, 5, ["tilt"], sim, progress=False)
+    assert read_task(path).seed == 5  # an invalid file is kept aside, not overwritten
+    assert (tmp_path / "tilt.invalid.h5").read_bytes() == b"not a task file"
 
 
 def test_cli_end_to_end(tilt_seed5, tmp_path):

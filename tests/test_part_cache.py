@@ -75,13 +75,15 @@ def test_an_object_without_parts_is_reported_once_per_task(data, tmp_path):
 
     from skillprior.perception import PerceptionWarning
 
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always")
-        parts = task_parts(data, cache=False)
-    without = {k for _, k in parts.report.without_parts}
-    assert without, "the fake place task has a distractor that never interacts"
-    messages = [str(w.message) for w in caught if issubclass(w.category, PerceptionWarning)]
-    assert len(messages) == len(without)
-    n = sum(1 for _, k in parts.report.without_parts if k == sorted(without)[0])
-    assert f"{sorted(without)[0]} never interacts" in messages[0]
-    assert f"in {n} of {len(data.demos)} demos" in messages[0]
+    for cache in (False, True, True):  # computed, computed and stored, read from the cache
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            parts = task_parts(data, cache=cache, directory=tmp_path)
+        without = {k for _, k in parts.report.without_parts}
+        assert without, "the fake place task has a distractor that never interacts"
+        messages = [str(w.message) for w in caught if issubclass(w.category, PerceptionWarning)]
+        assert len(messages) == len(without)
+        n = sum(1 for _, k in parts.report.without_parts if k == sorted(without)[0])
+        assert f"{sorted(without)[0]} never interacts" in messages[0]
+        assert f"in {n} of {len(data.demos)} demos" in messages[0]
+    assert parts.cached

@@ -18,6 +18,7 @@ entry), and an entry that cannot be read is recomputed and replaced.
 
 from __future__ import annotations
 
+import functools
 import hashlib
 import logging
 import os
@@ -65,6 +66,7 @@ def cache_dir() -> Path:
     return Path(root) / "parts"
 
 
+@functools.cache
 def _source_digest() -> str:
     h = hashlib.sha256()
     for path in sorted(Path(__file__).parent.glob("*.py")):
@@ -112,15 +114,19 @@ def extract_task_parts(data, mode: str = "grabcut", config: PartConfig | None = 
             seconds.append(time.perf_counter() - start)
         matched, report = match_parts(per_demo)
     # An object that never interacts (a distractor, usually) is reported once per task, not
-    # once per demo; every other warning is passed on.
+    # once per demo (_warn_without_parts); every other warning is passed on.
     for w in caught:
         if not (issubclass(w.category, PerceptionWarning) and "never interacts" in str(w.message)):
             warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
+    _warn_without_parts(data, report)
+    return TaskParts(matched, report, seconds)
+
+
+def _warn_without_parts(data, report: MatchReport) -> None:
     for key, n in sorted(Counter(k for _, k in report.without_parts).items()):
         warnings.warn(f"{data.task}: {key} never interacts with another object or the "
                       f"environment in {n} of {len(data.demos)} demos, so it has no parts "
-                      "there", PerceptionWarning, stacklevel=2)
-    return TaskParts(matched, report, seconds)
+                      "there", PerceptionWarning, stacklevel=3)
 
 
 def task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
@@ -139,6 +145,7 @@ def task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
                 entry = pickle.load(f)
             if isinstance(entry, Mapping) and entry.get("format") == FORMAT:
                 log.info("parts of %s from the cache (%s)", data.task, path)
+                _warn_without_parts(data, entry["report"])
                 return TaskParts(entry["matched"], entry["report"], entry["seconds"], True)
         except Exception as err:  # a truncated or stale entry: recompute
             log.warning("ignoring the unreadable part cache entry %s (%s)", path, err)

@@ -82,7 +82,15 @@ def generate_task(
     task = get_task(task) if isinstance(task, str) else task
     task.check()
     config = config or DemonstratorConfig()
-    sets = list(range(len(task.object_sets))) if object_sets is None else list(object_sets)
+    if isinstance(n_per_set, bool) or not isinstance(n_per_set, int) or n_per_set < 1:
+        raise ValueError(f"n_per_set must be an integer >= 1, got {n_per_set!r}")
+    n_sets = len(task.object_sets)
+    sets = list(range(n_sets)) if object_sets is None else list(object_sets)
+    bad = [k for k in sets if isinstance(k, bool) or not isinstance(k, int)
+           or not 0 <= k < n_sets]
+    if bad or not sets or len(set(sets)) != len(sets):
+        raise ValueError(f"object_sets must be distinct indices in 0..{n_sets - 1} of task "
+                         f"{task.name!r}'s object sets, got {list(object_sets)}")
     bar = tqdm(total=len(sets) * n_per_set, desc=task.name, unit="demo", disable=not progress)
     demos, infos = [], []
     environment = None
