@@ -1,4 +1,5 @@
-"""Executing skills in new SAPIEN scenes (skillprior.experiments.execution).
+"""Executing skills in new SAPIEN scenes (skillprior.sim.executor, skillprior.skill_plan,
+skillprior.experiments.execution).
 
 The harness tests sample the object meshes (``clouds="mesh"``), so they need no renderer; the
 app test renders (head-Kinect capture and PNGs) on two freshly generated place demos.
@@ -15,24 +16,21 @@ import numpy as np
 import pytest
 import torch
 
-from skillprior.experiments.execution import (
-    ExecutionConfig,
-    Executor,
-    OrientationPath,
-    SkillPlan,
-    check_rules,
-    draw_objects,
-    execution_seed,
-    feature_names_of,
-    rule_skill,
-    scene_features,
-)
+from skillprior.experiments.execution import check_rules, execution_seed
 from skillprior.features import ObjectParts as FeatureParts
 from skillprior.features import object_features
+from skillprior.sim.executor import ExecutionConfig, Executor, draw_objects
 from skillprior.sim.generate import demo_seed
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import SLOTS, poses_to_xyzwxyz
 from skillprior.skill import Skill
+from skillprior.skill_plan import (
+    OrientationPath,
+    SkillPlan,
+    feature_names_of,
+    rule_skill,
+    scene_features,
+)
 
 MESH = ExecutionConfig(clouds="mesh", png=False)
 PLACE_DURATION = 2.6  # s, about the demos' mean

@@ -2,8 +2,9 @@
 
 ``run_experiment(cfg, run_dir)`` and ``run_train(cfg, run_dir)`` take a composed config
 (``conf/experiment.yaml`` / ``conf/train.yaml``, a DictConfig or a plain mapping) and the run
-directory, load the task files, run (or resume, :func:`skillprior.experiments.runs.run_once`)
-and return the metrics. The thin ``@hydra.main`` apps (:mod:`skillprior.experiment`,
+directory, run (or resume, :func:`skillprior.experiments.runs.run_once`) the experiment the
+registry names (:mod:`skillprior.experiments.registry`: ``experiment.name`` → run function) and
+return the metrics. The thin ``@hydra.main`` apps (:mod:`skillprior.experiment`,
 :mod:`skillprior.train`) add Hydra's run directory and print :func:`last_line` — one JSON object
 — as their last stdout line:
 
@@ -25,10 +26,8 @@ from pathlib import Path
 from omegaconf import DictConfig, OmegaConf
 
 from skillprior.experiments.core import PriorSpec, prior_specs
-from skillprior.experiments.curriculum import run_curriculum
-from skillprior.experiments.data import load_skills
-from skillprior.experiments.feature_selection import run_feature_selection
-from skillprior.experiments.goal_prediction import run_goal_prediction
+from skillprior.experiments.inputs import task_files
+from skillprior.experiments.registry import get_experiment
 from skillprior.experiments.runs import dumps, run_once, write_json_atomic
 from skillprior.experiments.threads import job_budget, thread_counts
 from skillprior.experiments.training import train_skills
@@ -42,7 +41,6 @@ log = logging.getLogger(__name__)
 warnings.filterwarnings("ignore", message=r"(?s).*validated against ConfigStore schema",
                         category=UserWarning)
 
-EXPERIMENTS = ("feature_selection", "goal_prediction", "curriculum", "execution")
 RESOLVED_CONFIG = Path(".hydra") / "config.resolved.yaml"
 
 
@@ -52,24 +50,6 @@ def job_config(cfg) -> dict:
         cfg = OmegaConf.create(dict(cfg))
     cfg = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])  # hydra: not resolvable
     return OmegaConf.to_container(cfg, resolve=True)
-
-
-def task_files(cfg: Mapping) -> dict[str, str]:
-    """task → file of every task in ``cfg["task"]["tasks"]``."""
-    task = cfg["task"]
-    missing = [t for t in task["tasks"] if t not in task or "file" not in task[t]]
-    if missing:
-        raise ValueError(f"task.tasks names {missing}, which have no task.<name>.file entry")
-    return {t: str(task[t]["file"]) for t in task["tasks"]}
-
-
-def check_task_skills(skills, config: Mapping) -> None:
-    """The task files' skills must be those the config lists (task.<name>.skills)."""
-    for t in config["task"]["tasks"]:
-        want = list(config["task"][t].get("skills") or [])
-        got = [s for s, d in skills.items() if d.task == t]
-        if want and got != want:
-            raise ValueError(f"task {t!r}: the file holds skills {got}, the config lists {want}")
 
 
 def chosen_prior(config: dict) -> dict:
@@ -92,55 +72,6 @@ def _save_resolved(run_dir: Path, config: dict) -> None:
     tmp = path.with_suffix(".tmp")
     OmegaConf.save(OmegaConf.create(config), tmp)
     os.replace(tmp, path)
-
-
-def experiment_files(config: Mapping) -> tuple[dict[str, str], list[str]]:
-    """The task files an experiment loads, and the tasks whose skills it scores.
-
-    The tasks of ``task.tasks`` (scored) and, where a sampled prior learns from other tasks
-    (meta, or uniform without a fixed c; not the curriculum, which pools its own earlier
-    skills), those of ``pool_tasks`` (files ``<pool_dir or data_dir>/<task>.h5``: only the
-    meta prior's pool and the uniform prior's c, a skill's own task always left out), in
-    ``pool_tasks``' order then the rest, so that a skill has the same index (and random
-    streams) in a ``task=<one>`` run as with ``task=all``.
-    """
-    files = task_files(config)
-    specs = prior_specs(config.get("priors") or {})
-    pooled = config["experiment"]["name"] != "curriculum" and any(
-        s.kind == "meta" or (s.kind == "uniform" and s.c is None) for s in specs.values())
-    pool_dir = Path(config.get("pool_dir") or config["data_dir"])
-    order = [*(t for t in config.get("pool_tasks") or [] if pooled or t in files), *files]
-    return ({t: files.get(t, str(pool_dir / f"{t}.h5")) for t in dict.fromkeys(order)},
-            list(files))
-
-
-def _compute_experiment(config: dict) -> dict:
-    exp = config["experiment"]
-    name = exp["name"]
-    if name not in EXPERIMENTS:
-        raise ValueError(f"experiment.name: expected one of {EXPERIMENTS}, got {name!r}")
-    files, tasks = experiment_files(config)
-    skills = load_skills(files, parts=config.get("parts", "oracle"))
-    check_task_skills(skills, config)
-    targets = exp.get("skills") or [s for s, d in skills.items() if d.task in tasks]
-    common = {"targets": targets, "repetitions": int(exp["repetitions"]),
-              "seed": int(config["seed"]), "ssvs": config.get("ssvs"),
-              "progress": bool(config.get("progress", False))}
-    priors = config.get("priors") or {}
-    if name == "feature_selection":
-        return run_feature_selection(skills, priors=priors, n_demos=int(exp["n_demos"]),
-                                     zero_division=float(exp.get("zero_division", 0.0)),
-                                     **common)
-    if name == "goal_prediction":
-        return run_goal_prediction(skills, priors=priors, n_train=int(exp["n_train"]),
-                                   min_std=float(exp.get("min_feature_std", 0.0)),
-                                   rtol=_opt_float(exp.get("pinv_rtol")), **common)
-    meta = dict(priors.get("meta") or {})
-    meta.pop("kind", None)
-    return run_curriculum(skills, order=exp.get("order"), shuffle=bool(exp.get("shuffle", True)),
-                          labels=exp.get("labels", "selected"),
-                          n_teacher=int(exp.get("n_teacher", 1)), n_demos=int(exp["n_demos"]),
-                          initial_c=float(exp.get("initial_c", 0.0997)), meta=meta, **common)
 
 
 def _opt_float(x) -> float | None:
@@ -168,13 +99,8 @@ def run_experiment(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:
     config = chosen_prior(job_config(cfg))
     _save_resolved(run_dir, config)
     name = config["experiment"]["name"]
-    if name == "execution":  # trains, then runs SAPIEN scenes: writes skills and PNGs
-        from skillprior.experiments.execution import run_from_config
-
-        return run_once(run_dir, config,
-                        lambda: _with_artefacts(run_dir, run_from_config(config, run_dir)), name)
-    return run_once(run_dir, config,
-                    lambda: _with_artefacts(run_dir, _compute_experiment(config)), name)
+    run = get_experiment(name)  # skillprior.experiments.registry
+    return run_once(run_dir, config, lambda: _with_artefacts(run_dir, run(config, run_dir)), name)
 
 
 def run_train(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:

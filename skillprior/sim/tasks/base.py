@@ -711,6 +711,21 @@ class Task:
     def success(self, rollout: Rollout) -> Success:
         raise NotImplementedError
 
+    def prep_check(self, skill: str, rollout: Rollout) -> Success:
+        """Whether the prep skill ``skill`` left the scene ready for the skill after it (on the
+        rollout up to its end; :meth:`success` judges the whole task after its last skill).
+        Overridden by the tasks that have a prep skill; raises ValueError for any other."""
+        raise ValueError(f"{self.name}: {skill!r} is not a prep skill of this task (skills "
+                         f"{self.skills}; the last one is judged by success)")
+
+    def judge(self, skill: str, rollout: Rollout) -> Success:
+        """The check of ``skill``: :meth:`success` for the task's last skill, else
+        :meth:`prep_check`."""
+        if skill not in self.skills:
+            raise ValueError(f"{self.name}: unknown skill {skill!r}; skills: {self.skills}")
+        return self.success(rollout) if skill == self.skills[-1] else self.prep_check(skill,
+                                                                                      rollout)
+
     # -- helpers -------------------------------------------------------------------------------
 
     def hand_start(self, rng: np.random.Generator, centre: Sequence[float],

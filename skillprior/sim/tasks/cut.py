@@ -187,6 +187,20 @@ class CutTask(Task):
                 Waypoint(goal, move_time(touch, goal, FINE_SPEED), stop=True,
                          wobble=(1.0, 0.3, 0.3))]
 
+    def prep_check(self, skill: str, rollout: Rollout) -> Success:
+        """cut_prep: the blade over the banana (boxes overlap in x-y) and −5 mm to 4 cm above
+        its top (the rule: 1.5 cm)."""
+        if skill != "cut_prep":
+            return super().prep_check(skill, rollout)
+        g, T_knife, T_banana = rollout.geometry, rollout.poses["o1"][-1], rollout.poses["o2"][-1]
+        c, e = g["o1"].part_box("blade", T_knife)
+        bc, be = g["o2"].part_box("body", T_banana)
+        clearance = float((c[2] - e[2] / 2) - (bc[2] + be[2] / 2))
+        over = bool(np.all(c[:2] - e[:2] / 2 <= bc[:2] + be[:2] / 2)
+                    and np.all(c[:2] + e[:2] / 2 >= bc[:2] - be[:2] / 2))
+        ok = over and -0.005 <= clearance <= 0.04
+        return Success(ok, {"blade_above_banana": clearance, "over_banana": float(over)})
+
     def success(self, rollout: Rollout) -> Success:
         s, e = rollout.segments["cut"]
         g = rollout.geometry

@@ -211,6 +211,23 @@ class PushTask(Task):
         out["o2"] = blocks
         return out
 
+    def prep_check(self, skill: str, rollout: Rollout) -> Success:
+        """push_prep: the tool's tip behind the block's near face (−3 mm to 3 cm; the rule
+        says 1 cm), within its face (5 mm margins)."""
+        if skill != "push_prep":
+            return super().prep_check(skill, rollout)
+        g, T_tool, T_block = rollout.geometry, rollout.poses["o1"][-1], rollout.poses["o2"][-1]
+        tip = g["o1"].part_vertices("tip")
+        front = np.array([tip[:, 0].max(), *(0.5 * (tip.min(0) + tip.max(0)))[1:]])
+        p = T_tool[:3, :3] @ front + T_tool[:3, 3]
+        lo, hi = g["o2"].bounds(T_block)
+        gap = float(lo[0] - p[0])
+        side = float(abs(p[1] - 0.5 * (lo[1] + hi[1])) - 0.5 * (hi[1] - lo[1]))  # < 0: inside
+        low, high = float(p[2] - lo[2]), float(hi[2] - p[2])
+        ok = -0.003 <= gap <= 0.03 and side <= -0.005 and low >= 0.005 and high >= 0.005
+        return Success(ok, {"gap_to_block": gap, "lateral_inside": -side,
+                            "above_block_bottom": low, "below_block_top": high})
+
     def success(self, rollout: Rollout) -> Success:
         start, end = rollout.poses["o2"][0], rollout.poses["o2"][-1]
         moved = end[:3, 3] - start[:3, 3]

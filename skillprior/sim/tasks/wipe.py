@@ -189,6 +189,19 @@ class WipeTask(Task):
                 Waypoint(back, move_time(fwd, back, PUSH_SPEED), stop=True, wobble=stroke),
                 Waypoint(goal, move_time(back, goal, PUSH_SPEED), stop=True, wobble=stroke)]
 
+    def prep_check(self, skill: str, rollout: Rollout) -> Success:
+        """wipe_prep: the sponge's bottom on the surface (−8 to +10 mm, the wipe's own band)
+        and its centre over it."""
+        if skill != "wipe_prep":
+            return super().prep_check(skill, rollout)
+        g, T_sponge, T_surface = rollout.geometry, rollout.poses["o1"][-1], rollout.poses["o2"][-1]
+        tc, te = g["o2"].part_box("top", T_surface)
+        height = float(g["o1"].bounds(T_sponge)[0][2] - (tc[2] + te[2] / 2))
+        c, _ = g["o1"].part_box("bottom", T_sponge)
+        inside = bool(np.all(np.abs(c[:2] - tc[:2]) <= te[:2] / 2))
+        ok = inside and -0.008 <= height <= 0.010
+        return Success(ok, {"height_above_surface": height, "over_surface": float(inside)})
+
     def success(self, rollout: Rollout) -> Success:
         s, e = rollout.segments["wipe"]
         g = rollout.geometry
