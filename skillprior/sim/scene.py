@@ -136,6 +136,9 @@ class SceneObject:
     """An object to put in the scene: a name, a mesh in its own frame, and ``T_base_object``.
 
     ``pose`` is a (4, 4) matrix or (7,) xyz + wxyz. ``rgba`` colours the rendering.
+    ``collision``: convex hulls (object frame) for physics, e.g. the catalogue's
+    ``ObjectModel.collision`` (default: the mesh's convex hull). ``mass`` (kg) spreads over
+    them at one density (default: ``density`` kg/m³).
     """
 
     name: str
@@ -143,6 +146,8 @@ class SceneObject:
     pose: np.ndarray | Sequence[float]
     rgba: tuple[float, float, float, float] = (0.25, 0.40, 0.80, 1.0)
     density: float = 500.0
+    collision: Sequence[trimesh.Trimesh] | None = None
+    mass: float | None = None
 
 
 def pose_matrix(pose) -> np.ndarray:
@@ -209,6 +214,7 @@ class TableScene:
         joints: Mapping[str, float] | None = None,
         dynamic: bool = False,
         timestep: float = 1 / 240,
+        friction: tuple[float, float] = (0.6, 0.5),
     ) -> None:
         import sapien
 
@@ -217,6 +223,7 @@ class TableScene:
         self.kinect = kinect or KinectSpec()
         self.dynamic = dynamic
         self.timestep = timestep
+        self.friction = (float(friction[0]), float(friction[1]))
 
         if len(self.objects) > MAX_OBJECTS:
             raise ValueError(f"at most {MAX_OBJECTS} objects, got {len(self.objects)}")
@@ -261,7 +268,8 @@ class TableScene:
 
         builder = self.scene.create_actor_builder()
         half = self.table.half_size
-        builder.add_box_collision(half_size=half)
+        builder.add_box_collision(
+            half_size=half, material=sapien.physx.PhysxMaterial(*self.friction, 0.0))
         builder.add_box_visual(
             half_size=half, material=sapien.render.RenderMaterial(base_color=list(self.table.rgba))
         )
@@ -310,14 +318,23 @@ class TableScene:
         render = sapien.render.RenderBodyComponent()
         render.attach(shape)
 
-        hull = np.asarray(mesh.convex_hull.vertices, dtype=np.float32)
-        physx_material = sapien.physx.PhysxMaterial(0.6, 0.5, 0.0)
-        collision = sapien.physx.PhysxCollisionShapeConvexMesh(
-            hull, np.ones(3, np.float32), physx_material
-        )
-        collision.set_density(spec.density)
+        hulls = list(spec.collision) if spec.collision else [mesh.convex_hull]
+        density = spec.density
+        if spec.mass is not None:
+            volume = sum(float(h.convex_hull.volume) for h in hulls)
+            if not (spec.mass > 0 and volume > 0):
+                raise ValueError(f"object {spec.name!r}: mass {spec.mass} over hull volume "
+                                 f"{volume} m³: both must be positive")
+            density = spec.mass / volume
+        physx_material = sapien.physx.PhysxMaterial(*self.friction, 0.0)
         body = sapien.physx.PhysxRigidDynamicComponent()
-        body.attach(collision)
+        for hull in hulls:
+            collision = sapien.physx.PhysxCollisionShapeConvexMesh(
+                np.asarray(hull.vertices, dtype=np.float32), np.ones(3, np.float32),
+                physx_material
+            )
+            collision.set_density(density)
+            body.attach(collision)
         if not self.dynamic:
             body.kinematic = True
 

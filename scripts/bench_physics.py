@@ -1,0 +1,123 @@
+"""Benchmark the PhysX runner: ms per physics step and wall seconds per 10 s of arm motion.
+
+    .venv/bin/python scripts/bench_physics.py [--out bench_physics.json] [--repeats 3]
+
+Scenes (each repeat builds a fresh one): the right arm moves its hand back and forth (15 cm,
+min-jerk, 2 s per stroke) for ``--seconds`` of simulated time, (a) with a held cup and a can on
+the table, (b) the same with ``--spheres`` 5 mm spheres in the cup. Rates are the runner's
+defaults (500 Hz physics, 100 Hz control). Reported: the median over repeats of ms per physics
+step (stepping, contact logging and recording; ``PhysicsRunner.trace.wall_s`` / steps), of the
+same for PhysX's own step alone (``trace.step_wall_s``) and of
+wall seconds per 10 s of motion, and the 1-minute load average at the start (the machine may be
+shared). The JSON is written atomically.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import statistics
+import tempfile
+import time
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from skillprior.robot import solve_ik, track_ik
+from skillprior.sim.demonstrator import arm_kinematics
+from skillprior.sim.objects import make_object
+from skillprior.sim.physics import PhysicsConfig, PhysicsRunner
+from skillprior.sim.scene import DEFAULT_JOINTS, SceneObject, TableScene, place_on_table
+from skillprior.sim.tasks.base import quat_wxyz
+
+TABLE_Z = 0.65
+
+
+def _stroke(kin, q0, p0, p1, seconds, rate=30.0):
+    n = round(seconds * rate) + 1
+    s = np.linspace(0, 1, n)
+    s = s**3 * (10 - 15 * s + 6 * s**2)
+    P = p0 + s[:, None] * (p1 - p0)
+    quat = torch.as_tensor(quat_wxyz(np.repeat(np.eye(3)[None], n, 0)))
+    res = track_ik(kin, torch.as_tensor(P), quat, q_start=torch.as_tensor(q0),
+                   position_tol=1e-3, orientation_tol=1e-2, restarts=0)
+    if not res.all_success:
+        raise RuntimeError("the benchmark's stroke is out of reach")
+    return np.linspace(0, seconds, n), res.q.numpy()
+
+
+def one_run(kin, spheres: int, seconds: float, config: PhysicsConfig) -> dict:
+    cup, can = make_object("cup", handle=False), make_object("large_can")
+    scene = TableScene([SceneObject("cup", cup.mesh, np.eye(4), collision=cup.collision,
+                                    mass=cup.mass),
+                        SceneObject("can", can.mesh, place_on_table(can.mesh, 0.80, 0.10),
+                                    collision=can.collision, mass=can.mass)], dynamic=True)
+    run = PhysicsRunner(scene, config)
+    p0, p1 = np.array([0.55, -0.25, 0.90]), np.array([0.70, -0.15, 0.90])
+    q_ready = kin.limits.clamp(torch.tensor([DEFAULT_JOINTS[j] for j in kin.joint_names],
+                                            dtype=kin.dtype))
+    res = solve_ik(kin, torch.as_tensor(p0[None]), torch.as_tensor(quat_wxyz(np.eye(3)[None])),
+                   q_init=q_ready, position_tol=1e-3, orientation_tol=1e-2, restarts=8,
+                   generator=torch.Generator().manual_seed(0))
+    q0 = res.q[0].numpy()
+    run.reset(q0)
+    grasp = np.eye(4)
+    grasp[2, 3] = -0.5 * cup.extents[2]
+    scene.set_object_pose("cup", run.tool_pose() @ grasp)
+    run.grasp("cup")
+    if spheres:
+        run.spawn_spheres(spheres, (-0.025, -0.025, 0.006), (0.025, 0.025, 0.065),
+                          frame=scene.object_pose("cup"))
+    t, fwd = _stroke(kin, q0, p0, p1, 2.0)
+    _, back = _stroke(kin, fwd[-1], p1, p0, 2.0)
+    steps0, wall0, step0 = run.trace.physics_steps, run.trace.wall_s, run.trace.step_wall_s
+    tic = time.perf_counter()
+    for k in range(round(seconds / 2.0)):
+        run.follow(t, fwd if k % 2 == 0 else back)
+    wall = time.perf_counter() - tic
+    steps = run.trace.physics_steps - steps0
+    return {"ms_per_physics_step": 1e3 * (run.trace.wall_s - wall0) / steps,
+            "ms_per_physx_step_alone": 1e3 * (run.trace.step_wall_s - step0) / steps,
+            "wall_s_per_10s": 10.0 * wall / seconds, "physics_steps": steps,
+            "contact_events": len(run.contacts.events)}
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--out", default="bench_physics.json")
+    ap.add_argument("--repeats", type=int, default=3)
+    ap.add_argument("--seconds", type=float, default=10.0)
+    ap.add_argument("--spheres", type=int, default=40)
+    args = ap.parse_args(argv)
+    load = os.getloadavg()[0]
+    kin = arm_kinematics("right", 0.15)
+    config = PhysicsConfig()
+    cases = {"arm_moving": 0, f"arm_moving_{args.spheres}_spheres": args.spheres}
+    out = {"physics_hz": config.physics_hz, "control_hz": config.control_hz,
+           "seconds_of_motion": args.seconds, "repeats": args.repeats,
+           "load_average_1min_at_start": load, "cases": {}}
+    for name, n in cases.items():
+        runs = [one_run(kin, n, args.seconds, config) for _ in range(args.repeats)]
+        out["cases"][name] = {
+            "median_ms_per_physics_step": statistics.median(r["ms_per_physics_step"]
+                                                            for r in runs),
+            "median_ms_per_physx_step_alone": statistics.median(r["ms_per_physx_step_alone"]
+                                                                for r in runs),
+            "median_wall_s_per_10s_motion": statistics.median(r["wall_s_per_10s"]
+                                                              for r in runs),
+            "runs": runs}
+    path = Path(args.out)
+    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=path.name, suffix=".tmp")
+    with os.fdopen(fd, "w") as f:
+        json.dump(out, f, indent=2)
+    os.replace(tmp, path)
+    print(json.dumps({k: v for k, v in out.items() if k != "cases"}
+                     | {n: {k: round(v, 4) for k, v in c.items() if k != "runs"}
+                        for n, c in out["cases"].items()}))
+    return out
+
+
+if __name__ == "__main__":
+    main()
