@@ -15,7 +15,7 @@ import pytest
 import trimesh
 
 from skillprior.perception.geometry import knn_graph, point_features
-from skillprior.perception.grabcut import _unaries, grabcut, grabcut_features
+from skillprior.perception.grabcut import UnaryCache, _unaries, grabcut, grabcut_features
 
 ROD_LENGTH, ROD_RADIUS = 0.2, 0.006  # m, a screwdriver's shaft
 
@@ -64,3 +64,24 @@ def test_class_weights_are_the_sides_log_shares():
     u0 = _unaries(X, fg, 3, 1.0, 0, 0.1, class_weights=False)
     u1 = _unaries(X, fg, 3, 1.0, 0, 0.1, class_weights=True)
     np.testing.assert_allclose(u1 - u0, np.broadcast_to(-np.log([0.9, 0.1]), u0.shape))
+
+
+def test_a_shared_unary_cache_changes_no_result():
+    """Runs from several seeds on one cloud sharing a `UnaryCache` give the labels, cut counts
+    and energies of independent runs; a segmentation met again is not re-fitted."""
+    p, n, _, _ = _rod(0)
+    X = grabcut_features(point_features(p, n))
+    edges = knn_graph(p)
+    tip = np.array([0.0, 0.0, ROD_LENGTH / 2])
+    seeds = [np.linalg.norm(p - tip, axis=1) < r for r in (0.008, 0.01, 0.012)]
+    cache = UnaryCache(X)
+    for s in seeds:
+        alone = grabcut(X, edges, s)
+        shared = grabcut(X, edges, s, cache=cache)
+        np.testing.assert_array_equal(alone.labels, shared.labels)
+        assert alone.n_iter == shared.n_iter and alone.energies == shared.energies
+    misses = cache.misses
+    again = grabcut(X, edges, seeds[0], cache=cache)
+    assert cache.misses == misses and cache.hits >= again.n_iter
+    with pytest.raises(ValueError, match="another feature matrix"):
+        grabcut(X[:-1], knn_graph(p[:-1]), seeds[0][:-1], cache=cache)

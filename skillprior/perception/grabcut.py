@@ -20,6 +20,13 @@ API
 * ``energy(labels, unary, edges, weight) -> float``: that energy.
 * ``potts_edges(edges, normals, min_dot=-0.5) -> edges (E', 2)``: the graph without the edges
   between points whose normals oppose (``n_i . n_j < min_dot``), see "Thin walls" below.
+* ``UnaryCache(X)``: the unaries of one cloud's segmentations, shared by the runs from
+  different seeds on that cloud (``grabcut(..., cache=)``; the results are the same without).
+
+The mixtures are fitted by `skillprior.perception.mixture.fit_gmm`, scikit-learn's
+``GaussianMixture`` algorithm (k-means initialisation, EM, ``tol`` 1e-3) in plain NumPy: the same
+labels and parameters to rounding, at a fraction of the cost (most of scikit-learn's time per
+fit of this size is validation and dispatch).
 
 Choices the paper leaves open (documented here, parameters of `grabcut`)
 -----------------------------------------------------------------------
@@ -124,22 +131,21 @@ re-fits outgrow.
 from __future__ import annotations
 
 import logging
-import warnings
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import maxflow
 import numpy as np
-from sklearn.exceptions import ConvergenceWarning
-from sklearn.mixture import GaussianMixture
-from threadpoolctl import threadpool_limits
+from threadpoolctl import ThreadpoolController
 
 from skillprior.perception.geometry import FEATURE_BLOCKS, PointFeatures
+from skillprior.perception.mixture import Mixture, fit_gmm
 
 __all__ = [
     "DEFAULT_BLOCKS",
     "DEFAULT_RESOLUTION",
     "GrabCutResult",
+    "UnaryCache",
     "energy",
     "grabcut",
     "grabcut_features",
@@ -254,18 +260,27 @@ def potts_edges(edges: np.ndarray, normals: np.ndarray, min_dot: float = -0.5) -
     return e[dots >= min_dot]
 
 
+def _n_distinct(X: np.ndarray, cap: int) -> int:
+    """min(cap, number of distinct rows of X (n, D)), by at most ``cap`` passes over X."""
+    differs = np.ones(X.shape[0], bool)
+    row = X[0]
+    found = 1
+    while found < cap:
+        differs &= (X != row).astype(np.float64) @ np.ones(X.shape[1]) > 0
+        rest = np.flatnonzero(differs)
+        if rest.size == 0:
+            break
+        row = X[rest[0]]
+        found += 1
+    return found
+
+
 def _fit_gmm(X: np.ndarray, n_components: int, reg_covar: float, seed: int,
-             min_weight: float = 0.0) -> GaussianMixture:
-    n_distinct = np.unique(X, axis=0).shape[0]
-    m = max(1, min(n_components, n_distinct))
+             min_weight: float = 0.0) -> Mixture:
+    m = max(1, _n_distinct(X, n_components))
     while True:
-        gmm = GaussianMixture(n_components=m, covariance_type="full", reg_covar=reg_covar,
-                              random_state=seed, max_iter=200)
-        # Small problems: one BLAS thread is faster, and much faster on a loaded machine.
-        with warnings.catch_warnings(), threadpool_limits(limits=1):
-            warnings.simplefilter("ignore", ConvergenceWarning)
-            gmm.fit(X)
-        if m == 1 or gmm.weights_.min() >= min_weight:
+        gmm = fit_gmm(X, m, reg_covar=reg_covar, seed=seed, max_iter=200)
+        if m == 1 or gmm.weights.min() >= min_weight:
             return gmm
         m -= 1
 
@@ -274,26 +289,66 @@ def _unaries(X: np.ndarray, fg: np.ndarray, n_components: int, reg_covar: float,
              seed: int, min_weight: float = 0.0, class_weights: bool = False) -> np.ndarray:
     g_fg = _fit_gmm(X[fg], n_components, reg_covar, seed, min_weight)
     g_bg = _fit_gmm(X[~fg], n_components, reg_covar, seed, min_weight)
-    with threadpool_limits(limits=1):
-        u = np.stack([-g_bg.score_samples(X), -g_fg.score_samples(X)], axis=1)
+    u = np.stack([-g_bg.score_samples(X), -g_fg.score_samples(X)], axis=1)
     if class_weights:  # -log(n_l / N), the labelled mixture's weights ("Why small parts spread")
         n_fg = int(np.count_nonzero(fg))
         u -= np.log(np.array([fg.size - n_fg, n_fg], np.float64) / fg.size)[None, :]
     return u
 
 
+class UnaryCache:
+    """The unaries of one feature matrix X (P, D), memoised by segmentation.
+
+    The unaries of a segmentation depend only on X, the segmentation and the mixture settings,
+    so every `grabcut` run on one cloud (one per interaction seed) can share them: runs from
+    different seeds often pass through the same segmentations (they converge to the same
+    part), and a run that alternates between two segmentations re-fits nothing.
+    """
+
+    def __init__(self, X: np.ndarray) -> None:
+        self.X = np.asarray(X, dtype=np.float64)
+        self._store: dict[tuple, np.ndarray] = {}
+        self.hits = 0
+        self.misses = 0
+
+    def unaries(self, fg: np.ndarray, *settings) -> np.ndarray:
+        """(P, 2) unaries of the segmentation ``fg`` (P,) bool (a copy: callers may edit it)."""
+        key = (np.packbits(fg).tobytes(), *settings)
+        u = self._store.get(key)
+        if u is None:
+            self.misses += 1
+            u = _unaries(self.X, fg, *settings)
+            self._store[key] = u
+        else:
+            self.hits += 1
+        return u.copy()
+
+
+_POOL: ThreadpoolController | None = None
+
+
+def _one_thread():
+    """A context limiting BLAS to one thread (small problems: faster, and much faster on a
+    loaded machine); the library scan is done once per process."""
+    global _POOL
+    if _POOL is None:
+        _POOL = ThreadpoolController()
+    return _POOL.limit(limits=1)
+
+
 def grabcut(X: np.ndarray, edges: np.ndarray, seed: np.ndarray, *, n_components: int = 3,
             pairwise: float = 1.0, max_iter: int = 30, hard_seed: bool = True,
             background: np.ndarray | None = None, reg_covar: float = 1.0,
             min_weight: float = 0.1, class_weights: bool = False,
-            random_state: int = 0) -> GrabCutResult:
+            random_state: int = 0, cache: UnaryCache | None = None) -> GrabCutResult:
     """Segment the foreground part of a cloud, starting from a seed mask.
 
     X (P, D) per-point features (see `grabcut_features`), edges (E, 2) kNN graph, seed (P,) bool
     initial foreground (hard constraint unless ``hard_seed=False``), background (P,) bool optional
     hard background. Iterates GMM re-fit and min-cut until the labels stop changing.
     ``class_weights``: the unaries carry ``-log(n_l / N)``, the sides' shares of the points
-    (default False: the two models weigh equally; see "Why small parts spread").
+    (default False: the two models weigh equally; see "Why small parts spread"). ``cache``: a
+    `UnaryCache` of this X, shared by the runs on one cloud (the result is the same without).
     """
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2:
@@ -313,7 +368,18 @@ def grabcut(X: np.ndarray, edges: np.ndarray, seed: np.ndarray, *, n_components:
         raise ValueError("seed and background overlap")
     if pairwise < 0:
         raise ValueError("pairwise coefficient must be non-negative")
+    if cache is None:
+        cache = UnaryCache(X)
+    elif cache.X.shape != X.shape or not (cache.X is X or np.array_equal(cache.X, X)):
+        raise ValueError("the UnaryCache was made for another feature matrix")
+    settings = (n_components, reg_covar, random_state, min_weight, class_weights)
+    with _one_thread():
+        return _grabcut(X, edges, sd, bg_hard, cache, settings, pairwise, max_iter, hard_seed)
 
+
+def _grabcut(X: np.ndarray, edges: np.ndarray, sd: np.ndarray, bg_hard: np.ndarray,
+             cache: UnaryCache, settings: tuple, pairwise: float, max_iter: int,
+             hard_seed: bool) -> GrabCutResult:
     labels = sd.copy()
     energies: list[float] = []
     converged = False
@@ -324,8 +390,7 @@ def grabcut(X: np.ndarray, edges: np.ndarray, seed: np.ndarray, *, n_components:
             degenerate = True
             log.debug("grabcut: one side is empty after %d cuts", n_iter)
             break
-        unary = _unaries(X, labels, n_components, reg_covar, random_state, min_weight,
-                         class_weights)
+        unary = cache.unaries(labels, *settings)
         if hard_seed:
             unary[sd, 0] = _HARD
             unary[sd, 1] = 0.0

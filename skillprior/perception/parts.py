@@ -97,7 +97,7 @@ from scipy.spatial import cKDTree
 from sklearn.cluster import SpectralClustering
 
 from skillprior.perception.geometry import MIN_POINTS, edge_normals, knn_graph, point_features
-from skillprior.perception.grabcut import grabcut, grabcut_features, potts_edges
+from skillprior.perception.grabcut import UnaryCache, grabcut, grabcut_features, potts_edges
 
 __all__ = [
     "MatchReport",
@@ -397,32 +397,48 @@ def interacting_points(points_a: np.ndarray, normals_a: np.ndarray, points_b: np
     (`skillprior.perception.geometry.edge_normals`; zero rows: none). A point on such an edge lies
     on two faces of the extruded shape, so a pair opposes when any of its normals do.
     """
+    return _interacting_pair(points_a, normals_a, points_b, normals_b, distance, normal_dot,
+                             tree_b=tree_b, edges_a=edges_a, edges_b=edges_b)[0]
+
+
+def _interacting_pair(points_a: np.ndarray, normals_a: np.ndarray, points_b: np.ndarray,
+                      normals_b: np.ndarray, distance: float, normal_dot: float,
+                      tree_a: cKDTree | None = None, tree_b: cKDTree | None = None,
+                      edges_a: np.ndarray | None = None, edges_b: np.ndarray | None = None
+                      ) -> tuple[np.ndarray, np.ndarray]:
+    """The interacting points of A with B (Pa,) and of B with A (Pb,), from one pair search
+    (the relation is symmetric; see `interacting_points`)."""
     pa, pb = np.asarray(points_a, np.float64), np.asarray(points_b, np.float64)
-    out = np.zeros(pa.shape[0], bool)
+    out_a, out_b = np.zeros(pa.shape[0], bool), np.zeros(pb.shape[0], bool)
     if pa.shape[0] == 0 or pb.shape[0] == 0:
-        return out
+        return out_a, out_b
     lo_a, hi_a = pa.min(0), pa.max(0)
     lo_b, hi_b = pb.min(0), pb.max(0)
     if np.any(lo_a - hi_b > distance) or np.any(lo_b - hi_a > distance):
-        return out
-    tree_a = cKDTree(pa)
+        return out_a, out_b
+    ta = tree_a if tree_a is not None else cKDTree(pa)
     tb = tree_b if tree_b is not None else cKDTree(pb)
-    pairs = tree_a.sparse_distance_matrix(tb, distance, output_type="ndarray")
+    pairs = ta.sparse_distance_matrix(tb, distance, output_type="ndarray")
     if pairs.size == 0:
-        return out
+        return out_a, out_b
     i, j = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
     na, nb = np.asarray(normals_a, np.float64), np.asarray(normals_b, np.float64)
     side_a = [na] if edges_a is None else [na, np.asarray(edges_a, np.float64)]
     side_b = [nb] if edges_b is None else [nb, np.asarray(edges_b, np.float64)]
     dots = np.full(i.size, np.inf)
     for u in side_a:
+        ui = u[i]
+        none_u = np.abs(ui) @ np.ones(3) == 0
         for v in side_b:
-            d = np.einsum("ni,ni->n", u[i], v[j])
+            vj = v[j]
+            d = np.einsum("ni,ni->n", ui, vj)
             # a zero edge row is no normal: it never opposes
-            d[(np.abs(u[i]).sum(1) == 0) | (np.abs(v[j]).sum(1) == 0)] = np.inf
-            dots = np.minimum(dots, d)
-    out[i[dots < normal_dot]] = True
-    return out
+            d[none_u | (np.abs(vj) @ np.ones(3) == 0)] = np.inf
+            np.minimum(dots, d, out=dots)
+    opposing = dots < normal_dot
+    out_a[i[opposing]] = True
+    out_b[j[opposing]] = True
+    return out_a, out_b
 
 
 # --------------------------------------------------------------------------------------------
@@ -708,15 +724,23 @@ def extract_parts(demo_objects: Mapping[str, Any], time: np.ndarray | None = Non
     seeds: dict[str, list[tuple[int, str, np.ndarray]]] = {n: [] for n in names}
     for f in frames:
         scene = scenes[int(f)]
+        hits: dict[tuple[str, str], np.ndarray] = {}  # (a, partner) -> (Pa,) bool
+        for ai, a in enumerate(names):
+            _, pa, na, ta, ea = scene[a]
+            for b in names[ai + 1:]:  # one search per unordered pair of objects
+                _, pb, nb, tb, eb = scene[b]
+                hits[a, b], hits[b, a] = _interacting_pair(
+                    pa, na, pb, nb, cfg.distance, cfg.normal_dot, tree_a=ta, tree_b=tb,
+                    edges_a=ea, edges_b=eb)
+            for e, (pe, ne, te) in env_trees.items():
+                hits[a, e] = _interacting_pair(pa, na, pe, ne, cfg.distance, cfg.normal_dot,
+                                               tree_a=ta, tree_b=te, edges_a=ea)[0]
         for a in names:
-            ia, pa, na, _, ea = scene[a]
-            partners = [(b, *scene[b][1:3], scene[b][3], scene[b][4]) for b in names if b != a]
-            partners += [(e, pe, ne, te, None) for e, (pe, ne, te) in env_trees.items()]
-            for b, pb, nb, tb, eb in partners:
-                hit = interacting_points(pa, na, pb, nb, cfg.distance, cfg.normal_dot,
-                                         tree_b=tb, edges_a=ea, edges_b=eb)
+            ia = scene[a][0]
+            for b in [b for b in names if b != a] + list(env_trees):
+                hit = hits[a, b]
                 if (a, b) in resting:
-                    hit &= ~resting[a, b]
+                    hit = hit & ~resting[a, b]
                 if hit.sum() >= max(cfg.min_interacting, 1):
                     full = np.zeros(objs[a].points.shape[0], bool)
                     full[ia[hit]] = True
@@ -764,6 +788,7 @@ def _grabcut_parts(o: _Obj, seeds: list[tuple[int, str, np.ndarray]], t: np.ndar
     if cfg.potts_normal_dot is not None:
         edges = potts_edges(edges, nrm, cfg.potts_normal_dot)
     cache: dict[bytes, tuple[np.ndarray, int, bool]] = {}
+    unaries = UnaryCache(X)  # shared by the runs from this object's seeds
     estimates: list[PartEstimate] = []
     for f, b, seed_full in seeds:
         seed = seed_full[idx]
@@ -772,7 +797,7 @@ def _grabcut_parts(o: _Obj, seeds: list[tuple[int, str, np.ndarray]], t: np.ndar
             r = grabcut(X, edges, seed, n_components=cfg.n_components, pairwise=cfg.pairwise,
                         max_iter=cfg.max_iter, hard_seed=cfg.hard_seed,
                         min_weight=cfg.min_weight, class_weights=cfg.class_weights,
-                        random_state=cfg.random_state)
+                        random_state=cfg.random_state, cache=unaries)
             if r.degenerate:
                 notes.append(f"{o.name}: GrabCut at frame {f} (with {b}) took the whole cloud")
             cache[key] = (r.labels, r.n_iter, r.converged)
