@@ -188,8 +188,7 @@ def _m_step(X: np.ndarray, resp: np.ndarray, reg_covar: float
     centre = (ones @ X) / n
     Xc = X - centre  # the covariances from centred moments (no cancellation at the offset)
     mc = (resp.T @ Xc) / nk[:, None]
-    # all K weighted second moments in one GEMM: (K D, n) @ (n, D)
-    moments = ((resp[:, :, None] * Xc[:, None, :]).reshape(n, K * D).T @ Xc).reshape(K, D, D)
+    moments = np.stack([(Xc * resp[:, k:k + 1]).T @ Xc for k in range(K)])
     covs = moments / nk[:, None, None] - mc[:, :, None] * mc[:, None, :]
     covs[:, np.arange(D), np.arange(D)] += reg_covar
     try:
