@@ -7,10 +7,11 @@ For each task file in ``--data`` (every ``*.h5`` there, or those named by ``--ta
 extraction the evaluation and the experiments run (`skillprior.perception.task_parts.task_parts`:
 every demo's `extract_parts` with the file's environment, then `match_parts`) is timed from an
 empty part cache (a fresh temporary directory per run), ``--repeats`` times. The JSON holds per
-task the median wall seconds over the repeats, every repeat's seconds, the median seconds per
-demo of the first repeat, the number of demos and of GrabCut runs, and the load average (1, 5,
-15 min) before and after, so that a figure measured on a shared machine says so. The last line
-printed is that JSON.
+task the median wall seconds over the repeats, every repeat's seconds, the median CPU seconds of
+this process (on a shared machine the wall time grows with the load, the CPU time much less),
+the median seconds per demo of the first repeat, the number of demos and of part estimates
+(one GrabCut result each), and the load average (1, 5, 15 min) before and after, so that a
+figure measured on a shared machine says so. The last line printed is that JSON.
 """
 
 from __future__ import annotations
@@ -30,17 +31,19 @@ from skillprior.sim.dataset import read_task
 
 
 def time_task(data, repeats: int) -> dict:
-    runs, per_demo, n_grabcut = [], None, 0
+    runs, cpu, per_demo, n_grabcut = [], [], None, 0
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as cache, warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            start = time.perf_counter()
+            start, start_cpu = time.perf_counter(), time.process_time()
             parts = task_parts(data, directory=cache)
             runs.append(time.perf_counter() - start)
+            cpu.append(time.process_time() - start_cpu)
         if per_demo is None:
             per_demo = statistics.median(parts.seconds)
             n_grabcut = sum(len(ps.estimates) for demo in parts.matched for ps in demo.values())
-    return {"seconds": statistics.median(runs), "runs": runs, "n_demos": len(data.demos),
+    return {"seconds": statistics.median(runs), "runs": runs,
+            "cpu_seconds": statistics.median(cpu), "n_demos": len(data.demos),
             "median_seconds_per_demo": per_demo, "estimates": n_grabcut}
 
 
@@ -72,6 +75,7 @@ def main() -> None:
         result["tasks"][data.task] = time_task(data, args.repeats)
         print(f"{data.task}: {result['tasks'][data.task]['seconds']:.1f} s", flush=True)
     result["total_seconds"] = sum(t["seconds"] for t in result["tasks"].values())
+    result["total_cpu_seconds"] = sum(t["cpu_seconds"] for t in result["tasks"].values())
     result["target_total_seconds"] = 60.0
     result["load_average_end"] = os.getloadavg()
 

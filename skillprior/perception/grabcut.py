@@ -126,6 +126,29 @@ screwdriver's estimate at 85 points and let the block's pushed side (demo 0) spr
 1037 points. What remains: the tip, the opening and the cut region are set apart from their
 surroundings by position alone, which these features give GrabCut only through a floor that the
 re-fits outgrow.
+
+What the seeds allow (measured on the same files, seed 0, 15 demos per task: the union of an
+object's interacting points against its affordance part, before any GrabCut; mean over demos).
+Where the seed is most of the part GrabCut keeps it (place 0.76-0.92, tilt 0.88-0.94, wipe
+0.62-0.93 seed IoU); the misses start earlier:
+
+======================  ===========  ==========  ==============  ===============  ============
+part                    seed points  part points  seed precision  IoU(seed, part)  GrabCut IoU
+======================  ===========  ==========  ==============  ===============  ============
+push: screwdriver tip   4            11          1.00            0.38             0.14
+push: block side        84           392         1.00            0.23             0.82
+cut: banana cut region  129          263         0.98            0.50             0.18
+pour: bottle opening    30           28          0.26            0.16             0.06
+pour: bowl opening      24           683         1.00            0.04             0.23
+======================  ===========  ==========  ==============  ===============  ============
+
+Three parts are lost to growth along a surface that only position sets apart: the tip along
+the shaft, the banana's cut region along the fruit, and the bottle's opening, whose part takes
+the whole neck (107-123 points) and 18-1211 points of the body. The bottle's contact points lie
+mostly on its neck (74 %) and come from the demos' last one or two frames only (the last alone
+in 11 of 15), so no segmentation grown from them isolates the 28-point opening. The bowl's
+opening region is 28 times its contact patch, so it needs the growth that spoils the others;
+its part takes the rim and inner lip but also 278-952 points of the inside.
 """
 
 from __future__ import annotations
