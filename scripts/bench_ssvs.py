@@ -2,13 +2,20 @@
 
     .venv/bin/python scripts/bench_ssvs.py [--out outputs/bench/ssvs.json] [--repeats 5]
 
-1. Wall time of ``select_features`` for one problem (M = 27, N = 5, K+1 = 5, 200 + 1000 sweeps,
-   4 chains) and for 540 such problems in one batch (9 skills × 3 components × 10 repetitions
-   × 2 priors), per kernel: medians over repeats, after a warm-up call (numba compiles once per
-   machine and caches the result; the first-call time is reported separately).
+1. Wall time of ``select_features`` (M = 27, N = 5, K+1 = 5, 200 + 1000 sweeps) per kernel, for
+   one problem with 1 chain, for 540 such problems in one batch (9 skills × 3 components × 10
+   repetitions × 2 priors) with 1 and with 4 chains, and for one problem through Pyro's per-sweep
+   loop (``MCMC(kernel)``, the kernel API: the same draws); medians over repeats, after a warm-up
+   call (numba compiles once per machine and caches the result; the first call is reported
+   separately). The load average at the start is recorded: on a shared machine the ratios of one
+   run are the reliable part.
 2. Accuracy at the paper's budget (200 + 1000 sweeps, 4 chains): max |p̂_j − p_j| against exact
    enumeration, averaged over 20 random problems with M = 8, per kernel; and the paper's kernel
    again with as many sweeps as fit in the collapsed kernel's wall time.
+
+The last line on stdout is the JSON summary (``batch540_1chain_s``, ``batch540_4chain_s``,
+``one_problem_1chain_s`` for the collapsed kernel, ``paper_*`` for the paper's); the whole result
+goes to ``--out`` (written atomically).
 """
 
 from __future__ import annotations
@@ -18,14 +25,20 @@ import json
 import os
 import platform
 import statistics
+import tempfile
 import time
 from importlib.metadata import version
 from pathlib import Path
 
+import numba
 import numpy as np
+import pyro.infer
 import torch
 
-from skillprior.ssvs import exact_inclusion_probs, select_features
+from skillprior.ssvs import KERNELS, exact_inclusion_probs, select_features, ssvs_model
+from skillprior.ssvs.preprocess import standardise
+
+SWEEPS = {"warmup": 200, "num_samples": 1000}
 
 
 def random_problems(n_problems, m, n=5, k1=5, n_relevant=3, seed=0):
@@ -50,36 +63,75 @@ def timed(fn, repeats):
     return statistics.median(times), times
 
 
+def mcmc_one_problem(kernel, phi, y, prior):
+    """One problem, one chain, through pyro.infer.MCMC's per-sweep loop (the kernel API)."""
+    p = standardise(phi, y, prior)
+    gibbs = KERNELS[kernel](ssvs_model, generator=torch.Generator().manual_seed(0))
+    mcmc = pyro.infer.MCMC(gibbs, num_samples=SWEEPS["num_samples"],
+                           warmup_steps=SWEEPS["warmup"], save_params=["gamma_prob"],
+                           disable_progbar=True)
+    mcmc.run(p.phi, p.w_target, p.prior)
+
+
+def write_atomic(path: Path, text: str) -> None:
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "w") as fh:
+            fh.write(text)
+        os.replace(tmp, path)
+    except BaseException:
+        Path(tmp).unlink(missing_ok=True)
+        raise
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     parser.add_argument("--out", default="outputs/bench/ssvs.json")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--accuracy-problems", type=int, default=20)
+    parser.add_argument("--kernels", default="collapsed,paper")
     args = parser.parse_args()
+    kernels = args.kernels.split(",")
 
     result = {
         "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
+                    "numba_threads": numba.get_num_threads(),
                     "torch": torch.__version__, "numba": version("numba"),
                     "pyro": version("pyro-ppl"),
                     "load_average_at_start": os.getloadavg()},
-        "timing": {}, "accuracy": {},
+        "sweeps": SWEEPS, "repeats": args.repeats, "timing": {}, "accuracy": {},
     }
-    one = random_problems(1, 27)
+    one = [a[0] for a in random_problems(1, 27)]
     batch = random_problems(540, 27, seed=1)
-    for kernel in ("collapsed", "paper"):
+    summary = {"load_average_at_start": result["machine"]["load_average_at_start"]}
+    for kernel in kernels:
         start = time.perf_counter()
-        select_features(*[a[0] for a in one], kernel=kernel)
+        select_features(*one, kernel=kernel, num_chains=1)
+        select_features(*batch, kernel=kernel, num_chains=1, warmup=0, num_samples=5)
+        mcmc_one_problem(kernel, *one)
         first = time.perf_counter() - start
-        t_one, all_one = timed(lambda k=kernel: select_features(*[a[0] for a in one], kernel=k),
-                               args.repeats)
-        t_batch, all_batch = timed(lambda k=kernel: select_features(*batch, kernel=k),
-                                   max(1, args.repeats // 2 + 1))
-        result["timing"][kernel] = {
-            "first_call_s": first, "one_problem_s": t_one, "one_problem_runs_s": all_one,
-            "batch_540_s": t_batch, "batch_540_runs_s": all_batch,
+        few = max(1, args.repeats // 2 + 1)
+        rows = {
+            "one_problem_1chain_s": timed(
+                lambda k=kernel: select_features(*one, kernel=k, num_chains=1), args.repeats),
+            "one_problem_4chain_s": timed(
+                lambda k=kernel: select_features(*one, kernel=k, num_chains=4), args.repeats),
+            "batch540_1chain_s": timed(
+                lambda k=kernel: select_features(*batch, kernel=k, num_chains=1), few),
+            "batch540_4chain_s": timed(
+                lambda k=kernel: select_features(*batch, kernel=k, num_chains=4), few),
+            "one_problem_1chain_pyro_mcmc_s": timed(
+                lambda k=kernel: mcmc_one_problem(k, *one), few),
         }
-        print(f"{kernel:9s}  one problem {t_one:.3f} s   540 problems {t_batch:.2f} s   "
-              f"(first call {first:.1f} s)", flush=True)
+        result["timing"][kernel] = {"first_calls_s": first,
+                                    **{name: median for name, (median, _) in rows.items()},
+                                    "runs_s": {name: runs for name, (_, runs) in rows.items()}}
+        prefix = "" if kernel == "collapsed" else f"{kernel}_"
+        summary.update({prefix + name: round(median, 4) for name, (median, _) in rows.items()})
+        print(f"{kernel:9s}  " + "   ".join(f"{name} {median:.3f}"
+                                           for name, (median, _) in rows.items())
+              + f"   (first calls {first:.1f} s)", flush=True)
 
     phi, y, prior = random_problems(args.accuracy_problems, 8, seed=2)
     exact = np.stack([exact_inclusion_probs(phi[i], y[i], prior[i]) for i in range(len(phi))])
@@ -92,27 +144,27 @@ def main():
         return {"mean_max_abs_error": float(err.mean()), "median_max_abs_error":
                 float(np.median(err)), "wall_s": wall, "sweeps": warmup + samples}
 
-    for kernel in ("collapsed", "paper"):
+    for kernel in kernels:
         accuracy(kernel, 5, 5)  # warm-up
         result["accuracy"][kernel] = accuracy(kernel)
-    # the paper's kernel with the collapsed kernel's wall time
-    scale = result["accuracy"]["collapsed"]["wall_s"] / result["accuracy"]["paper"]["wall_s"]
-    sweeps = max(1200, round(1200 * scale))
-    result["accuracy"]["paper_equal_time"] = accuracy("paper", sweeps // 6, sweeps - sweeps // 6)
     acc = result["accuracy"]
-    result["accuracy"]["error_ratio_paper_equal_time_over_collapsed"] = (
-        acc["paper_equal_time"]["mean_max_abs_error"] / acc["collapsed"]["mean_max_abs_error"])
-    for name in ("collapsed", "paper", "paper_equal_time"):
-        a = acc[name]
-        print(f"{name:17s} mean max|error| {a['mean_max_abs_error']:.4f} over "
-              f"{args.accuracy_problems} problems, {a['sweeps']} sweeps, {a['wall_s']:.2f} s")
+    if {"collapsed", "paper"} <= set(kernels):  # the paper's kernel with the collapsed's time
+        scale = acc["collapsed"]["wall_s"] / acc["paper"]["wall_s"]
+        sweeps = max(1200, round(1200 * scale))
+        acc["paper_equal_time"] = accuracy("paper", sweeps // 6, sweeps - sweeps // 6)
+        acc["error_ratio_paper_equal_time_over_collapsed"] = (
+            acc["paper_equal_time"]["mean_max_abs_error"] / acc["collapsed"]["mean_max_abs_error"])
+    for name, a in acc.items():
+        if isinstance(a, dict):
+            print(f"{name:17s} mean max|error| {a['mean_max_abs_error']:.4f} over "
+                  f"{args.accuracy_problems} problems, {a['sweeps']} sweeps, {a['wall_s']:.2f} s")
+            summary[f"accuracy_{name}_mean_max_abs_error"] = round(a["mean_max_abs_error"], 5)
+    result["summary"] = summary
 
     out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    os.replace(tmp, out)
+    write_atomic(out, json.dumps(result, indent=2))
     print(f"wrote {out}")
+    print(json.dumps(summary))
 
 
 if __name__ == "__main__":

@@ -151,17 +151,16 @@ def test_collapsed_conditional_equals_model_density_ratio():
         assert got == pytest.approx(expected, abs=1e-8)
 
 
-def test_jacobi_eigendecomposition_against_numpy():
+def test_pivoted_cholesky_factors_singular_matrices_like_numpy():
     rng = np.random.default_rng(0)
-    for n in (2, 5, 9):
-        g = rng.normal(size=(n, n - 1))
+    for n, rank in ((2, 1), (5, 4), (5, 2), (9, 8), (4, 0)):
+        g = rng.normal(size=(n, rank))
         a = g @ g.T  # PSD and singular, like Φᵀ D Φ after centring
-        lam, v = np.empty(n), np.empty((n, n))
-        _sweeps.jacobi_eigh(a.copy(), lam, v)
-        np.testing.assert_allclose(np.sort(lam), np.clip(np.linalg.eigvalsh(a), 0, None),
-                                   atol=1e-12)
-        np.testing.assert_allclose(v @ np.diag(lam) @ v.T, a, atol=1e-12)
-        np.testing.assert_allclose(v.T @ v, np.eye(n), atol=1e-12)
+        f, work = np.empty((n, n)), np.empty((n, n))
+        got = _sweeps.psd_factor(a, f, work)
+        assert got == np.linalg.matrix_rank(a) == rank
+        np.testing.assert_allclose(f @ f.T, a, atol=1e-12)
+        assert float(np.abs(f[:, rank:]).max(initial=0.0)) == 0.0
 
 
 # --- the kernels under pyro.infer.MCMC ----------------------------------------------------------
@@ -336,42 +335,68 @@ def test_bad_settings_are_rejected(kwargs, match):
         select_features(phi, y, prior, **{**base, **kwargs})
 
 
-def _basis(phi, y, gamma, sigma2):
-    m, n = phi.shape
-    k1 = y.shape[0]
-    var = _sweeps.prior_variances(gamma, HYPER.spike_var, HYPER.slab_var)
-    lam, v, tproj, sproj = np.empty(n), np.empty((n, n)), np.empty((m, n)), np.empty((n, k1))
-    _sweeps.eigen_state(phi, y, var, np.empty((n, n)), lam, v, tproj, sproj)
-    inv, sinv = np.empty((n, k1)), np.empty((n, k1))
-    _sweeps.spectral_weights(lam, sproj, sigma2, inv, sinv)
-    prec = np.empty((k1, n, n))
-    _sweeps.marginal_precisions(v, inv, prec)
-    return tproj, inv, sinv, prec
-
-
-def test_eigenbasis_and_rank_one_paths_of_the_collapsed_sweep_agree():
+def test_rank_one_conditionals_agree_with_dense_algebra():
+    """flip_log_lik_ratio (Cholesky factors, determinant lemma, Sherman-Morrison) against numpy's
+    log-determinants and solves of the two covariances, for each feature of a random state."""
     phi, y, prior = make_problem(13, m=7)
     p = standardise(phi, y, prior)
     f, yt = p.phi[0].numpy(), p.w_target[0].T.contiguous().numpy()
     rng = np.random.default_rng(1)
     gamma = rng.integers(0, 2, 7).astype(float)
     sigma2 = rng.uniform(0.3, 2.0, yt.shape[0])
-    tproj, inv, sinv, prec = _basis(f, yt, gamma, sigma2)
+    k1, n = yt.shape
+    _, chol, dinv, zs = _sweeps._problem_factors(f, yt, gamma, sigma2, HYPER.spike_var,
+                                                 HYPER.slab_var)
+
+    def log_lik(var):
+        a = f.T @ (var[:, None] * f)
+        total = 0.0
+        for k in range(k1):
+            c = sigma2[k] * np.eye(n) + a
+            total -= 0.5 * (np.linalg.slogdet(c)[1] + yt[k] @ np.linalg.solve(c, yt[k]))
+        return total
+
+    var = np.where(gamma > 0.5, HYPER.slab_var, HYPER.spike_var)
     span = HYPER.slab_var - HYPER.spike_var
-    u, denom = np.empty((yt.shape[0], f.shape[1])), np.empty(yt.shape[0])
     for j in range(7):
         delta = span if gamma[j] < 0.5 else -span
-        eig = _sweeps.flip_log_lik_ratio_eigen(tproj[j], inv, sinv, delta)
-        explicit = _sweeps.flip_log_lik_ratio(f[j], yt, prec, delta, u, denom)
-        assert eig == pytest.approx(explicit, abs=1e-10)
-    # a Sherman-Morrison update of C_k⁻¹ equals the precisions of the flipped γ
-    j = 3
-    delta = span if gamma[j] < 0.5 else -span
-    _sweeps.flip_log_lik_ratio(f[j], yt, prec, delta, u, denom)
-    _sweeps._sherman_morrison(prec, u, denom, delta)
-    flipped = gamma.copy()
-    flipped[j] = 1 - flipped[j]
-    np.testing.assert_allclose(prec, _basis(f, yt, flipped, sigma2)[3], atol=1e-10)
+        moved = var.copy()
+        moved[j] += delta
+        got = _sweeps.flip_log_lik_ratio(f[j], chol, dinv, zs, delta, np.empty((n, k1)),
+                                         np.empty(k1), np.empty(k1))
+        assert got == pytest.approx(log_lik(moved) - log_lik(var), abs=1e-10)
+    # sabotage: the same formula with a wrong δ is far off
+    wrong = _sweeps.flip_log_lik_ratio(f[0], chol, dinv, zs, 0.5 * span, np.empty((n, k1)),
+                                       np.empty(k1), np.empty(k1))
+    moved = var.copy()
+    moved[0] += span if gamma[0] < 0.5 else -span
+    assert abs(wrong - (log_lik(moved) - log_lik(var))) > 1e-3
+
+
+def test_collapsed_sigma2_step_has_the_exact_conditional_mean():
+    """σ_k² | γ, σ², w̃ by the collapsed sweep (noise ε_k through the pivoted factor and Woodbury)
+    against the closed form: ε_k ~ N(σ² C⁻¹ w̃_k, σ² I − σ⁴ C⁻¹), so
+    E[σ_k²'] = (b + ½ E‖ε_k‖²) / (a + N/2 − 1) with E‖ε‖² = ‖mean‖² + tr(cov)."""
+    phi, y, prior = make_problem(14, m=6)
+    p = standardise(phi, y, prior)
+    f, yt = p.phi[0].numpy(), p.w_target[0].T.contiguous().numpy()
+    gamma = np.array([1.0, 0, 1, 0, 0, 0])
+    sigma2 = np.array([0.4, 0.9, 1.6, 0.7, 2.5])
+    k1, n = yt.shape
+    a = f.T @ (np.where(gamma > 0.5, HYPER.slab_var, HYPER.spike_var)[:, None] * f)
+    expected = np.empty(k1)
+    for k in range(k1):
+        prec = np.linalg.inv(sigma2[k] * np.eye(n) + a)
+        mean = sigma2[k] * prec @ yt[k]
+        cov = sigma2[k] * np.eye(n) - sigma2[k] ** 2 * prec
+        expected[k] = (HYPER.b + 0.5 * (mean @ mean + np.trace(cov))) / (HYPER.a + n / 2 - 1)
+    count = 40000
+    draws = _sweeps.collapsed_sigma2_draws(f, yt, gamma, sigma2, HYPER.a, HYPER.b,
+                                           HYPER.spike_var, HYPER.slab_var, 12345, count)
+    se = draws.std(0) / np.sqrt(count)
+    assert np.all(np.abs(draws.mean(0) - expected) < 4 * se), (draws.mean(0), expected, se)
+    # sabotage: the prior's rate alone (ε ignored) is many standard errors away
+    assert np.all(np.abs(HYPER.b / (HYPER.a + n / 2 - 1) - expected) > 10 * se)
 
 
 def test_min_feature_std_treats_tiny_variation_as_constant():
@@ -386,7 +411,7 @@ def test_min_feature_std_treats_tiny_variation_as_constant():
         select_features(phi, y, prior, num_samples=10, warmup=0, min_feature_std=-1.0)
 
 
-def test_parallel_and_serial_sweeps_are_distinct_compiled_functions():
+def test_parallel_and_serial_runs_are_distinct_compiled_functions():
     """numba caches compiled code per Python function, whatever the flags: a loop compiled both
     serially and with parallel=True shares one cache entry, and a later process loads whichever
     was compiled first. Each batch loop must therefore be a function of its own."""
@@ -398,19 +423,91 @@ def test_parallel_and_serial_sweeps_are_distinct_compiled_functions():
         assert parallel.targetoptions.get("parallel") and not serial.targetoptions.get("parallel")
 
 
+def _run_args(kernel, b, m=6, n=5, k1=3, sweeps=30, seed=7):
+    rng = np.random.default_rng(seed)
+    phi = rng.normal(size=(b, m, n))
+    y = rng.normal(size=(b, k1, n))
+    logit = rng.normal(size=(b, m))
+    keys = np.random.default_rng(seed + 1).integers(0, 2**62, sweeps)
+    state = [np.ones((b, m)), np.ones((b, k1)), np.zeros((b, m, k1)), np.empty((b, m)),
+             np.zeros((b, m)), np.zeros((b, m)), np.zeros(b, np.int64)]
+    g, s2, w, prob, gs, ps, fl = state
+    h = (HYPER.spike_var, HYPER.slab_var, HYPER.a, HYPER.b)
+    if kernel == "collapsed":
+        return (phi, y, logit, g, s2, *h, keys, 5, False, w, prob, gs, ps, fl), state
+    return (phi, y, logit, g, s2, w, *h, keys, 5, prob, gs, ps, fl), state
+
+
 @pytest.mark.parametrize("kernel", ["collapsed", "paper"])
-def test_parallel_batches_give_the_serial_results(kernel):
-    """Each problem draws from its own stream (keyed by its index in the batch): the first 35
-    problems of a batch of 70 (>= PARALLEL_MIN_BATCH: the parallel loop) get what they get as a
-    batch of their own (the serial loop)."""
-    rng = np.random.default_rng(7)
-    phi = rng.normal(size=(70, 6, 5))
-    y = rng.normal(size=(70, 5, 3))
-    prior = rng.uniform(0.1, 0.5, size=(70, 6))
-    assert 35 < _sweeps.PARALLEL_MIN_BATCH <= 70
-    whole = select_features(phi, y, prior, kernel=kernel, num_samples=30, warmup=5,
-                            num_chains=1, seed=3)
-    half = select_features(phi[:35], y[:35], prior[:35], kernel=kernel, num_samples=30,
-                           warmup=5, num_chains=1, seed=3)
-    torch.testing.assert_close(whole.inclusion_prob[:35], half.inclusion_prob)
-    assert torch.equal(whole.selected[:35], half.selected)
+def test_parallel_runs_give_the_serial_results(kernel):
+    """Each problem draws from its own stream (keyed by its index in the batch): the parallel
+    loop gives the serial loop's results exactly, and the first 35 problems of a batch of 70 get
+    what they get as a batch of their own."""
+    serial = getattr(_sweeps, f"_{kernel}_serial")
+    parallel = getattr(_sweeps, f"_{kernel}_parallel")
+    args_s, out_s = _run_args(kernel, 70)
+    args_p, out_p = _run_args(kernel, 70)
+    serial(*args_s)
+    parallel(*args_p)
+    for a, b in zip(out_s, out_p, strict=True):
+        np.testing.assert_array_equal(a, b)
+    assert out_s[4].sum() > 0 and out_s[6].sum() > 0  # sums were taken, γ moved
+    args_h, _ = _run_args(kernel, 70)
+    args_h = tuple(x[:35] if isinstance(x, np.ndarray) and x.shape[:1] == (70,) else x
+                   for x in args_h)
+    parallel(*args_h)
+    np.testing.assert_array_equal(args_h[3], out_s[0][:35])  # γ after the run
+    assert _sweeps.runs_in_parallel(35, 30) and not _sweeps.runs_in_parallel(35, 1)
+    assert not _sweeps.runs_in_parallel(1, 10_000)
+
+
+def _sequential_sum(samples):
+    total = torch.zeros_like(samples[0])
+    for s in samples:  # in sweep order, as the compiled run adds them
+        total = total + s
+    return total
+
+
+@pytest.mark.parametrize(("kernel_cls", "kw"), [(CollapsedGibbs, {}),
+                                                (CollapsedGibbs, {"sample_weights": True}),
+                                                (PaperGibbs, {})])
+def test_pyro_mcmc_and_the_compiled_run_give_the_same_draws(kernel_cls, kw):
+    """MCMC(kernel).run (one sweep per ``sample``, Python between sweeps) and
+    kernel.run_sweeps (every sweep in one compiled call) draw the same chain for the same seed:
+    the same sums of γ and p(γ_j = 1 | ·), bit for bit, and the same final state. 40 problems:
+    the per-sweep calls take the serial loop, the whole run the parallel one."""
+    phi, y, prior = make_problem(3, m=6, batch=(40,))
+    p = standardise(phi, y, prior)
+    args = (p.phi, p.w_target, p.prior)
+    assert not _sweeps.runs_in_parallel(40, 1) and _sweeps.runs_in_parallel(40, 75)
+    mcmc = MCMC(kernel_cls(ssvs_model, generator=torch.Generator().manual_seed(5), **kw),
+                num_samples=60, warmup_steps=15, disable_progbar=True)
+    mcmc.run(*args)
+    s = mcmc.get_samples()
+    fast = kernel_cls(ssvs_model, generator=torch.Generator().manual_seed(5), **kw).run_sweeps(
+        15, 60, *args)
+    assert torch.equal(fast.gamma_sum, _sequential_sum(s["gamma"][..., 0]))
+    assert torch.equal(fast.prob_sum, _sequential_sum(s["gamma_prob"][..., 0]))
+    for site in ("gamma", "sigma2", "gamma_prob", *(("w",) if "w" in s else ())):
+        assert torch.equal(fast.state[site], s[site][-1]), site
+    other = kernel_cls(ssvs_model, generator=torch.Generator().manual_seed(6), **kw).run_sweeps(
+        15, 60, *args)
+    assert not torch.equal(other.prob_sum, fast.prob_sum)  # the seed decides the draws
+
+
+def test_select_features_with_the_progress_bar_gives_the_same_result():
+    phi, y, prior = make_problem(4, m=6, batch=(3,))
+    quiet = select_features(phi, y, prior, num_samples=80, warmup=10, num_chains=2, seed=2)
+    shown = select_features(phi, y, prior, num_samples=80, warmup=10, num_chains=2, seed=2,
+                            progress=True)
+    for field in ("inclusion_prob", "inclusion_freq", "selected", "weights", "r_hat"):
+        assert torch.equal(getattr(quiet, field), getattr(shown, field)), field
+
+
+def test_run_sweeps_checks_its_counts():
+    kernel = CollapsedGibbs(ssvs_model)
+    p = standardise(*make_problem(0, m=4))
+    with pytest.raises(ValueError, match="num_samples"):
+        kernel.run_sweeps(0, 0, p.phi, p.w_target, p.prior)
+    with pytest.raises(ValueError, match="warmup_steps"):
+        kernel.run_sweeps(-1, 5, p.phi, p.w_target, p.prior)

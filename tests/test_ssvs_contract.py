@@ -430,3 +430,23 @@ def test_logging_and_diagnostics_before_setup():
     kernel = CollapsedGibbs(ssvs_model)
     assert kernel.logging() == {"flips/sweep": "0.00"}
     assert kernel.diagnostics() == {"flip_rate": 0.0, "sweeps": 0}
+
+
+@pytest.mark.parametrize("hyper", [Hyperparameters(), Hyperparameters(0.1, 37.3, 2.5, 0.7),
+                                   Hyperparameters(0.33, 7.0, 5.0, 5.0)])
+def test_problem_without_tracing_is_what_the_kernel_reads_from_the_model(hyper):
+    """select_features sets its kernel up from ssvs_problem (no tracing); MCMC from read_model:
+    the two must agree bit for bit, hyperparameters included, or their chains would differ."""
+    from skillprior.ssvs.gibbs import read_model, ssvs_problem
+
+    phi, y, prior = problem(3, b=3, m=5, n=6, k1=4)
+    read = read_model(ssvs_model, (phi, y, prior, hyper.s_hat, hyper.slab_ratio, hyper.a,
+                                   hyper.b), {})
+    direct = ssvs_problem(phi, y, prior, hyper)
+    for name in ("phi", "w_target", "prior"):
+        assert torch.equal(getattr(read, name), getattr(direct, name)), name
+    assert read.hyper == direct.hyper and read.shape == direct.shape
+    assert read.obs_name == direct.obs_name
+    other = ssvs_problem(phi, y, prior, Hyperparameters(hyper.s_hat * 1.01, hyper.slab_ratio,
+                                                        hyper.a, hyper.b))
+    assert other.hyper != read.hyper  # the comparison can fail

@@ -40,6 +40,7 @@ from __future__ import annotations
 import inspect
 import math
 import os
+from dataclasses import dataclass
 
 import numpy as np
 import torch
@@ -52,6 +53,18 @@ from pyro.poutine.subsample_messenger import _Subsample
 from skillprior.ssvs.model import Hyperparameters, ssvs_model
 
 LATENT_SITES = ("gamma", "w", "sigma2")
+
+
+@dataclass(frozen=True)
+class SweepSums:
+    """What :meth:`SSVSGibbsKernel.run_sweeps` returns: gamma_sum and prob_sum (B, M), the sums
+    of γ and of p(γ_j = 1 | ·) over the ``num_samples`` kept sweeps; state, the sites after the
+    last sweep (as in ``params``: gamma (B, M, 1), sigma2 (B, 1, K1), gamma_prob, w)."""
+
+    gamma_sum: torch.Tensor
+    prob_sum: torch.Tensor
+    state: dict
+    num_samples: int
 
 
 class SSVSGibbsKernel(MCMCKernel):
@@ -103,7 +116,10 @@ class SSVSGibbsKernel(MCMCKernel):
 
     # --- MCMCKernel contract -------------------------------------------------------------
     def setup(self, warmup_steps, *args, **kwargs):
-        problem = read_model(self.model, args, kwargs, self.init_sigma2)
+        self.setup_problem(read_model(self.model, args, kwargs, self.init_sigma2))
+
+    def setup_problem(self, problem: SSVSProblem) -> None:
+        """:meth:`setup` for a problem already read (``read_model`` or :func:`ssvs_problem`)."""
         self.hyper = problem.hyper
         self.shape = problem.shape
         n_problems, n_features, _, n_shape = self.shape
@@ -145,11 +161,41 @@ class SSVSGibbsKernel(MCMCKernel):
     def sample(self, params):
         state = {k: v.detach().to(torch.float64).contiguous().clone() for k, v in
                  params.items()}
-        old_gamma = state["gamma"].clone()
-        self._sweep(state)
-        self._flips += float((state["gamma"] != old_gamma).double().mean())
+        n_problems, n_features = self.shape[:2]
+        unused = np.empty((n_problems, n_features))  # no sums: the one sweep is "warm-up"
+        keys = np.array([self._sweep_key()], dtype=np.int64)
+        flips = self._run(state, keys, 1, unused, unused)
+        self._flips += float(flips.sum()) / (n_problems * n_features)
         self._sweeps += 1
         return state
+
+    def run_sweeps(self, warmup_steps: int, num_samples: int, *args, **kwargs) -> SweepSums:
+        """One chain of ``MCMC(self, num_samples=..., warmup_steps=...).run(*args, **kwargs)``
+        in one compiled call: the same sweeps with the same random numbers (the same keys from
+        the same generator), so the same draws, but instead of the samples their sums over the
+        ``num_samples`` sweeps after the warm-up (and the final state). No per-sweep Python.
+        """
+        _check_counts(warmup_steps, num_samples)
+        return self.run_problem_sweeps(read_model(self.model, args, kwargs, self.init_sigma2),
+                                       warmup_steps, num_samples)
+
+    def run_problem_sweeps(self, problem: SSVSProblem, warmup_steps: int,
+                           num_samples: int) -> SweepSums:
+        """:meth:`run_sweeps` for a problem already read (``read_model`` or
+        :func:`ssvs_problem`)."""
+        _check_counts(warmup_steps, num_samples)
+        self.setup_problem(problem)
+        state = {k: v.contiguous() for k, v in self.initial_params.items()}
+        n_problems, n_features = self.shape[:2]
+        n_sweeps = int(warmup_steps) + int(num_samples)
+        keys = torch.randint(0, 2**63 - 1, (n_sweeps,), generator=self._rng).numpy()
+        gamma_sum = np.zeros((n_problems, n_features))
+        prob_sum = np.zeros((n_problems, n_features))
+        flips = self._run(state, keys, int(warmup_steps), gamma_sum, prob_sum)
+        self._flips += float(flips.sum()) / (n_problems * n_features)
+        self._sweeps += n_sweeps
+        return SweepSums(torch.from_numpy(gamma_sum), torch.from_numpy(prob_sum), state,
+                         int(num_samples))
 
     def logging(self):
         n_features = self.shape[1] if hasattr(self, "shape") else 0
@@ -159,7 +205,11 @@ class SSVSGibbsKernel(MCMCKernel):
         return {"flip_rate": self._flips / max(self._sweeps, 1), "sweeps": self._sweeps}
 
     # --- helpers for subclasses ------------------------------------------------------------
-    def _sweep(self, state: dict) -> None:
+    def _run(self, state: dict, keys: np.ndarray, n_warmup: int, gamma_sum: np.ndarray,
+             prob_sum: np.ndarray) -> np.ndarray:
+        """len(keys) sweeps from ``state`` (updated in place): sums of γ and p(γ_j = 1 | ·)
+        (B, M) over the sweeps s >= n_warmup added to gamma_sum and prob_sum; returns the number
+        of γ_j flips (B,) int64."""
         raise NotImplementedError
 
     def _sweep_key(self) -> int:
@@ -204,6 +254,12 @@ class SSVSGibbsKernel(MCMCKernel):
                 raise ValueError("initial_params['gamma_prob'] must lie in [0, 1]")
             out[name] = t
         return out
+
+
+def _check_counts(warmup_steps, num_samples):
+    for name, value, low in (("warmup_steps", warmup_steps, 0), ("num_samples", num_samples, 1)):
+        if isinstance(value, bool) or not isinstance(value, int | np.integer) or value < low:
+            raise ValueError(f"{name} must be an integer >= {low}, got {value!r}")
 
 
 # --- reading the problem from the model ------------------------------------------------------
@@ -437,3 +493,15 @@ def read_model(model, args, kwargs, init_sigma2: float = 1.0) -> SSVSProblem:
     _exact(check["gamma"]["fn"].probs[..., 0], rel, "the prior (site 'gamma') must not depend "
            "on the other latent sites", prior)
     return SSVSProblem(phi, w_target, prior, hyper, obs_name)
+
+
+def ssvs_problem(phi, w_target, prior, hyper: Hyperparameters) -> SSVSProblem:
+    """What :func:`read_model` reads from ``ssvs_model(phi, w_target, prior, *hyper)``, without
+    tracing it: phi (B, M, N), w_target (B, N, K1), prior (B, M) float64 tensors, checked by the
+    caller. The hyperparameters go through the same float64 steps as the model's sites (ŝ and š
+    as standard deviations, then back), so a kernel set up either way draws the same chain."""
+    spike, slab = hyper.spike_var, hyper.slab_var
+    spike_sd = math.sqrt(spike + (slab - spike) * 0.0)  # the w site's scale under γ = 0 ...
+    slab_sd = math.sqrt(spike + (slab - spike) * 1.0)  # ... and under γ = 1
+    read = Hyperparameters(spike_sd, (slab_sd / spike_sd) ** 2, float(hyper.a), float(hyper.b))
+    return SSVSProblem(phi, w_target, prior, read, "w_target")

@@ -7,6 +7,7 @@ The conditionals, corrected as in DESIGN.md: w_k ~ N((ΦΦᵀ + σ_k² R⁻¹)�
 
 from __future__ import annotations
 
+import numpy as np
 import torch
 
 from skillprior.ssvs import _sweeps
@@ -21,17 +22,19 @@ class PaperGibbs(SSVSGibbsKernel):
 
     samples_weights = True
 
-    def _sweep(self, state):
+    def _run(self, state, keys, n_warmup, gamma_sum, prob_sum):
         gamma = state["gamma"][..., 0].contiguous()
         sigma2 = state["sigma2"][:, 0, :].contiguous()
         w = state["w"]
         prob = torch.empty_like(gamma)
+        flips = np.zeros(gamma.shape[0], dtype=np.int64)
         h = self.hyper
-        _sweeps.paper_sweep(
+        _sweeps.paper_run(
             self._phi, self._y, self._logit_prior, gamma.numpy(), sigma2.numpy(), w.numpy(),
-            h.spike_var, h.slab_var, float(h.a), float(h.b), self._sweep_key(), prob.numpy(),
+            h.spike_var, h.slab_var, float(h.a), float(h.b), keys, n_warmup, prob.numpy(),
+            gamma_sum, prob_sum, flips,
         )
         state["gamma"] = gamma.unsqueeze(-1)
         state["sigma2"] = sigma2.unsqueeze(1)
         state["gamma_prob"] = prob.unsqueeze(-1)
-
+        return flips

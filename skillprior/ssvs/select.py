@@ -10,6 +10,7 @@ import pyro.infer
 import torch
 
 from skillprior.ssvs.collapsed_gibbs import CollapsedGibbs
+from skillprior.ssvs.gibbs import ssvs_problem
 from skillprior.ssvs.model import Hyperparameters, ssvs_model
 from skillprior.ssvs.paper_gibbs import PaperGibbs
 from skillprior.ssvs.preprocess import (
@@ -87,7 +88,8 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
             ``"column"`` (each row of Φ and column of W̃ to unit variance), ``"component"``
             (rows of Φ to unit variance, one scale for all of W̃) or ``"raw"`` (centred only).
             The final regression on the selected features does not depend on it.
-        progress: show Pyro's progress bar.
+        progress: run the sweeps through ``pyro.infer.MCMC``'s loop to show its progress bar
+            (the same draws as without it, which run all sweeps in one compiled call).
     """
     for name, value, low in (("num_samples", num_samples, 1), ("warmup", warmup, 0),
                              ("num_chains", num_chains, 1)):
@@ -109,18 +111,22 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
 
     generator = torch.Generator().manual_seed(int(seed))
     gibbs = KERNELS[kernel](ssvs_model, generator=generator)
-    gamma_sum = torch.zeros(num_chains * n_problems, n_features, dtype=torch.float64)
-    prob_sum = torch.zeros_like(gamma_sum)
+    args = (rep(problem.phi), rep(problem.w_target), rep(problem.prior), hyper.s_hat,
+            hyper.slab_ratio, hyper.a, hyper.b)
+    if progress:  # Pyro's per-sweep loop, for its progress bar: the same draws, slower
+        gamma_sum = torch.zeros(num_chains * n_problems, n_features, dtype=torch.float64)
+        prob_sum = torch.zeros_like(gamma_sum)
 
-    def accumulate(_kernel, params, stage, _i):
-        if stage.startswith("Sample"):
-            gamma_sum.add_(params["gamma"][..., 0])
-            prob_sum.add_(params["gamma_prob"][..., 0])
+        def accumulate(_kernel, params, stage, _i):
+            if stage.startswith("Sample"):
+                gamma_sum.add_(params["gamma"][..., 0])
+                prob_sum.add_(params["gamma_prob"][..., 0])
 
-    mcmc = pyro.infer.MCMC(gibbs, num_samples=num_samples, warmup_steps=warmup, num_chains=1,
-                           hook_fn=accumulate, save_params=[], disable_progbar=not progress)
-    mcmc.run(rep(problem.phi), rep(problem.w_target), rep(problem.prior), hyper.s_hat,
-             hyper.slab_ratio, hyper.a, hyper.b)
+        pyro.infer.MCMC(gibbs, num_samples=num_samples, warmup_steps=warmup, num_chains=1,
+                        hook_fn=accumulate, save_params=[]).run(*args)
+    else:  # every sweep of every chain in one compiled call, the model not traced
+        sums = gibbs.run_problem_sweeps(ssvs_problem(*args[:3], hyper), warmup, num_samples)
+        gamma_sum, prob_sum = sums.gamma_sum, sums.prob_sum
 
     chain_freq = (gamma_sum / num_samples).reshape(num_chains, n_problems, n_features)
     freq = chain_freq.mean(0)
