@@ -197,3 +197,124 @@ def test_bad_rewards_and_settings_raise():
         refine(skill, c, lambda s: 0.0, seed=0, budget=8, scales=np.zeros(len(c)))
     with pytest.raises(ValueError, match="seed"):
         refine(skill, c, lambda s: 0.0, seed=-1, budget=8)
+
+
+# -- the refinement experiment's reward, seeds and run --------------------------------------
+
+
+def test_distance_terms_and_reward_closed_form():
+    from skillprior.experiments.refinement import distance_terms, execution_reward
+
+    details = {"gap": 0.02, "tilt_deg": 20.0, "inside": 1.0, "collisions": 2.0, "same": 0.3}
+    reference = {"gap": 0.01, "tilt_deg": 10.0, "inside": 0.0, "same": 0.3, "only_ref": 5.0}
+    terms = distance_terms(details, reference)
+    assert terms == pytest.approx({"gap": 0.5, "tilt_deg": 0.5, "inside": 1 / 1.01,
+                                   "same": 0.0})
+    assert execution_reward(True, details, reference) == pytest.approx(
+        1 - (0.5 + 0.5 + 1 / 1.01) / 4)
+    assert execution_reward(True, reference, reference) == 1.0
+    assert distance_terms({"edge": float("inf")}, {"edge": 0.002}) == {"edge": 1.0}
+    # a failure further from the teacher's numbers scores lower, and never below -1
+    near = execution_reward(False, {"gap": 0.012}, {"gap": 0.01})
+    far = execution_reward(False, {"gap": 0.2}, {"gap": 0.01})
+    assert -1.0 < far < near < 0.0
+    assert execution_reward(False, {}, {}) == 0.0
+
+
+def test_search_scenes_are_neither_demos_nor_evaluation_scenes():
+    from skillprior.experiments.execution import execution_seed
+    from skillprior.experiments.refinement import search_seed
+    from skillprior.sim.generate import demo_seed
+
+    search = {search_seed(0, "push", i, g, k) for i in range(2) for g in range(5)
+              for k in range(2)}
+    assert len(search) == 20
+    assert not search & {execution_seed(0, "push", i) for i in range(50)}
+    assert not search & {demo_seed(0, "push", k, i) for k in range(3) for i in range(15)}
+    assert search_seed(1, "push", 0, 0, 0) != search_seed(0, "push", 0, 0, 0)
+
+
+def test_refinement_config_refuses_bad_settings():
+    from skillprior.experiments.refinement import RefinementConfig
+
+    assert RefinementConfig().budget == 32
+    with pytest.raises(ValueError, match="population"):
+        RefinementConfig(population=1)
+    with pytest.raises(ValueError, match="coordinates"):
+        RefinementConfig(coordinates="all")
+    with pytest.raises(ValueError, match="step"):
+        RefinementConfig(step=0.0)
+
+
+def test_in_a_real_scene_the_reward_ranks_the_rule_above_a_displaced_goal():
+    """The reward can come out badly: the task's rule succeeds and scores near 1, the same rule
+    with its goal 5 cm off along x fails and scores below 0 (place, a new SAPIEN scene)."""
+    from skillprior.experiments.refinement import execution_reward, reference_details, search_seed
+    from skillprior.sim.executor import ExecutionConfig, Executor
+    from skillprior.skill_plan import SkillPlan, rule_skill
+
+    ex = Executor("place", ExecutionConfig(clouds="mesh", png=False))
+    scene = ex.prepare(search_seed(0, "place", 0, 0, 0), 0)
+    reference = reference_details(ex, scene)["place"]
+    assert reference  # the teacher's numbers exist
+    rule = rule_skill(ex.task, "place")
+    displaced = with_coordinates(rule, [[BIAS, 0, 0]], [float(rule.bias[0, 0]) + 0.05])
+    out = {}
+    for name, skill in (("rule", rule), ("displaced", displaced)):
+        o = ex.execute(scene, {"place": SkillPlan(skill, 2.6)}).outcomes[0]
+        out[name] = (o.success, execution_reward(o.success, o.details, reference))
+    assert out["rule"][0] and out["rule"][1] > 0.5, out
+    assert not out["displaced"][0] and out["displaced"][1] < 0.0, out
+
+
+@pytest.fixture(scope="module")
+def place_file(tmp_path_factory):
+    from skillprior.sim.dataset import write_task
+    from skillprior.sim.generate import generate_task
+
+    d = tmp_path_factory.mktemp("refine_data")
+    write_task(d / "place.h5", generate_task("place", seed=0, n_per_set=1, object_sets=[0, 1],
+                                             progress=False))
+    return d
+
+
+def test_refinement_is_a_registered_experiment():
+    from skillprior.experiments.refinement import run_from_config
+    from skillprior.experiments.registry import get_experiment
+
+    assert get_experiment("refinement") is run_from_config
+
+
+@pytest.mark.slow  # renders two demos, trains and runs 4 executions (about 70 s here)
+def test_app_refinement_last_line(place_file, tmp_path):
+    """experiment=refinement end to end on one task (two rendered place demos, the
+    ground-truth prior, 2 candidates × 1 generation, 1 held-out scene, mesh clouds)."""
+    import json
+    import subprocess
+    import sys
+
+    from skillprior.skill import load_skill
+
+    run = tmp_path / "run"
+    args = ["experiment=refinement", "task=place", f"data_dir={place_file}",
+            "prior@priors.meta=ground_truth", "experiment.clouds=mesh",
+            "experiment.refinement.population=2", "experiment.refinement.generations=1",
+            "experiment.refinement.evaluations=1", "progress=false", f"hydra.run.dir={run}"]
+    proc = subprocess.run([sys.executable, "-m", "skillprior.experiment", *args],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert out["experiment"] == "refinement" and out["executions"] == 2
+    assert out["evaluation_executions"] == 2  # one scene, before and after
+    assert out["physics_steps"] >= 0 and out["seconds_per_execution"] > 0
+    for phase in ("before", "after"):
+        assert set(out[phase]) == {"overall", "place"} and 0 <= out[phase]["place"] <= 1
+    metrics = json.loads((run / "metrics.json").read_text())
+    search = metrics["per_skill"]["place"]["search"]
+    assert len(search["history"]) == 1 and len(search["history"][0]["rewards"]) == 2
+    assert len(metrics["search_trials"]) == 2 and len(metrics["trials"]) == 2
+    learned = load_skill(run / "skills" / "meta" / "place" / "skill.pt")
+    refined = load_skill(run / "skills" / "refined" / "place" / "skill.pt")
+    assert np.allclose(get_coordinates(refined, search_coordinates(learned)), search["final"])
+    assert torch.equal(refined.selected, learned.selected)
+    assert torch.equal(refined.bias[:, 1:], learned.bias[:, 1:])

@@ -21,6 +21,7 @@ REGISTRY: Mapping[str, str] = MappingProxyType({
     "goal_prediction": "skillprior.experiments.registry:run_goal_prediction_config",
     "curriculum": "skillprior.experiments.registry:run_curriculum_config",
     "execution": "skillprior.experiments.execution:run_from_config",
+    "refinement": "skillprior.experiments.refinement:run_from_config",
 })
 EXPERIMENTS: tuple[str, ...] = tuple(REGISTRY)
 
