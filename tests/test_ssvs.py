@@ -18,6 +18,7 @@ from skillprior.ssvs import (
     select_features,
     ssvs_model,
 )
+from skillprior.ssvs.gibbs import centred_basis
 from skillprior.ssvs.preprocess import standardise
 
 HYPER = Hyperparameters()
@@ -391,12 +392,41 @@ def test_collapsed_sigma2_step_has_the_exact_conditional_mean():
         cov = sigma2[k] * np.eye(n) - sigma2[k] ** 2 * prec
         expected[k] = (HYPER.b + 0.5 * (mean @ mean + np.trace(cov))) / (HYPER.a + n / 2 - 1)
     count = 40000
-    draws = _sweeps.collapsed_sigma2_draws(f, yt, gamma, sigma2, HYPER.a, HYPER.b,
+    draws = _sweeps.collapsed_sigma2_draws(f, yt, gamma, sigma2, HYPER.a + n / 2, HYPER.b,
                                            HYPER.spike_var, HYPER.slab_var, 12345, count)
     se = draws.std(0) / np.sqrt(count)
     assert np.all(np.abs(draws.mean(0) - expected) < 4 * se), (draws.mean(0), expected, se)
     # sabotage: the prior's rate alone (ε ignored) is many standard errors away
     assert np.all(np.abs(HYPER.b / (HYPER.a + n / 2 - 1) - expected) > 10 * se)
+
+
+def test_centred_problems_run_in_n_minus_1_dimensions_with_the_same_conditionals():
+    phi, y, prior = make_problem(15, m=6)
+    p = standardise(phi, y, prior)
+    kernel = CollapsedGibbs(ssvs_model)
+    kernel.setup(0, p.phi, p.w_target, p.prior)
+    assert kernel._phi.shape == (1, 6, 4) and kernel._y.shape == (1, 5, 4)
+    shifted = CollapsedGibbs(ssvs_model)
+    shifted.setup(0, p.phi + 0.3, p.w_target, p.prior)  # Φ's rows no longer sum to zero
+    assert shifted._phi.shape == (1, 6, 5)
+    basis = centred_basis(5)
+    np.testing.assert_allclose((basis.T @ basis).numpy(), np.eye(4), atol=1e-15)
+    np.testing.assert_allclose(basis.sum(0).numpy(), 0.0, atol=1e-15)
+    rng = np.random.default_rng(2)
+    gamma = rng.integers(0, 2, 6).astype(float)
+    sigma2 = rng.uniform(0.3, 2.0, 5)
+    logit = torch.logit(p.prior[0]).numpy()
+    full = (p.phi[0].numpy(), p.w_target[0].T.contiguous().numpy())
+    for j in range(6):
+        args = (gamma, sigma2, logit, HYPER.spike_var, HYPER.slab_var, j)
+        assert _sweeps.collapsed_log_odds(kernel._phi[0], kernel._y[0], *args) == pytest.approx(
+            _sweeps.collapsed_log_odds(*full, *args), abs=1e-10)
+    # sabotage: dropping a direction the data does use changes the conditionals
+    cut = (full[0][:, :4].copy(), full[1][:, :4].copy())
+    assert max(abs(_sweeps.collapsed_log_odds(*cut, gamma, sigma2, logit, HYPER.spike_var,
+                                              HYPER.slab_var, j)
+                   - _sweeps.collapsed_log_odds(*full, gamma, sigma2, logit, HYPER.spike_var,
+                                                HYPER.slab_var, j)) for j in range(6)) > 1e-3
 
 
 def test_min_feature_std_treats_tiny_variation_as_constant():

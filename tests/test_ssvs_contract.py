@@ -23,6 +23,7 @@ from skillprior.ssvs import (
     select_features,
     ssvs_model,
 )
+from skillprior.ssvs.gibbs import centred_basis, read_model, ssvs_problem
 from skillprior.ssvs.preprocess import standardise
 
 KERNELS = [CollapsedGibbs, PaperGibbs]
@@ -222,8 +223,11 @@ def test_hyperparameters_come_from_the_models_sites():
     kernel.setup(0, *args)
     h = kernel.hyper
     assert (h.s_hat, h.slab_ratio, h.a, h.b) == pytest.approx((0.3, 20.0, 2.0, 3.0), rel=1e-12)
-    np.testing.assert_array_equal(kernel._phi, args[0].numpy())
-    np.testing.assert_array_equal(kernel._y, args[1].transpose(-1, -2).numpy())
+    read = read_model(renamed, args, {})
+    assert torch.equal(read.phi, args[0]) and torch.equal(read.w_target, args[1])
+    basis = centred_basis(args[0].shape[-1])  # centred data: the sweeps see N − 1 coordinates
+    np.testing.assert_array_equal(kernel._phi, (args[0] @ basis).numpy())
+    np.testing.assert_array_equal(kernel._y, (args[1].transpose(-1, -2) @ basis).numpy())
 
     def draws(model, *extra):
         mcmc = run(CollapsedGibbs(model, generator=torch.Generator().manual_seed(0)),
@@ -437,7 +441,6 @@ def test_logging_and_diagnostics_before_setup():
 def test_problem_without_tracing_is_what_the_kernel_reads_from_the_model(hyper):
     """select_features sets its kernel up from ssvs_problem (no tracing); MCMC from read_model:
     the two must agree bit for bit, hyperparameters included, or their chains would differ."""
-    from skillprior.ssvs.gibbs import read_model, ssvs_problem
 
     phi, y, prior = problem(3, b=3, m=5, n=6, k1=4)
     read = read_model(ssvs_model, (phi, y, prior, hyper.s_hat, hyper.slab_ratio, hyper.a,

@@ -3,7 +3,8 @@
 Per batch element b (B problems in all): phi (M, N) normalised features, y (K1, N) = w̃ᵀ normalised
 targets, gamma (M,) in {0, 1}, sigma2 (K1,), logit_prior (M,) = log p(γ_j=1) − log p(γ_j=0).
 Everything is written as explicit loops over these tiny arrays: at N ≈ 5 a BLAS or LAPACK call
-costs more than the arithmetic it does.
+costs more than the arithmetic it does. (For centred data the kernels pass N − 1 projected
+coordinates here, and the σ² conditional's shape a_post = a + N/2 with the full N: gibbs.py.)
 
 The collapsed sweep works with the marginal covariances C_k = σ_k² I + A, A = Φᵀ D_γ Φ (N×N, D_γ
 the weights' prior variances), through their Cholesky factors C_k = L_k L_kᵀ: the conditional of
@@ -292,9 +293,10 @@ def flip_log_lik_ratio(phi_j, chol, dinv, zs, delta, x, q, r):
 
 
 @njit(cache=True)
-def _draw_sigma2_collapsed(state, yt, a, sigma2, a_shape, b_rate, f, g, work, ft_y, h, chol,
+def _draw_sigma2_collapsed(state, yt, a, sigma2, a_post, b_rate, f, g, work, ft_y, h, chol,
                            dinv, z, rss):
-    """σ_k² | γ, w̃ (w integrated out) for every k, through the noise ε_k (module docstring).
+    """σ_k² | γ, w̃ (w integrated out) for every k, through the noise ε_k (module docstring);
+    a_post = a + N/2 with N the number of demos (before any projection: see gibbs.py).
 
     yt (N, K1) = W̃, a (N, N) = A; f, g, work (N, N), ft_y, h (N, K1), chol (N, N, K1),
     dinv (N, K1), z (N·K1,) and rss (K1,) are scratch.
@@ -334,7 +336,7 @@ def _draw_sigma2_collapsed(state, yt, a, sigma2, a_shape, b_rate, f, g, work, ft
                 e -= f[i, r] * h[r, k]
             rss[k] += e * e
     for k in range(k1):
-        sigma2[k] = _inv_gamma(state, a_shape + 0.5 * n, b_rate + 0.5 * rss[k])
+        sigma2[k] = _inv_gamma(state, a_post, b_rate + 0.5 * rss[k])
 
 
 @njit(cache=True)
@@ -369,8 +371,8 @@ def _draw_weights(phi, y, var, a, sigma2, z, w, c_mat, l, resid):
 
 
 @njit(cache=True)
-def _draw_sigma2_given_w(state, phi, y, w, a_shape, b_rate, sigma2):
-    """σ_k² ~ Inv-Gamma(a + N/2, b + ½‖w̃_k − Φᵀ w_k‖²)."""
+def _draw_sigma2_given_w(state, phi, y, w, a_post, b_rate, sigma2):
+    """σ_k² ~ Inv-Gamma(a_post, b + ½‖w̃_k − Φᵀ w_k‖²), a_post = a + N/2."""
     m, n = phi.shape
     k1 = y.shape[0]
     for k in range(k1):
@@ -381,7 +383,7 @@ def _draw_sigma2_given_w(state, phi, y, w, a_shape, b_rate, sigma2):
                 pred += phi[j, i] * w[j, k]
             d = y[k, i] - pred
             rss += d * d
-        sigma2[k] = _inv_gamma(state, a_shape + 0.5 * n, b_rate + 0.5 * rss)
+        sigma2[k] = _inv_gamma(state, a_post, b_rate + 0.5 * rss)
 
 
 @njit(cache=True)
@@ -414,7 +416,7 @@ def _selected_gram(phi, gram0, gamma, spike, slab, a):
 
 
 @njit(cache=True)
-def _collapsed_sweep(phi, y, yt, gram0, logit_prior, gamma, sigma2, spike, slab, a_shape,
+def _collapsed_sweep(phi, y, yt, gram0, logit_prior, gamma, sigma2, spike, slab, a_post,
                      b_rate, state, sample_w, w, prob, var, a, chol, dinv, zs, x, q, r, f, g,
                      work, ft_y, h, z):
     """One collapsed sweep of one problem, in place; returns the number of γ_j that flipped."""
@@ -445,15 +447,15 @@ def _collapsed_sweep(phi, y, yt, gram0, logit_prior, gamma, sigma2, spike, slab,
         _fill_normal(state, z, (m + n) * k1)
         _gram(phi, var, a)
         _draw_weights(phi, y, var, a, sigma2, z, w, f, g, h[:, 0])
-        _draw_sigma2_given_w(state, phi, y, w, a_shape, b_rate, sigma2)
+        _draw_sigma2_given_w(state, phi, y, w, a_post, b_rate, sigma2)
     else:
-        _draw_sigma2_collapsed(state, yt, a, sigma2, a_shape, b_rate, f, g, work, ft_y, h, chol,
+        _draw_sigma2_collapsed(state, yt, a, sigma2, a_post, b_rate, f, g, work, ft_y, h, chol,
                                dinv, z, q)
     return flips
 
 
 @njit(cache=True)
-def _paper_sweep(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, state,
+def _paper_sweep(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_post, b_rate, state,
                  prob, var, a, z, c_mat, l, resid):
     """One sweep of the paper's kernel for one problem, in place; returns the number of flips."""
     m, n = phi.shape
@@ -462,7 +464,7 @@ def _paper_sweep(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_
     _gram(phi, var, a)
     _fill_normal(state, z, (m + n) * k1)
     _draw_weights(phi, y, var, a, sigma2, z, w, c_mat, l, resid)
-    _draw_sigma2_given_w(state, phi, y, w, a_shape, b_rate, sigma2)
+    _draw_sigma2_given_w(state, phi, y, w, a_post, b_rate, sigma2)
     flips = 0
     for j in range(m):
         p1 = _sigmoid(paper_log_odds(w[j], logit_prior[j], spike, slab))
@@ -484,7 +486,7 @@ def _accumulate(s, n_warmup, gamma, prob, gamma_sum, prob_sum):
 
 
 @njit(cache=True)
-def _collapsed_chain(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, keys,
+def _collapsed_chain(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys,
                      index, n_warmup, sample_w, w, prob, gamma_sum, prob_sum):
     m, n = phi.shape
     k1 = y.shape[0]
@@ -510,14 +512,14 @@ def _collapsed_chain(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b
     for s in range(keys.shape[0]):
         _seed(state, keys[s], index)
         flips += _collapsed_sweep(phi, y, yt, gram0, logit_prior, gamma, sigma2, spike, slab,
-                                  a_shape, b_rate, state, sample_w, w, prob, var, a, chol, dinv,
+                                  a_post, b_rate, state, sample_w, w, prob, var, a, chol, dinv,
                                   zs, x, q, r, f, g, work, ft_y, h, z)
         _accumulate(s, n_warmup, gamma, prob, gamma_sum, prob_sum)
     return flips
 
 
 @njit(cache=True)
-def _paper_chain(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, keys,
+def _paper_chain(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_post, b_rate, keys,
                  index, n_warmup, prob, gamma_sum, prob_sum):
     m, n = phi.shape
     k1 = y.shape[0]
@@ -531,7 +533,7 @@ def _paper_chain(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_
     flips = 0
     for s in range(keys.shape[0]):
         _seed(state, keys[s], index)
-        flips += _paper_sweep(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape,
+        flips += _paper_sweep(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_post,
                               b_rate, state, prob, var, a, z, c_mat, l, resid)
         _accumulate(s, n_warmup, gamma, prob, gamma_sum, prob_sum)
     return flips
@@ -543,38 +545,38 @@ def _paper_chain(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_
 # compiled serially and in parallel shares one cache entry, and whichever compiled first is what
 # every later process loads (it was the serial loop: the "parallel" sweeps ran on one thread).
 @njit(cache=True)
-def _collapsed_serial(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, keys,
+def _collapsed_serial(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys,
                       n_warmup, sample_w, w, prob, gamma_sum, prob_sum, flips):
     for bi in range(phi.shape[0]):
         flips[bi] = _collapsed_chain(phi[bi], y[bi], logit_prior[bi], gamma[bi], sigma2[bi],
-                                     spike, slab, a_shape, b_rate, keys, bi, n_warmup, sample_w,
+                                     spike, slab, a_post, b_rate, keys, bi, n_warmup, sample_w,
                                      w[bi], prob[bi], gamma_sum[bi], prob_sum[bi])
 
 
 @njit(cache=True, parallel=True)
-def _collapsed_parallel(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, keys,
+def _collapsed_parallel(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys,
                         n_warmup, sample_w, w, prob, gamma_sum, prob_sum, flips):
     for bi in prange(phi.shape[0]):
         flips[bi] = _collapsed_chain(phi[bi], y[bi], logit_prior[bi], gamma[bi], sigma2[bi],
-                                     spike, slab, a_shape, b_rate, keys, bi, n_warmup, sample_w,
+                                     spike, slab, a_post, b_rate, keys, bi, n_warmup, sample_w,
                                      w[bi], prob[bi], gamma_sum[bi], prob_sum[bi])
 
 
 @njit(cache=True)
-def _paper_serial(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, keys,
+def _paper_serial(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_post, b_rate, keys,
                   n_warmup, prob, gamma_sum, prob_sum, flips):
     for bi in range(phi.shape[0]):
         flips[bi] = _paper_chain(phi[bi], y[bi], logit_prior[bi], gamma[bi], sigma2[bi], w[bi],
-                                 spike, slab, a_shape, b_rate, keys, bi, n_warmup, prob[bi],
+                                 spike, slab, a_post, b_rate, keys, bi, n_warmup, prob[bi],
                                  gamma_sum[bi], prob_sum[bi])
 
 
 @njit(cache=True, parallel=True)
-def _paper_parallel(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, keys,
+def _paper_parallel(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_post, b_rate, keys,
                     n_warmup, prob, gamma_sum, prob_sum, flips):  # see _collapsed_serial
     for bi in prange(phi.shape[0]):
         flips[bi] = _paper_chain(phi[bi], y[bi], logit_prior[bi], gamma[bi], sigma2[bi], w[bi],
-                                 spike, slab, a_shape, b_rate, keys, bi, n_warmup, prob[bi],
+                                 spike, slab, a_post, b_rate, keys, bi, n_warmup, prob[bi],
                                  gamma_sum[bi], prob_sum[bi])
 
 
@@ -584,7 +586,7 @@ def runs_in_parallel(n_problems: int, n_sweeps: int) -> bool:
     return n_problems >= 2 and n_problems * n_sweeps >= PARALLEL_MIN_WORK
 
 
-def collapsed_run(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, keys,
+def collapsed_run(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys,
                   n_warmup, sample_w, w, prob, gamma_sum, prob_sum, flips):
     """S = len(keys) sweeps of the collapsed kernel over B problems, in place.
 
@@ -597,16 +599,16 @@ def collapsed_run(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_ra
     """
     run = (_collapsed_parallel if runs_in_parallel(phi.shape[0], keys.shape[0])
            else _collapsed_serial)
-    run(phi, y, logit_prior, gamma, sigma2, spike, slab, a_shape, b_rate, keys, n_warmup,
+    run(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys, n_warmup,
         sample_w, w, prob, gamma_sum, prob_sum, flips)
 
 
-def paper_run(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, keys,
+def paper_run(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_post, b_rate, keys,
               n_warmup, prob, gamma_sum, prob_sum, flips):
     """S = len(keys) sweeps of the paper's kernel over B problems, in place: w | γ, σ²; σ² | w;
     γ | w. Shapes and sums as in :func:`collapsed_run`; ``prob`` receives p(γ_j = 1 | w_j)."""
     run = _paper_parallel if runs_in_parallel(phi.shape[0], keys.shape[0]) else _paper_serial
-    run(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_shape, b_rate, keys, n_warmup,
+    run(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_post, b_rate, keys, n_warmup,
         prob, gamma_sum, prob_sum, flips)
 
 
@@ -636,7 +638,7 @@ def collapsed_log_odds(phi, y, gamma, sigma2, logit_prior, spike, slab, j):
 
 
 @njit(cache=True)
-def collapsed_sigma2_draws(phi, y, gamma, sigma2, a_shape, b_rate, spike, slab, key, count):
+def collapsed_sigma2_draws(phi, y, gamma, sigma2, a_post, b_rate, spike, slab, key, count):
     """``count`` independent draws (count, K1) of σ² | γ, w̃ by the collapsed sweep's step, each
     from the given sigma2 (for tests)."""
     n = phi.shape[1]
@@ -649,7 +651,7 @@ def collapsed_sigma2_draws(phi, y, gamma, sigma2, a_shape, b_rate, spike, slab, 
     for s in range(count):
         _seed(state, key, s)
         out[s] = sigma2
-        _draw_sigma2_collapsed(state, yt, a, out[s], a_shape, b_rate, f, g, work,
+        _draw_sigma2_collapsed(state, yt, a, out[s], a_post, b_rate, f, g, work,
                                np.empty((n, k1)), np.empty((n, k1)), chol, dinv,
                                np.empty(n * k1), np.empty(k1))
     return out

@@ -46,7 +46,7 @@ class CollapsedGibbs(SSVSGibbsKernel):
         h = self.hyper
         _sweeps.collapsed_run(
             self._phi, self._y, self._logit_prior, gamma.numpy(), sigma2.numpy(),
-            h.spike_var, h.slab_var, float(h.a), float(h.b), keys, n_warmup,
+            h.spike_var, h.slab_var, self._a_post, float(h.b), keys, n_warmup,
             self.samples_weights, w.numpy(), prob.numpy(), gamma_sum, prob_sum, flips,
         )
         state["gamma"] = gamma.unsqueeze(-1)

@@ -20,6 +20,12 @@ are used by every later :meth:`setup` until replaced (as Pyro's HMC does); assig
 to the defaults. (The paper's sweep draws w | γ, σ² first, so a given w does not change its
 chain; the collapsed sweep with ``sample_weights=True`` likewise redraws w before using it.)
 
+Centred data (every row of Φ and column of W̃ summing to zero, as ``select_features`` makes
+them): the sweeps run on Φ and W̃ projected onto the N − 1 directions orthogonal to the constant
+one (:func:`centred_basis`), where all of the data lies. Every conditional is unchanged (along the
+constant direction both the targets and Φᵀ w are zero, so it only adds a γ- and w-free factor
+(2πσ_k²)^(−1/2)), and σ²'s shape keeps all N demos; the N×N algebra shrinks to (N − 1)².
+
 Degrees of freedom: both sweeps give σ_k² the conditional Inv-Gamma(a + N/2, ·) of the model as
 written (all N demos count, also after centring); :mod:`skillprior.ssvs.exact` says why and
 ``exact_sigma2_mean`` is the reference both are tested against.
@@ -123,8 +129,14 @@ class SSVSGibbsKernel(MCMCKernel):
         self.hyper = problem.hyper
         self.shape = problem.shape
         n_problems, n_features, _, n_shape = self.shape
-        self._phi = problem.phi.contiguous().numpy()
-        self._y = problem.w_target.transpose(-1, -2).contiguous().numpy()  # (B, K1, N)
+        phi, y = problem.phi, problem.w_target.transpose(-1, -2)  # (B, M, N), (B, K1, N)
+        n_demos = phi.shape[-1]
+        self._a_post = float(self.hyper.a) + 0.5 * n_demos  # σ²'s conditional shape: all N
+        if n_demos >= 2 and _centred(phi) and _centred(y):
+            basis = centred_basis(n_demos)  # the constant direction carries nothing
+            phi, y = phi @ basis, y @ basis
+        self._phi = phi.contiguous().numpy()  # (B, M, N') and (B, K1, N'), N' = N or N − 1
+        self._y = y.contiguous().numpy()
         prior = problem.prior
         self._logit_prior = (prior.log() - (-prior).log1p()).contiguous().numpy()
         # Paper: every γ_j starts at 1, σ² at a predefined value.
@@ -254,6 +266,20 @@ class SSVSGibbsKernel(MCMCKernel):
                 raise ValueError("initial_params['gamma_prob'] must lie in [0, 1]")
             out[name] = t
         return out
+
+
+def centred_basis(n: int) -> torch.Tensor:
+    """(n, n − 1) orthonormal basis of the vectors that sum to zero (Helmert's)."""
+    basis = torch.zeros(n, n - 1, dtype=torch.float64)
+    for k in range(1, n):
+        basis[:k, k - 1] = 1.0 / math.sqrt(k * (k + 1))
+        basis[k, k - 1] = -k / math.sqrt(k * (k + 1))
+    return basis
+
+
+def _centred(x: torch.Tensor) -> bool:
+    """Every row of x (..., N) sums to zero up to round-off."""
+    return bool((x.sum(-1).abs() <= 1e-12 * x.abs().sum(-1)).all())
 
 
 def _check_counts(warmup_steps, num_samples):

@@ -31,7 +31,7 @@ class PaperGibbs(SSVSGibbsKernel):
         h = self.hyper
         _sweeps.paper_run(
             self._phi, self._y, self._logit_prior, gamma.numpy(), sigma2.numpy(), w.numpy(),
-            h.spike_var, h.slab_var, float(h.a), float(h.b), keys, n_warmup, prob.numpy(),
+            h.spike_var, h.slab_var, self._a_post, float(h.b), keys, n_warmup, prob.numpy(),
             gamma_sum, prob_sum, flips,
         )
         state["gamma"] = gamma.unsqueeze(-1)
