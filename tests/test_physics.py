@@ -161,6 +161,9 @@ def test_poured_spheres_land_in_bowl_or_on_table(kin, bowl_y, in_bowl):
     T_cup = scene.object_pose("cup")
     run.spawn_spheres(8, (-0.02, -0.02, 0.006), (0.02, 0.02, 0.05), frame=T_cup)
     run.settle(0.5, label=None)  # the spheres come to rest in the cup
+    held = in_cylinder(run.sphere_positions(), scene.object_pose("cup"), 0.5 * cup.extents[0],
+                       0.0, cup.extents[2])
+    assert held.all(), run.sphere_positions()  # the held cup holds them (they pass the fingers)
     roll = ARM_JOINTS.index("r_wrist_roll_joint")
     q1 = q0.copy()
     q1[roll] += math.radians(135)  # turn the cup about the hand's x axis: mouth down

@@ -44,7 +44,7 @@ import math
 import time
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
@@ -62,6 +62,8 @@ from skillprior.sim.demonstrator import (
     arm_kinematics,
     plan_path,
 )
+from skillprior.sim.physical import PhysicalRun, PhysicalWorld, contact_failures, save_strip
+from skillprior.sim.physics import PhysicsConfig
 from skillprior.sim.scene import DEFAULT_JOINTS
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import (
@@ -84,8 +86,9 @@ log = logging.getLogger(__name__)
 CLOUDS = ("kinect", "mesh")
 ORIENTATIONS = ("demos", "task")
 COLLISIONS = ("fail", "report")
-REASONS = ("ok", "check", "ik", "joint_jump", "collision")
-"""Why a skill execution ended as it did: success, failed check, IK miss, joint jump, collision."""
+REASONS = ("ok", "check", "ik", "joint_jump", "collision", "knocked_off")
+"""Why a skill execution ended as it did: success, failed check, IK miss, joint jump, collision,
+an object knocked off the table (PhysX only)."""
 
 
 @dataclass(frozen=True)
@@ -106,6 +109,11 @@ class ExecutionConfig:
     (a real table or object would stop the arm or be knocked over); ``report`` — only recorded.
     max_attempts: scenes drawn before giving up on an execution. mesh_points: samples per
     object for ``clouds="mesh"``. png: write the end state of every skill execution.
+    physics: execute in PhysX (:mod:`skillprior.sim.physical`: the arm tracks the IK joint path
+    through PD drives, objects are rigid bodies, every skill is judged on the simulated states
+    and contacts); False: the kinematic replay (objects moved by the task's script).
+    physics_hz / control_hz: PhysX and control rates (:class:`~skillprior.sim.physics.
+    PhysicsConfig`). settle_s: the longest settle after a task's last skill.
     """
 
     executions: int = 3
@@ -123,6 +131,10 @@ class ExecutionConfig:
     max_attempts: int = 30
     mesh_points: int = 4000
     png: bool = True
+    physics: bool = True
+    physics_hz: float = 500.0
+    control_hz: float = 100.0
+    settle_s: float = 5.0
 
     def __post_init__(self) -> None:
         for name, value, allowed in (("clouds", self.clouds, CLOUDS),
@@ -191,6 +203,7 @@ class SkillRun:
     planned_steps: int = 0
     goal_offset: np.ndarray | None = None  # (3,) the skill's goal − start (learned: skill(φ))
     rule_offset: np.ndarray | None = None  # (3,) the task rule's noise-free goal − start
+    physical: PhysicalRun | None = None  # the PhysX run (its rows are q, hand, poses above)
 
     @property
     def end(self) -> ArmState:
@@ -199,7 +212,8 @@ class SkillRun:
 
 def stitch(runs: Sequence[SkillRun], geometry: Mapping[str, Geometry], table_z: float
            ) -> Rollout:
-    """Consecutive runs as one :class:`Rollout` (shared boundary samples once), with segments."""
+    """Consecutive runs as one :class:`Rollout` (shared boundary samples once), with segments;
+    runs played in PhysX add which object pairs touch at each sample and the particles' end."""
     hand = [runs[0].hand[:1]]
     poses = {s: [T[:1]] for s, T in runs[0].poses.items()}
     segments, t0 = {}, 0
@@ -209,8 +223,18 @@ def stitch(runs: Sequence[SkillRun], geometry: Mapping[str, Geometry], table_z: 
             poses[s].append(r.poses[s][1:])
         segments[r.skill] = (t0, t0 + len(r.hand) - 1)
         t0 += len(r.hand) - 1
+    touching = particles = None
+    if all(r.physical is not None for r in runs):
+        rows = [*runs[0].physical.touching[:1], *(x for r in runs for x in r.physical.touching[1:])]
+        slots = sorted(poses)
+        touching = {frozenset((a, b)): np.array([("object-object", a, b) in now
+                                                 or ("object-object", b, a) in now
+                                                 for now in rows])
+                    for i, a in enumerate(slots) for b in slots[i + 1:]}
+        last = runs[-1].physical.spheres[-1]
+        particles = last if len(last) else None
     return Rollout(np.concatenate(hand), {s: np.concatenate(v) for s, v in poses.items()},
-                   segments, dict(geometry), table_z)
+                   segments, dict(geometry), table_z, touching, particles)
 
 
 @dataclass
@@ -228,6 +252,10 @@ class PreparedScene:
     reference: dict[str, SkillRun]
     attempts: int
     rejections: dict[str, int]
+    skill_parts: dict[str, ObjectParts] | None = None
+    """slot → the scene's cloud labelled with the parts that skills trained on extracted parts
+    see (transferred from the demos: :func:`skillprior.perception.part_transfer`); None: such
+    skills use ``part_map`` on the ground truth."""
 
     def describe(self) -> dict[str, Any]:
         return {"objects": {s: c.label or c.name for s, c in self.objects.items()},
@@ -246,6 +274,9 @@ class SkillOutcome:
     started_from: str  # "start" | "learned" (the previous learned skill) | "teacher"
     goal_error_cm: list[float] | None
     steps: int
+    detail: str = ""  # what failed: the IK's miss, the contacts that count as collisions
+    contacts: list[dict] = field(default_factory=list)  # PhysX contact events during the skill
+    physics_steps: int = 0
 
 
 @dataclass
@@ -256,6 +287,7 @@ class Execution:
     outcomes: list[SkillOutcome]
     runs: list[SkillRun]
     seconds: float
+    physics_steps: int = 0  # PhysX steps during the execution (the kinematic executor: none)
 
 
 class Executor:
@@ -274,6 +306,8 @@ class Executor:
         self.part_map = part_map
         self._teacher: _SceneTeacher | None = None
         self._objects: ObjectSet | None = None
+        self._world: PhysicalWorld | None = None
+        self._world_objects: ObjectSet | None = None
 
     # -- scenes --------------------------------------------------------------------------------
 
@@ -283,6 +317,27 @@ class Executor:
             self._teacher = _SceneTeacher(self.task, objects, self.teacher_config)
             self._objects = objects
         return self._teacher
+
+    def world(self, objects: ObjectSet) -> PhysicalWorld:
+        """The PhysX scene with ``objects`` (kept while the objects stay the same)."""
+        if self._world is None or self._world_objects != objects:
+            c = self.config
+            self._world = PhysicalWorld(
+                self.task, self.teacher(objects).models,
+                PhysicsConfig(physics_hz=c.physics_hz, control_hz=c.control_hz),
+                self.teacher(objects).table, settle_s=c.settle_s)
+            self._world_objects = objects
+        return self._world
+
+    def _simulate(self, run: SkillRun, world: PhysicalWorld, last: bool) -> SkillRun:
+        """``run``'s joint path played in PhysX (its rows become the measured ones); after the
+        task's last skill the world finishes (release if the task does, settle)."""
+        physical = world.simulate(run.q, self.config.rate_hz, label=run.skill)
+        if last:
+            physical = physical.extend(world.finish())
+        return SkillRun(run.skill, physical.q, physical.hand, physical.poses, run.problem,
+                        run.problem_detail, run.planned_steps, run.goal_offset, run.rule_offset,
+                        physical)
 
     @property
     def kin(self) -> ArmKinematics:
@@ -365,13 +420,19 @@ class Executor:
                    ) -> tuple[dict[str, SkillRun], str]:
         """The teacher's runs of all skills from ``start``; "" or why the scene is unusable."""
         runs, state = {}, start
-        for skill in self.task.skills:
+        world = None
+        if self.config.physics:
+            world = self.world(self._objects)
+            world.start(start.q, start.poses)
+        for i, skill in enumerate(self.task.skills):
             ctx = self._context(skill, parts, state, grasp, teacher.geometry)
             path, offset = self._teacher_path(ctx)
             run = self._follow(ctx, state.q, path)
             run.goal_offset = run.rule_offset = offset
             if run.problem != "ok":
                 return runs, f"teacher_{run.problem}"
+            if world is not None:
+                run = self._simulate(run, world, last=i + 1 == len(self.task.skills))
             runs[skill] = run
             state = run.end
         for i, skill in enumerate(self.task.skills):
@@ -423,12 +484,18 @@ class Executor:
 
     def _judge(self, skill: str, runs: Sequence[SkillRun], geometry
                ) -> tuple[Success, list[str]]:
-        """The skill's check on the rollout of ``runs`` (the last one is ``skill``'s) and the
-        colliding object pairs during it."""
+        """The skill's check on the rollout of ``runs`` (the last one is ``skill``'s) and what
+        collided during it: in PhysX the contacts that count
+        (:func:`~skillprior.sim.physical.contact_failures`: an arm link on the table or a
+        non-target object, objects that may not touch, ``knocked_off:<slot>``), kinematically
+        the object pairs whose boxes overlap and ``table`` for an object sunk into it."""
         rollout = stitch(runs, geometry, self.task.table_z)
         verdict = self.task.judge(skill, rollout)
-        hits, depth = collisions(rollout, rollout.segments[skill],
-                                 self.task.contacts.get(skill, frozenset()),
+        allowed = self.task.contacts.get(skill, frozenset())
+        if runs[-1].physical is not None:
+            hits = contact_failures(runs[-1].physical, sorted(allowed), self.task.table_z)
+            return verdict, hits
+        hits, depth = collisions(rollout, rollout.segments[skill], allowed,
                                  self.config.overlap_tol)
         if depth > self.config.table_tol:
             hits.append("table")
@@ -437,15 +504,26 @@ class Executor:
 
     # -- learned skills ------------------------------------------------------------------------
 
-    def _learned_path(self, ctx: SkillContext, plan: SkillPlan, parts
+    def _skill_features(self, ctx: SkillContext, skill, scene: PreparedScene
+                        ) -> tuple[np.ndarray, list[str]]:
+        """The features (M,) and names a skill sees at ctx: a skill trained on extracted parts
+        (``metadata["parts"]``) on the scene's transferred parts (else ``part_map`` onto the
+        ground truth); any other skill (oracle, the rule) on the task's ground-truth parts."""
+        extracted = skill.metadata.get("parts") == "extracted"
+        if extracted and scene.skill_parts is not None:
+            return scene_features(ctx.hand[:3, 3], scene.skill_parts, ctx.poses)
+        task_parts = {s: self.task.feature_parts(s, scene.parts[s]) for s in SLOTS}
+        return scene_features(ctx.hand[:3, 3], task_parts, ctx.poses,
+                              self.part_map if extracted else None)
+
+    def _learned_path(self, ctx: SkillContext, plan: SkillPlan, scene: PreparedScene
                       ) -> tuple[np.ndarray, np.ndarray]:
         """The skill's hand path (N, 4, 4) from ctx.hand, and its goal offset (3,)."""
         skill, c = plan.skill, self.config
         if list(skill.components) != list(COMPONENTS):
             raise ValueError(f"skill {ctx.skill!r} has components {skill.components}, "
                              f"expected {list(COMPONENTS)}")
-        task_parts = {s: self.task.feature_parts(s, parts[s]) for s in SLOTS}
-        values, names = scene_features(ctx.hand[:3, 3], task_parts, ctx.poses, self.part_map)
+        values, names = self._skill_features(ctx, skill, scene)
         if names != list(skill.feature_names):
             raise ValueError(f"skill {ctx.skill!r}: the scene's features {names[:4]}... "
                              f"({len(names)}) are not the skill's {skill.feature_names[:4]}... "
@@ -479,29 +557,40 @@ class Executor:
             raise ValueError(f"{self.task.name}: no plan for skills {missing}")
         outcomes, used, state, origin = [], [], scene.start, "start"
         learned_runs = []
+        world = self.world(scene.objects) if self.config.physics else None
+        steps0 = world.physics_steps if world is not None else 0
+        if world is not None:
+            world.start(state.q, state.poses)
         for i, skill in enumerate(skills):
             ctx = self._context(skill, scene.parts, state, scene.grasp, teacher.geometry)
-            path, offset = self._learned_path(ctx, plans[skill], scene.parts)
+            path, offset = self._learned_path(ctx, plans[skill], scene)
             run = self._follow(ctx, state.q, path)
+            steps = len(run.hand) - 1  # path samples the arm was sent along
+            if world is not None:
+                run = self._simulate(run, world, last=i + 1 == len(skills))
             run.goal_offset = offset
             run.rule_offset = self.task.rules[skill].mean(ctx.features)
             verdict, hits = self._judge(skill, [*used, run], teacher.geometry)
             if run.problem != "ok":
                 ok, reason = False, run.problem
             elif hits and self.config.collisions == "fail":
-                ok, reason = False, "collision"
+                ok = False
+                reason = ("knocked_off" if all(h.startswith("knocked_off") for h in hits)
+                          else "collision")
             else:
                 ok, reason = bool(verdict.ok), "ok" if verdict.ok else "check"
             details = {k: float(v) for k, v in verdict.details.items()}
             if hits:
                 details["collisions"] = float(len(hits))
             error = 100.0 * (run.goal_offset - run.rule_offset)
+            detail = "; ".join([x for x in (run.problem_detail, ", ".join(hits)) if x])
+            physical = run.physical
             outcomes.append(SkillOutcome(
                 skill, ok, reason, details, origin, [round(float(v), 3) for v in error],
-                len(run.hand) - 1))
-            if run.problem_detail or hits:
-                log.info("%s #%d %s: %s %s %s", self.task.name, scene.index, skill, reason,
-                         run.problem_detail, hits or "")
+                steps, detail, [] if physical is None else physical.events,
+                0 if physical is None else physical.physics_steps))
+            if detail:
+                log.info("%s #%d %s: %s %s", self.task.name, scene.index, skill, reason, detail)
             learned_runs.append(run)
             if i + 1 < len(skills):
                 if ok:
@@ -510,9 +599,24 @@ class Executor:
                 else:  # the paper: the next skill starts from a prep state the teacher makes
                     used = [scene.reference[s] for s in skills[:i + 1]]
                     state, origin = used[-1].end, "teacher"
-        return Execution(scene, outcomes, learned_runs, time.perf_counter() - tic)
+                    if world is not None:
+                        world.start(state.q, state.poses)
+        steps = world.physics_steps - steps0 if world is not None else 0
+        return Execution(scene, outcomes, learned_runs, time.perf_counter() - tic, steps)
 
     # -- pictures ------------------------------------------------------------------------------
+
+    def save_strip(self, execution: Execution, index: int, path: str | Path,
+                   title: str | None = None) -> Path | None:
+        """A PNG of skill ``index`` of ``execution``: its first, contact and last frame from the
+        head camera (:func:`skillprior.sim.physical.save_strip`), or None for a kinematic run.
+        Call it right after :meth:`execute` (the PhysX scene is re-posed to draw it)."""
+        run = execution.runs[index]
+        if run.physical is None:
+            return None
+        world = self.world(execution.scene.objects)
+        allowed = sorted(self.task.contacts.get(run.skill, frozenset()))
+        return save_strip(world, run.physical, path, allowed, title)
 
     def save_png(self, scene: PreparedScene, state: ArmState, path: str | Path,
                  title: str | None = None) -> Path:

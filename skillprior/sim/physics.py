@@ -61,6 +61,11 @@ ARM_JOINTS = (
 )
 """The joints a joint path drives, in its column order (torso lift + 7 right-arm joints)."""
 TOOL_LINK = "r_gripper_tool_frame"
+_PASS_THROUGH_BIT = 1 << 29  # with the robot's group word: pairs sharing it do not collide
+# Collision words 0/1 (a pair collides if one's word 0 meets the other's word 1): the robot's
+# links are kind 4 and accept kind 1 (everything else), particles are kind 2 and accept kinds
+# 1 and 2, so particles collide with each other and every object but not with the robot.
+_ROBOT_KIND, _PARTICLE_KIND, _DEFAULT_KIND = 4, 2, 1
 
 
 @dataclass(frozen=True)
@@ -81,7 +86,7 @@ class PhysicsConfig:
     contact_impulse: float = 1e-5
     sphere_radius: float = 0.005
     sphere_density: float = 1000.0
-    sphere_friction: tuple[float, float] = (0.3, 0.3)
+    sphere_friction: tuple[float, float] = (0.0, 0.0)
     sleep_speed: float = 2e-3
 
     def __post_init__(self) -> None:
@@ -120,8 +125,10 @@ class Trace:
     ``t`` (N,) s; ``q_target`` / ``q`` (N, 8) the drives' targets and the measured joints
     (:data:`ARM_JOINTS`); ``tool`` (N, 4, 4) ``T_base_tool``; ``poses`` name → (N, 4, 4) every
     object's pose; ``segments`` label → (first, last) row of each :meth:`PhysicsRunner.follow`
-    or :meth:`~PhysicsRunner.settle`; ``physics_steps``; ``wall_s`` spent stepping and recording,
-    ``step_wall_s`` of it in PhysX's own steps.
+    or :meth:`~PhysicsRunner.settle`; ``touching`` the (kind, a, b) pairs of
+    :class:`~skillprior.sim.contacts.ContactEvent` in contact at each row; ``spheres`` (n, 3)
+    the particles' centres at each row; ``physics_steps``; ``wall_s`` spent stepping and
+    recording, ``step_wall_s`` of it in PhysX's own steps.
     """
 
     t: list[float] = field(default_factory=list)
@@ -130,6 +137,8 @@ class Trace:
     tool: list[np.ndarray] = field(default_factory=list)
     poses: dict[str, list[np.ndarray]] = field(default_factory=dict)
     segments: dict[str, tuple[int, int]] = field(default_factory=dict)
+    touching: list[frozenset] = field(default_factory=list)
+    spheres: list[np.ndarray] = field(default_factory=list)
     physics_steps: int = 0
     wall_s: float = 0.0
     step_wall_s: float = 0.0
@@ -176,6 +185,10 @@ class PhysicsRunner:
         self._arm_index = [scene.joint_names.index(n) for n in ARM_JOINTS]
         for j in self._arm:
             j.set_drive_properties(c.stiffness, c.damping, efforts[j.name], "force")
+        for link in scene.robot.get_links():
+            for shape in link.collision_shapes:
+                g = shape.get_collision_groups()
+                shape.set_collision_groups([_ROBOT_KIND, _DEFAULT_KIND, g[2], g[3]])
         self._tool = scene._links[TOOL_LINK]
         self._sapien = sapien
         self.contacts = ContactLog(c.contact_impulse)
@@ -206,19 +219,27 @@ class PhysicsRunner:
             raise KeyError(f"no object {name!r}; objects: {self.scene.object_names}") from None
 
     def reset(self, q: Sequence[float], record: bool = True) -> None:
-        """Put the arm at ``q`` (8,) at rest (kinematically, drives targeted there)."""
+        """Put the arm at ``q`` (8,) and every other joint at its drive's target, at rest
+        (kinematically; the drives then hold them there)."""
         q = np.asarray(q, dtype=np.float64)
         if q.shape != (len(ARM_JOINTS),):
             raise ValueError(f"q: expected shape ({len(ARM_JOINTS)},), got {q.shape}")
-        self.scene.set_joint_positions(dict(zip(ARM_JOINTS, map(float, q), strict=True)))
+        # every other joint back at the target its drive holds: a finger pressed open by an
+        # earlier run would otherwise start deflected and fight the wrist's force-limited drive
+        held = {j.name: float(j.drive_target[0]) for j in self.scene.robot.get_active_joints()
+                if j.name not in ARM_JOINTS}
+        self.scene.set_joint_positions({**held, **dict(zip(ARM_JOINTS, map(float, q),
+                                                           strict=True))})
         for j in self._arm:
             j.set_drive_velocity_target(0.0)
         self._q_target = self.q()
         if record:
             self._record()
 
-    def _record(self) -> None:
+    def _record(self, touching: frozenset = frozenset()) -> None:
         tr = self.trace
+        tr.touching.append(touching)
+        tr.spheres.append(self.sphere_positions())
         tr.t.append(self.time)
         tr.q_target.append(np.array(self._q_target))
         tr.q.append(self.q())
@@ -239,8 +260,8 @@ class PhysicsRunner:
         self.trace.step_wall_s += time.perf_counter() - tic
         self.trace.physics_steps += self.config.substeps
         self.time += self.config.dt
-        self.contacts.record(self.scene.scene.get_contacts(), self.time)
-        self._record()
+        now = self.contacts.record(self.scene.scene.get_contacts(), self.time)
+        self._record(frozenset((e.kind, e.a, e.b) for e in now))
         self.trace.wall_s += time.perf_counter() - tic
 
     def follow(self, times: Sequence[float], q_path: np.ndarray, label: str | None = None
@@ -319,6 +340,14 @@ class PhysicsRunner:
             g = shape.get_collision_groups()
             shape.set_collision_groups([g[0], g[1], g[2] | _ROBOT_IGNORE_BIT, _ROBOT_GROUP])
 
+    def pass_through(self, a: str, b: str) -> None:
+        """Objects ``a`` and ``b`` stop colliding with each other (a knife's blade through a
+        banana: rigid bodies cannot be cut); each still collides with everything else."""
+        for name in (a, b):
+            for shape in self._body(name).collision_shapes:
+                g = shape.get_collision_groups()
+                shape.set_collision_groups([g[0], g[1], g[2] | _PASS_THROUGH_BIT, _ROBOT_GROUP])
+
     def grasp(self, name: str) -> None:
         """Hold object ``name`` where it is relative to the tool frame (module docstring)."""
         if self.held is not None:
@@ -355,7 +384,8 @@ class PhysicsRunner:
         """``n`` spheres on a grid inside the box [low, high] (3,) given in ``frame`` (4, 4;
         default: base), at least one radius from its faces; (n, 3) their base positions.
         ``ignore_robot``: the spheres pass through the robot's links (the demos' grasps put the
-        closed fingers inside the held container, where the particles are).
+        closed fingers inside the held container, where the particles are); they still collide
+        with each other and every object (collision words 0 and 1, see ``_ROBOT_KIND``).
 
         ValueError if the box cannot hold ``n`` spheres 2 r + 1 mm apart."""
         sapien, c = self._sapien, self.config
@@ -384,10 +414,16 @@ class PhysicsRunner:
                 for shape in sphere.find_component_by_type(
                         sapien.physx.PhysxRigidDynamicComponent).collision_shapes:
                     g = shape.get_collision_groups()
-                    shape.set_collision_groups([g[0], g[1], g[2] | _ROBOT_IGNORE_BIT,
-                                                _ROBOT_GROUP])
+                    shape.set_collision_groups([_PARTICLE_KIND, _DEFAULT_KIND | _PARTICLE_KIND,
+                                                g[2], g[3]])
             self.spheres.append(sphere)
         return world
+
+    def clear_spheres(self) -> None:
+        """Remove every particle from the scene."""
+        for sphere in self.spheres:
+            self.scene.scene.remove_entity(sphere)
+        self.spheres = []
 
     def sphere_positions(self) -> np.ndarray:
         """(n, 3) the spheres' centres in base."""

@@ -528,6 +528,11 @@ class Rollout:
     segments: dict[str, tuple[int, int]]
     geometry: dict[str, Geometry]
     table_z: float
+    touching: dict[frozenset, np.ndarray] | None = None
+    """Executed in PhysX: object pair (frozenset of two slots) → (T,) bool, in contact at each
+    sample; None for a kinematic rollout (a demo)."""
+    particles: np.ndarray | None = None
+    """Executed in PhysX with particles (pouring): (n, 3) their centres at the end."""
 
 
 @dataclass
@@ -602,6 +607,14 @@ class Task:
     rules: ClassVar[Mapping[str, SkillRule]]
     contacts: ClassVar[Mapping[str, frozenset[tuple[str, str]]]] = MappingProxyType({})
     """skill → object pairs that may touch during it (the cup and the can it is put on)."""
+    release_at_end: ClassVar[bool] = False
+    """In PhysX: the hand lets go of o1 after the last skill (and the scene settles)."""
+    pass_through: ClassVar[frozenset[tuple[str, str]]] = frozenset()
+    """In PhysX: object pairs that do not collide (a blade through what it cuts)."""
+    particles: ClassVar[int] = 0
+    """In PhysX: small spheres spawned inside o1 at the start (what is poured)."""
+    hollow: ClassVar[tuple[str, ...]] = ()
+    """In PhysX: slots given a hollow shell instead of their solid hulls (a bottle)."""
     table_z: float = 0.65
 
     def __init__(self, table_z: float = 0.65) -> None:

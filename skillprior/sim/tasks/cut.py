@@ -19,11 +19,12 @@ relevant.
 The demonstration
 -----------------
 The knife is held by its handle, level, blade down and pointing forward (the gripper pitched
-45° down; grasp offset along the handle ±1 cm). The banana lies across the knife's direction
-(yaw 90° ± 15°, curving either way). ``cut_prep`` brings the blade from above to 1.5 cm over the
-cut region's top, the blade's centre over the cut region's centre. ``cut`` goes down through
-the banana to the table while drawing the knife back by half its blade length, so the blade's length
-matters. The banana is not split (it stays put).
+45° down, its tool frame 3 mm over the handle's top so that the fingertips stay above the edge:
+:data:`GRASP_ABOVE_HANDLE`; grasp offset along the handle ±1 cm). The banana lies across the
+knife's direction (yaw 90° ± 15°, curving either way). ``cut_prep`` brings the blade from
+above to 1.5 cm over the cut region's top, the blade's centre over the cut region's centre.
+``cut`` goes down through the banana to the table while drawing the knife back by half its
+blade length, so the blade's length matters. The banana is not split (it stays put).
 
 Via points (from the objects' exact boxes at the skill's start: the banana's top, the blade's
 edge below the hand; the last way point is the goal)::
@@ -51,6 +52,8 @@ Rules (task frame; ± 3 mm sd noise per component)::
 
 Success: during ``cut`` the blade's edge gets within 8 mm of the table while the blade is over
 the banana's body (their boxes overlap in x and y).
+In PhysX the knife and the banana do not collide (rigid bodies cannot be cut), the knife does
+collide with the table, which stops the blade.
 """
 
 from __future__ import annotations
@@ -89,6 +92,12 @@ from skillprior.sim.tasks.motion import (
 )
 
 PITCH = math.radians(45.0)
+GRASP_ABOVE_HANDLE = 0.003
+"""m: the tool frame above the handle's top. The PR2's fingertips reach 18.5 mm below the tool
+frame with the gripper pitched 45° down, and the catalogue knife's handle is as low as its
+blade (both 2 cm tall, from the edge up): held by the handle's middle the fingertips would hang
+8.5 mm below the edge and cut into the table before the blade reaches it; held this high they
+stay 5 mm above the edge, so the table stops the blade first."""
 CLEARANCE = 0.015
 ABOVE_CLEARANCE = 0.06  # cut_prep: the edge passes this far over the banana's top (nominal)
 CONTACT_DRAW = 0.15  # cut: the part of the draw-back done before the edge touches the banana
@@ -145,6 +154,7 @@ class CutTask(Task):
         ),
     })
     contacts = MappingProxyType({"cut": frozenset({("o1", "o2")})})
+    pass_through = frozenset({("o1", "o2")})  # in PhysX: rigid bodies cannot be cut
 
     def sample_layout(self, geometry, rng):
         banana, other = geometry["o2"].model, geometry["o3"].model
@@ -155,7 +165,9 @@ class CutTask(Task):
         hand = pose(rot("y", PITCH), hand_p)
         handle = geometry["o1"].part_vertices("handle")
         centre = 0.5 * (handle.min(axis=0) + handle.max(axis=0))
-        # the knife level in the world (blade down, tip forward), handle centre in the hand
+        centre[2] = handle[:, 2].max() + GRASP_ABOVE_HANDLE
+        # the knife level in the world (blade down, tip forward), the handle's middle (along x,
+        # y) in the hand, its top GRASP_ABOVE_HANDLE below the tool frame
         T_knife = pose(None, hand_p + vec(rng.uniform(-0.01, 0.01), 0.0, 0.0) - centre)
         reach = (np.array([xy[0] - 0.15, xy[1]]), 0.12)  # where the knife comes down
         other_xy = sample_free_spot(

@@ -28,7 +28,9 @@ Rule (hand displacement over the skill, task frame; ± 3 mm sd noise per compone
 
 i.e. the cup's bottom goes to the centre of the supporting surface (3 mm above it, released).
 Success: the cup's lowest point is within [−5, +15] mm of the
-can's top and the centre of its bottom lies within half the top's width of the top's centre.
+can's top and the centre of its bottom lies within half the top's width of the top's centre;
+executed in PhysX (the hand lets go at the end and the scene settles) it must also rest on the
+can (in contact with it at the end).
 
 Via points (from the objects' exact boxes at the skill's start; the last way point is the goal)::
 
@@ -116,6 +118,7 @@ class PlaceTask(Task):
         )
     })
     contacts = MappingProxyType({"place": frozenset({("o1", "o2")})})
+    release_at_end = True
 
     def sample_layout(self, geometry, rng):
         cup, can, other = (geometry[s].model for s in ("o1", "o2", "o3"))
@@ -164,5 +167,9 @@ class PlaceTask(Task):
         offset = float(np.linalg.norm(bottom_c[:2] - top_c[:2]))
         limit = 0.5 * float(min(top_e[:2]))
         ok = -0.005 <= height <= 0.015 and offset <= limit
-        return Success(ok, {"height_above_top": height, "centre_offset": offset,
-                            "offset_limit": limit})
+        details = {"height_above_top": height, "centre_offset": offset, "offset_limit": limit}
+        if rollout.touching is not None:  # in PhysX: released and settled, it rests on the can
+            rests = bool(rollout.touching[frozenset(("o1", "o2"))][-1])
+            ok = ok and rests
+            details["rests_on_target"] = float(rests)
+        return Success(ok, details)

@@ -55,7 +55,11 @@ so the tilt starts higher over a taller bowl and for a taller bottle. The demons
 per-demo pace (±15 %) and ±8 % per segment (:mod:`skillprior.sim.tasks.motion`).
 
 Success: the bottle is tilted more than 110° from upright, its opening's centre lies inside the
-rim (in x-y, at least 5 mm inside the bowl opening's radius) and 0 to 6 cm above the rim.
+rim (in x-y, at least 5 mm inside the bowl opening's radius) and 0 to 6 cm above the rim. In
+PhysX the bottle holds 30 spheres (r = 5 mm; a hollow shell of the bottle, which stays in the
+hand) and the check is what they did: at least half of them end in the bowl (within the rim's
+radius of its centre, between the bowl's bottom and 1 cm over the rim, after settling); the
+geometric terms are still reported.
 """
 
 from __future__ import annotations
@@ -97,6 +101,8 @@ ANGLE = math.radians(-135.0)
 ABOVE_RIM = 0.015  # the mouth's centre above the bowl opening's top (the rim)
 INSET = 0.02  # ... and inside the rim on its near (-y) side
 MIN_TILT_DEG = 110.0
+MIN_POURED_SHARE = 0.5
+"""In PhysX: the share of the bottle's spheres that must end in the bowl."""
 TILT_CLEARANCE = 0.03  # the upright bottle's lowest point over the rim where the tilt starts
 _R = rot("x", ANGLE)
 
@@ -154,6 +160,9 @@ class PourTask(Task):
         )
     })
 
+    particles = 30
+    hollow = ("o1",)
+
     def sample_layout(self, geometry, rng):
         bottle, bowl, other = (geometry[s].model for s in ("o1", "o2", "o3"))
         xy = np.array([rng.uniform(0.66, 0.78), rng.uniform(0.0, 0.15)])
@@ -195,5 +204,15 @@ class PourTask(Task):
         radius = 0.25 * float(rim_e[0] + rim_e[1])
         above = float(mouth[2] - (rim_c[2] + rim_e[2] / 2))
         ok = tilt > MIN_TILT_DEG and off <= radius - 0.005 and 0.0 <= above <= 0.06
-        return Success(ok, {"tilt_deg": tilt, "mouth_offset": off, "bowl_radius": radius,
-                            "mouth_above_rim": above})
+        details = {"tilt_deg": tilt, "mouth_offset": off, "bowl_radius": radius,
+                   "mouth_above_rim": above}
+        if rollout.particles is not None:  # in PhysX: where the poured spheres ended
+            p = rollout.particles
+            lo = g["o2"].bounds(T_bowl)[0]
+            inside = ((np.linalg.norm(p[:, :2] - rim_c[:2], axis=1) <= radius)
+                      & (p[:, 2] >= lo[2]) & (p[:, 2] <= rim_c[2] + rim_e[2] / 2 + 0.01))
+            share = float(inside.mean())
+            ok = share >= MIN_POURED_SHARE
+            details.update({"particles_in_bowl": float(inside.sum()),
+                            "particles": float(len(p)), "share_in_bowl": share})
+        return Success(ok, details)

@@ -35,7 +35,9 @@ Rules (task frame; ± 3 mm sd noise per component)::
                z = pos(o2.pushed_side.z) − pos(o1.tip.z)
 
 (The pushed side is a flat face, so its box centre is where the tip meets it.)
-Success: the block moved 2 to 20 cm forward and no sideways.
+Success: the block moved 2 to 20 cm forward and no sideways (under 1 cm in y, 5 mm in z). In
+PhysX (no script: the block moves only by contact and friction) the tool must also have touched
+it during ``push``.
 
 Via points (from the block's exact box at the skill's start, length L and height H along x, z;
 the last way point is the goal; m ~ U(0.8, 1.2) the teacher's margin, drawn per skill)::
@@ -232,4 +234,11 @@ class PushTask(Task):
         start, end = rollout.poses["o2"][0], rollout.poses["o2"][-1]
         moved = end[:3, 3] - start[:3, 3]
         ok = 0.02 <= moved[0] <= 0.20 and abs(moved[1]) < 0.01 and abs(moved[2]) < 0.005
-        return Success(bool(ok), {"moved_x": float(moved[0]), "moved_y": float(moved[1])})
+        details = {"moved_x": float(moved[0]), "moved_y": float(moved[1]),
+                   "moved_z": float(moved[2])}
+        if rollout.touching is not None:  # in PhysX the block moves only if the tool touches it
+            s, e = rollout.segments["push"]
+            touched = bool(rollout.touching[frozenset(("o1", "o2"))][s:e + 1].any())
+            ok = ok and touched
+            details["tool_touched_block"] = float(touched)
+        return Success(bool(ok), details)

@@ -21,7 +21,8 @@ The demonstration
 -----------------
 The box stands square to the robot (yaw 0: the teacher lines it up; the rule below is exact
 only then). The hand starts holding the box's top edge on its +y side near the box's near end
-(tool x forward; a few mm of variation), and turns it by 90° about the x axis through the box's
+(tool x forward, turned 30° towards −y, the side the box tips to: :data:`GRASP_YAW`; a few mm
+of variation), and turns it by 90° about the x axis through the box's
 bottom edge on its −y side: the box ends lying on its former ``side_yneg`` face (the supporting
 surface at the end, Fig. 5e of the paper). The box moves rigidly with the hand; the hand moves
 on the arc about that edge (min-jerk in the angle), drifting to the noisy goal.
@@ -39,7 +40,8 @@ Via points: none; the hand moves on the arc about the box's edge on its −y sid
 further from the edge, turns for longer; :mod:`skillprior.sim.tasks.motion`).
 
 Success: the former ``side_yneg`` face (the supporting side) points down (within 15°) and the
-box's lowest point is within [−5, +15] mm of the table.
+box's lowest point is within [−5, +15] mm of the table. In PhysX the box turns by its contact
+with the table, the hand lets go at the end and the box must stay on its side after settling.
 """
 
 from __future__ import annotations
@@ -78,6 +80,12 @@ from skillprior.sim.tasks.motion import (
 )
 
 ANGLE = math.pi / 2
+GRASP_YAW = math.radians(-30.0)
+"""The gripper's yaw at the grasp. Turned by 90° about x with the box, a gripper pointing
+straight forward would end level with the forearm behind it at the tipped box's height (4.5 cm
+for the sugar box), i.e. on the table; turned 30° towards −y it ends pointing 30° down, the wrist
+18 cm · sin 30° = 9 cm above the grasp point, clear of the table (and every start pose of the
+three boxes stays within the right arm's reach)."""
 CONTACT_NOISE = 0.002  # the box lands on the table: a smaller error in z
 _BOTTOM_Z = pos("o1", WHOLE, "z") - 0.5 * size("o1", WHOLE, "z")  # the box's bottom face
 
@@ -113,6 +121,8 @@ class TiltTask(Task):
         )
     })
 
+    release_at_end = True
+
     def sample_layout(self, geometry, rng):
         box = geometry["o1"].model
         length, _, height = box.extents
@@ -121,7 +131,7 @@ class TiltTask(Task):
         lo, hi = geometry["o1"].bounds(T_box)
         hand_p = np.array([lo[0] + rng.uniform(0.02, 0.03), hi[1] - rng.uniform(0.005, 0.012),
                            hi[2] - rng.uniform(0.005, 0.012)])
-        hand = pose(None, hand_p)
+        hand = pose(rot("z", GRASP_YAW), hand_p)
         # the box sweeps over y ∈ [y_min − height, y_min] as it tips: keep that free
         swept = (np.array([xy[0], lo[1] - height / 2]), 0.5 * float(np.hypot(length, height)))
         occupied = [(xy, footprint_radius(box)), swept]

@@ -101,6 +101,10 @@ _CONTACT_Z = pos("o2", _SURFACE, "z") - pos("o1", _FACE, "z") - PRESS
 _SPONGE_X = 0.5 * size("o1", _FACE, "x") - pos("o1", _FACE, "x")
 
 
+MIN_CONTACT_FRACTION = 0.9
+"""In PhysX: the share of the wipe's control steps in which the sponge must touch the surface
+(a lift-off of up to a tenth of the stroke is tolerated)."""
+
 class WipeTask(Task):
     name = "wipe"
     skills = ("wipe_prep", "wipe")
@@ -217,5 +221,10 @@ class WipeTask(Task):
         travel = float(xs[-1] - xs[0])
         free = float(top_e[0] - g["o1"].model.extents[0])
         ok = min(heights) >= -0.008 and max(heights) <= 0.010 and inside and travel >= 0.5 * free
-        return Success(ok, {"min_height": min(heights), "max_height": max(heights),
-                            "travel": travel, "free_length": free, "inside": float(inside)})
+        details = {"min_height": min(heights), "max_height": max(heights), "travel": travel,
+                   "free_length": free, "inside": float(inside)}
+        if rollout.touching is not None:  # in PhysX: the face in contact over the stroke
+            contact = float(rollout.touching[frozenset(("o1", "o2"))][s:e + 1].mean())
+            ok = ok and contact >= MIN_CONTACT_FRACTION
+            details["contact_fraction"] = contact
+        return Success(ok, details)

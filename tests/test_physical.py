@@ -1,0 +1,85 @@
+"""Skills executed in PhysX and judged on simulated states (skillprior.sim.physical and the
+executor's physics mode): contact failures on hand-built runs, and a real place execution
+whose rule skill succeeds and whose goal displaced by 5 cm fails."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from skillprior.sim.physical import PhysicalRun, contact_failures, strip_rows
+
+TABLE_Z = 0.65
+
+
+def _run(touching, z_end=None, n=None):
+    n = n or len(touching)
+    P = np.tile(np.eye(4), (n, 1, 1))
+    P[:, 2, 3] = TABLE_Z
+    poses = {"o1": P.copy(), "o2": P.copy(), "o3": P.copy()}
+    if z_end is not None:
+        poses["o3"][-1, 2, 3] = z_end
+    return PhysicalRun(np.zeros((n, 8)), np.tile(np.eye(4), (n, 1, 1)), poses,
+                       [frozenset(t) for t in touching], [np.zeros((0, 3))] * n,
+                       np.arange(n) * 0.01, 5 * (n - 1))
+
+
+ALLOWED = [("o1", "o2")]
+
+
+@pytest.mark.parametrize("touching, expected", [
+    ([set(), {("object-table", "o2", "table")}], []),  # resting objects are fine
+    ([{("robot-table", "r_forearm_link", "table")}], ["arm-table:r_forearm_link"]),
+    ([{("robot-object", "r_gripper_l_finger_link", "o2")}], []),  # o2 is the skill's target
+    ([{("robot-object", "r_gripper_l_finger_link", "o3")}], ["arm-o3:r_gripper_l_finger_link"]),
+    ([{("object-object", "o1", "o2")}], []),  # the task allows it
+    ([set(), {("object-object", "o1", "o3")}], ["o1-o3"]),
+    ([{("object-ground", "o3", "ground")}], ["knocked_off:o3"]),
+])
+def test_contact_failures(touching, expected):
+    assert contact_failures(_run(touching), ALLOWED, TABLE_Z) == expected
+
+
+def test_object_ending_below_the_table_is_knocked_off():
+    assert contact_failures(_run([set(), set()], z_end=TABLE_Z - 0.3), ALLOWED, TABLE_Z) == [
+        "knocked_off:o3"]
+    assert contact_failures(_run([set(), set()], z_end=TABLE_Z - 0.001), ALLOWED, TABLE_Z) == []
+
+
+def test_strip_rows_pick_the_first_allowed_contact():
+    rows = [set(), {("object-table", "o1", "table")}, {("object-object", "o1", "o2")}, set()]
+    assert strip_rows(_run(rows), ALLOWED) == {"first": 0, "contact": 2, "last": 3}
+    assert strip_rows(_run([*rows[:2], set(), set()]), ALLOWED)["contact"] == 1
+    assert strip_rows(_run([set()] * 5), ALLOWED)["contact"] == 2
+
+
+@pytest.fixture(scope="module")
+def place_scene():
+    pytest.importorskip("sapien")
+    from skillprior.experiments.execution import execution_seed
+    from skillprior.sim.executor import ExecutionConfig, Executor
+
+    ex = Executor("place", ExecutionConfig(clouds="mesh", png=False, physics=True))
+    return ex, ex.prepare(execution_seed(0, "place", 0), 0)
+
+
+@pytest.mark.parametrize("displace, succeeds", [(False, True), (True, False)])
+def test_place_rule_rests_on_can_displaced_goal_does_not(place_scene, displace, succeeds,
+                                                         tmp_path):
+    from skillprior.skill_plan import SkillPlan, displace_goal, rule_skill
+
+    ex, scene = place_scene
+    plan = SkillPlan(rule_skill(ex.task, "place"), 2.6)
+    if displace:
+        plan = displace_goal(plan)  # 5 cm along x: the cup's centre off the can's top
+    result = ex.execute(scene, {"place": plan})
+    (outcome,) = result.outcomes
+    assert outcome.success == succeeds, (outcome.reason, outcome.details, outcome.detail)
+    assert outcome.details["rests_on_target"] == float(succeeds)
+    assert result.physics_steps == outcome.physics_steps > 0
+    kinds = {e["kind"] for e in outcome.contacts}
+    assert "object-table" in kinds  # the objects rest on the table throughout
+    if succeeds:  # the cup rests on the can
+        assert any({e["a"], e["b"]} == {"o1", "o2"} for e in outcome.contacts)
+    png = ex.save_strip(result, 0, tmp_path / "strip.png", "place")
+    assert png.is_file() and png.stat().st_size > 10_000
