@@ -5,7 +5,8 @@
   orientation follows the demos' mean path over normalised time);
   :func:`plans_from_demos` builds them from a task file's demos.
 * :func:`rule_skill` — a skill whose goal offset is the task's noise-free rule (the harness's
-  reference, the ground-truth control).
+  reference, the ground-truth control); :func:`displace_goal` — a plan whose goal is moved by
+  a fixed offset in the task frame (:data:`SABOTAGE_OFFSET` for the sabotaged control).
 * :func:`scene_features` — the object features (M,) of a scene at one instant, in the training
   order (:func:`feature_names_of`).
 """
@@ -28,6 +29,8 @@ from skillprior.skill import Skill
 
 COMPONENTS = AXES
 """The components a skill to execute must have, in order (the hand's x, y, z)."""
+SABOTAGE_OFFSET = (0.05, 0.0, 0.0)
+"""m: the sabotaged control's goal displacement, 5 cm along the task frame's x."""
 
 
 class OrientationPath:
@@ -134,6 +137,36 @@ def rule_skill(task: Task, skill: str, feature_names: Sequence[str] | None = Non
     return Skill(names, list(COMPONENTS), torch.as_tensor(weights), torch.as_tensor(bias),
                  torch.as_tensor(selected),
                  metadata={"task": task.name, "skill": skill, "prior": "rule"})
+
+
+def displaced_skill(skill: Skill, offset: Sequence[float]) -> Skill:
+    """``skill`` with its goal offset moved by ``offset`` (3,) m in the task frame (base_link's
+    axes; the components x, y, z): the bias b_d0 (the goal offset's constant) plus offset_d.
+
+    Every other weight is the same, so in any scene the displaced skill comes to rest exactly
+    ``offset`` from where ``skill`` does (the DMP's goal is y0 + v_d0). The metadata records
+    the displacement (``"goal_displacement"``, added to any earlier one).
+    """
+    offset = np.asarray(offset, dtype=np.float64)
+    if offset.shape != (3,) or not np.all(np.isfinite(offset)):
+        raise ValueError(f"offset: expected 3 finite numbers (m), got {offset.tolist()}")
+    if list(skill.components) != list(COMPONENTS):
+        raise ValueError(f"displaced_skill: components {skill.components}, expected "
+                         f"{list(COMPONENTS)}")
+    bias = skill.bias.detach().clone()
+    bias[:, 0] += torch.as_tensor(offset, dtype=bias.dtype)
+    before = np.asarray(skill.metadata.get("goal_displacement", (0.0, 0.0, 0.0)), float)
+    metadata = {**skill.metadata, "goal_displacement": (before + offset).tolist()}
+    return Skill(list(skill.feature_names), list(skill.components),
+                 skill.weights.detach().clone(), bias, skill.selected.detach().clone(),
+                 constants=skill.constants, num_steps=skill.num_steps, metadata=metadata)
+
+
+def displace_goal(plan: SkillPlan, offset: Sequence[float] = SABOTAGE_OFFSET) -> SkillPlan:
+    """The plan with its skill's goal moved by ``offset`` (m, task frame; default
+    :data:`SABOTAGE_OFFSET`): the same duration and orientation path
+    (:func:`displaced_skill`)."""
+    return SkillPlan(displaced_skill(plan.skill, offset), plan.duration, plan.orientation)
 
 
 def scene_features(hand_pos: np.ndarray, parts: Mapping[str, ObjectParts],

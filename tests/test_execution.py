@@ -16,17 +16,26 @@ import numpy as np
 import pytest
 import torch
 
-from skillprior.experiments.execution import check_rules, execution_seed
+from skillprior.experiments.execution import (
+    check_rules,
+    execution_seed,
+    instance_sets,
+    transferred_parts,
+)
 from skillprior.features import ObjectParts as FeatureParts
 from skillprior.features import object_features
+from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.sim.executor import ExecutionConfig, Executor, draw_objects
 from skillprior.sim.generate import demo_seed
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import SLOTS, poses_to_xyzwxyz
 from skillprior.skill import Skill
 from skillprior.skill_plan import (
+    SABOTAGE_OFFSET,
     OrientationPath,
     SkillPlan,
+    displace_goal,
+    displaced_skill,
     feature_names_of,
     rule_skill,
     scene_features,
@@ -94,10 +103,11 @@ def test_rule_skill_places_the_cup_on_a_new_scene(place):
     assert out.success and out.reason == "ok", out
     # where the place docstring says the rule puts the cup, measured on the final poses (not the
     # goal error, which is the executed offset minus the rule's: zero here by construction): its
-    # bottom's centre over the top's centre and its lowest point 3 mm above the top; 1-2 mm for
-    # the part boxes the features see (sampled clouds) against the meshes' exact ones
+    # bottom's centre over the top's centre and, released 3 mm above the top in PhysX, resting
+    # on it; 1-2 mm for the part boxes the features see (sampled clouds) against the meshes'
+    # exact ones
     assert out.details["centre_offset"] < 0.002
-    assert abs(out.details["height_above_top"] - 0.003) < 0.001
+    assert abs(out.details["height_above_top"]) < 0.001 and out.details["rests_on_target"]
 
 
 def test_zero_skill_fails_the_check(place):
@@ -105,7 +115,32 @@ def test_zero_skill_fails_the_check(place):
     result = ex.execute(scene, {"place": SkillPlan(_constant_skill(ex.task), PLACE_DURATION)})
     (out,) = result.outcomes
     assert not out.success and out.reason == "check"
-    assert out.details["height_above_top"] > 0.05  # the cup stayed up in the air
+    # the hand stayed where it was and let go: the cup fell, not onto the can
+    assert abs(out.details["height_above_top"]) > 0.05 and not out.details["rests_on_target"]
+
+
+def test_displaced_skill_moves_the_goal_and_nothing_else():
+    task = get_task("push")
+    skill = rule_skill(task, "push_prep")
+    moved = displaced_skill(skill, SABOTAGE_OFFSET)
+    phi = torch.as_tensor(np.random.default_rng(0).normal(0.0, 0.1, len(skill.feature_names)))
+    np.testing.assert_allclose((moved(phi) - skill(phi)).numpy(), [0.05, 0.0, 0.0], atol=1e-12)
+    # the same path shape: the Gaussians' weights are untouched
+    np.testing.assert_array_equal(moved.weights.numpy(), skill.weights.numpy())
+    np.testing.assert_array_equal(moved.bias[:, 1:].numpy(), skill.bias[:, 1:].numpy())
+    assert moved.metadata["goal_displacement"] == [0.05, 0.0, 0.0]
+    with pytest.raises(ValueError, match="3 finite numbers"):
+        displaced_skill(skill, [0.05, 0.0])
+
+
+def test_sabotaged_control_runs_a_displaced_goal_and_fails(place):
+    ex, scene = place
+    rule = SkillPlan(rule_skill(ex.task, "place"), PLACE_DURATION)
+    ok, bad = (ex.execute(scene, {"place": p}).outcomes[0] for p in (rule, displace_goal(rule)))
+    assert ok.success and np.allclose(ok.goal_error_cm, 0.0, atol=1e-6)
+    # the executed goal is the rule's moved 5 cm along the task frame's x (and nothing else)
+    np.testing.assert_allclose(bad.goal_error_cm, [5.0, 0.0, 0.0], atol=1e-3)
+    assert not bad.success and bad.reason in ("check", "collision"), bad
 
 
 def test_unreachable_rollout_is_a_failure_not_a_crash(place):
@@ -178,11 +213,11 @@ def place_file(tmp_path_factory) -> Path:
     return d
 
 
-def test_app_last_line_is_json_with_success(place_file, tmp_path):
+def test_app_last_line_is_json_with_the_priors_and_controls(place_file, tmp_path):
     run = tmp_path / "run"
     args = ["experiment=execution", "task=place", f"data_dir={place_file}",
-            "prior@priors.meta=ground_truth", "experiment.executions=1", "progress=false",
-            f"hydra.run.dir={run}"]
+            "prior@priors.meta=ground_truth", "experiment.priors=[meta]",
+            "experiment.executions=1", "progress=false", f"hydra.run.dir={run}"]
 
     def call():
         proc = subprocess.run([sys.executable, "-m", "skillprior.experiment", *args],
@@ -191,8 +226,15 @@ def test_app_last_line_is_json_with_success(place_file, tmp_path):
         return json.loads(proc.stdout.strip().splitlines()[-1])
 
     out = call()
-    assert set(out["success"]) == {"overall", "place"}
-    assert out["success"]["overall"] == out["success"]["place"]
+    assert {"meta", "ground_truth", "sabotaged", "physics_steps", "execution_parts"} <= set(out)
+    assert out["execution_parts"] == "oracle" and isinstance(out["physics_steps"], int)
+    assert out["priors"] == ["meta"] and out["controls"] == ["ground_truth", "sabotaged"]
+    for name in ("meta", "ground_truth", "sabotaged"):
+        assert set(out[name]["success"]) == {"overall", "place"}
+        assert 0.0 <= out[name]["success"]["overall"] <= 1.0
+        assert set(out[name]["failures_by_skill"]) == {"place"}
+    assert out["meta"]["success"]["overall"] == out["meta"]["success"]["place"]
+    assert "paper_overall" not in out["meta"]  # a ground-truth prior under the name meta
     # the app's number is the library's for the same seed and settings: the skills it saved,
     # executed by run_execution in the same scene (the resolved config; no training, no PNG)
     import dataclasses
@@ -206,13 +248,91 @@ def test_app_last_line_is_json_with_success(place_file, tmp_path):
     lib = run_execution({"place": place_file / "place.h5"}, None, {"meta": "ground_truth"},
                         tmp_path / "lib", seed=int(resolved["seed"]), config=config,
                         skill_dir=run / "skills" / "meta")
-    assert out["success"] == lib["summary"]["success"]
+    for name in ("meta", "ground_truth", "sabotaged"):
+        assert out[name]["success"] == lib["summary"][name]["success"]
     app_trials = json.loads((run / "metrics.json").read_text())["trials"]
-    assert [(t["success"], t["reason"], t["seed"]) for t in app_trials] == \
-        [(t["success"], t["reason"], t["seed"]) for t in lib["trials"]]
+    assert [(t["prior"], t["success"], t["reason"], t["seed"]) for t in app_trials] == \
+        [(t["prior"], t["success"], t["reason"], t["seed"]) for t in lib["trials"]]
+    # the controls ran in the same scene: the rule's goal exactly, and the rule's displaced 5 cm
+    # along the task frame's x
+    rows = {t["prior"]: t for t in lib["trials"]}
+    assert rows["ground_truth"]["seed"] == rows["sabotaged"]["seed"] == rows["meta"]["seed"]
+    np.testing.assert_allclose(rows["ground_truth"]["goal_error_cm"], 0.0, atol=1e-6)
+    np.testing.assert_allclose(rows["sabotaged"]["goal_error_cm"], [5.0, 0.0, 0.0], atol=1e-3)
     assert out["experiment"] == "execution" and out["skipped"] is False
     metrics = json.loads((run / "metrics.json").read_text())
-    assert metrics["status"] == "complete" and len(metrics["trials"]) == 1
-    assert (run / "png" / "place_e0.png").is_file()
+    assert metrics["status"] == "complete" and len(metrics["trials"]) == 3
+    assert (run / "png" / "place_e0_meta.png").is_file()
+    assert not list((run / "png").glob("*_sabotaged.png"))  # the controls are not pictured
     assert (run / "skills" / "meta" / "place" / "skill.pt").is_file()
     assert call()["skipped"] is True  # resumed: same config, complete metrics
+
+
+# -- parts at execution: extracted parts transferred from the demos --------------------------
+
+
+def _iou(a: np.ndarray, b: np.ndarray) -> float:
+    return np.count_nonzero(a & b) / max(np.count_nonzero(a | b), 1)
+
+
+def _random_pose(rng) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    T = np.eye(4)
+    T[:3, :3] = Rotation.random(random_state=rng).as_matrix()
+    T[:3, 3] = rng.uniform(-0.5, 0.5, 3)
+    return T
+
+
+def test_transferred_parts_on_a_new_pose_match_the_demo_labels():
+    from skillprior.sim.objects import make_object
+
+    rng = np.random.default_rng(3)
+    model = make_object("mug")
+    # the "demo" clouds: points with part labels (several demos' worth: 20k points, ~1.5 mm apart)
+    demo_pts, _, demo_lab = model.sample_points(20000, rng)
+    demo_lab = demo_lab.astype(np.int64)
+    n = len(model.part_names)
+    library = PartLibrary({("o1", 0): PartPrototype(demo_pts, demo_lab, n)})
+    # the same cloud after a rigid motion (a new pose in the world): labels exactly the demo's
+    T = _random_pose(rng)
+    world = demo_pts @ T[:3, :3].T + T[:3, 3]
+    np.testing.assert_array_equal(library.transfer(("o1", 0), world, pose=T), demo_lab)
+    # a new scan of the object (fresh samples) at another pose: every part's IoU near 1, but for
+    # the mug's opening, a rim ring about as wide as the points' spacing (its boundary points
+    # go either way)
+    new_pts, _, new_gt = model.sample_points(3000, rng)
+    T2 = _random_pose(rng)
+    got = library.transfer(("o1", 0), new_pts @ T2[:3, :3].T + T2[:3, 3], pose=T2)
+    ious = {name: _iou(got == i, new_gt == i) for i, name in enumerate(model.part_names)}
+    assert ious.pop("opening") > 0.5
+    assert min(ious.values()) > 0.95, ious
+    # a wrong pose (the object's frame not undone) does not match: the test can fail
+    wrong = library.transfer(("o1", 0), new_pts @ T2[:3, :3].T + T2[:3, 3])
+    assert min(_iou(wrong == i, new_gt == i) for i in range(n)) < 0.5
+
+
+def test_an_object_no_demo_showed_has_no_parts_to_transfer():
+    from types import SimpleNamespace
+
+    from skillprior.sim.tasks.base import ObjectParts as SceneParts
+
+    task = get_task("place")
+    pts = np.random.default_rng(0).normal(size=(50, 3))
+    labels = np.zeros(50, dtype=np.int64)
+    seen = {(slot, 0): PartPrototype(pts, labels, 1) for slot in SLOTS}
+    library = PartLibrary(seen)
+    parts = {slot: SceneParts(pts, labels, ("a",)) for slot in SLOTS}
+    scene = SimpleNamespace(object_sets=(0, 0, 0), objects=task.object_sets[0], parts=parts)
+    out = transferred_parts(library, task, scene)
+    assert {s: p.part_names for s, p in out.items()} == {s: ("extracted_1",) for s in SLOTS}
+    scene.object_sets = (0, 2, 0)  # o2 from object set 2: no demo of set 2 in the library
+    with pytest.raises(UnseenObjectError, match=r"\('o2', 2\).*in no demonstration"):
+        transferred_parts(library, task, scene)
+    # an object outside the task's object sets is named as such
+    import dataclasses
+
+    alien = SimpleNamespace(object_sets=(), parts=parts, objects=dataclasses.replace(
+        task.object_sets[0], o1=get_task("push").object_sets[0].o1))
+    with pytest.raises(UnseenObjectError, match="none of the task's object sets"):
+        instance_sets(task, alien)

@@ -7,11 +7,13 @@
 #   python -m skillprior.experiment experiment=execution
 #   python -m skillprior.experiment experiment=execution task=place experiment.executions=1
 #   python -m skillprior.experiment experiment=execution parts=extracted seed=3
-# Other priors on the same scenes (paired): +prior@priors.uniform=uniform
-# (skillprior.experiments.execution). The run directory gets metrics.json, trials.csv (one row
-# per skill execution), summary.json, skills/<prior>/<skill>/skill.pt and png/.
+# The priors (meta, uniform) and the controls (ground_truth: the task's rules as skills;
+# sabotaged: the same with the goal displaced 5 cm along the task frame's x) run on the same
+# scenes (paired) (skillprior.experiments.execution). The run directory gets metrics.json,
+# trials.csv (one row per skill execution), summary.json, skills/<prior>/<skill>/skill.pt, png/.
 defaults:
   - /prior@priors.meta: meta
+  - /prior@priors.uniform: uniform
 
 experiment:
   name: execution
@@ -19,6 +21,8 @@ experiment:
   n_demos: null            # null: all demos of each task file (paper: 15)
   priors: null             # null: every entry of priors (the first one is the summary's)
   skill_dir: null          # execute saved skills (<skill_dir>/<skill>/skill.pt) instead of training
+  controls: [ground_truth, sabotaged]  # executed beside the priors ([]: none)
+  sabotage_offset: [0.05, 0.0, 0.0]    # m, the sabotaged control's goal displacement (task frame)
   pool_tasks: ${pool_tasks}  # the meta prior's pool (own task left out): conf/experiment.yaml's
   pool_dir: ${pool_dir}      # null: data_dir
   # the skill's regression on the selected features (as conf/train.yaml)
@@ -35,4 +39,5 @@ experiment:
   collisions: fail         # fail | report: objects that may not touch overlapping, or one
   table_tol: 0.01          #   more than this (m) into the table, fail the skill
   max_attempts: 30         # scenes drawn per execution until the teacher solves one
-  png: true                # png/<task>_e<i>.png (final frame), png/<task>_e<i>_<prep>.png
+  png: true                # the priors' executions: png/<task>_e<i>_<prior>.png (final frame),
+                           #   png/<task>_e<i>_<prep>_<prior>.png

@@ -10,25 +10,38 @@ says how scenes are drawn, skills followed and judged), ``executions`` times per
   seeds). All priors are executed in the same scenes (paired).
 * **Prep failures.** A failed prep skill counts as failed; the skill after it starts from the
   teacher's prep state.
+* **Controls** (:func:`control_plans`), executed in the same scenes: ``ground_truth`` — the
+  task's noise-free rules as skills (they should succeed nearly always: a failure is the
+  executor's or the check's); ``sabotaged`` — the same skills with the goal displaced by 5 cm
+  along the task frame's x (:data:`skillprior.skill_plan.SABOTAGE_OFFSET`; they should fail:
+  a check that passes them cannot tell a good skill from a bad one).
 
-Why ground-truth parts at execution: a learned skill's features are boxes of object parts. In
-the demos the parts come from the ground truth or from :mod:`skillprior.perception` (extracted
-from the demonstration's interactions). The scene's parts are the ground truth (the Kinect cloud
-labelled by the nearest mesh part, as in the demos). For skills trained with
-``parts="extracted"``, each extracted part is mapped to the ground-truth part it overlapped most
-in the demos (:func:`part_map_from_demos`; a part that is the whole object, or has no match,
-uses the whole object).
+Parts at execution (``execution_parts`` in the result). ``parts="oracle"``: the scene's parts
+are the ground truth (the Kinect cloud labelled by the nearest mesh part, as in the demos).
+``parts="extracted"``: the learned skills' features are boxes of parts extracted from the
+demonstrations (:mod:`skillprior.perception`). Every object instance of a new scene was shown
+in some demonstration of its task (the new combinations mix the slots of the task's object
+sets), so its parts are those extracted there, transferred onto the new scene's cloud in the
+object's own frame by nearest neighbour (:func:`part_library`, :func:`transferred_parts`,
+:mod:`skillprior.perception.part_transfer`) — the paper's robot matching stored prototype parts
+to the new object's model. An instance no demonstration showed raises. The controls always use
+the ground truth (the rules are written in it). :func:`part_map_from_demos` (each extracted
+part mapped to the ground-truth part it overlapped most) is the older approximation, kept for
+callers that build an :class:`Executor` with a ``part_map``.
 
 API
 ---
 * :func:`run_execution` — train (per prior) and execute every skill of the task files; a
-  JSON-ready dict (``summary``: ``{"success": {"overall", <skill>: rate}}``, ``per_skill``,
+  JSON-ready dict (``summary``: per prior and control ``{"success": {"overall", <skill>:
+  rate}, ...}``, ``physics_steps``, ``execution_parts``; ``per_skill``,
   ``trials`` one row per skill execution, ``artefacts``: skills, PNGs).
 * :func:`run_from_config` — the same from a composed Hydra config (the registry's entry).
 
 The Hydra app: ``python -m skillprior.experiment experiment=execution`` (``conf/experiment/
-execution.yaml``); the last stdout line is ``{"success": {...}, "experiment", "run_dir",
-"skipped"}``.
+execution.yaml``); the last stdout line is ``{<prior or control>: {"success": {"overall",
+<skill>: rate}, "failures", "failures_by_skill", ...}, "physics_steps": int,
+"execution_parts": "oracle" | "extracted", "priors", "controls", "experiment", "run_dir",
+"skipped"}`` (the meta prior's entry has ``paper_overall``, the paper's 77.8 %).
 """
 
 from __future__ import annotations
@@ -38,7 +51,7 @@ import os
 import time
 from collections import Counter
 from collections.abc import Mapping, Sequence
-from dataclasses import asdict
+from dataclasses import asdict, replace
 from pathlib import Path
 from typing import Any
 
@@ -51,18 +64,28 @@ from skillprior.experiments.paper import PAPER
 from skillprior.experiments.runs import clean_json
 from skillprior.experiments.training import train_from_skills
 from skillprior.features.object import AXES
+from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.sim.dataset import TaskData, read_task
 from skillprior.sim.demonstrator import DemonstratorConfig
-from skillprior.sim.executor import ExecutionConfig, Executor, SkillOutcome
+from skillprior.sim.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task
-from skillprior.sim.tasks.base import Task
+from skillprior.sim.tasks.base import SLOTS, ObjectParts, Task
 from skillprior.skill import Skill, load_skill
-from skillprior.skill_plan import plans_from_demos
+from skillprior.skill_plan import (
+    SABOTAGE_OFFSET,
+    SkillPlan,
+    displace_goal,
+    plans_from_demos,
+    rule_skill,
+)
 
 log = logging.getLogger(__name__)
 
 NAME = "execution"
 EXECUTION_KEY = 0x455845  # "EXE": the spawn key that separates execution seeds from demo seeds
+CONTROLS = ("ground_truth", "sabotaged")
+"""The controls executed beside the priors: the task's rules, and the rules with the goal
+displaced (:func:`control_plans`)."""
 
 
 def execution_seed(seed: int, task: str, index: int) -> int:
@@ -119,13 +142,90 @@ def check_rules(data: TaskData, task: Task, path: str | os.PathLike = "the task 
                          f"regenerate it (python -m skillprior.sim.generate task={task.name})")
 
 
+def part_library(data: TaskData, task: Task) -> PartLibrary:
+    """The extracted parts of every object instance the task's demos showed, as prototypes to
+    transfer onto new scenes: key (slot, object set k) → the union of the object-frame clouds
+    and matched part labels (:func:`skillprior.experiments.data.extracted_parts`, the same
+    extraction and cache as training) of the demos of object set k (which showed
+    ``task.object_sets[k]``'s object in that slot; its catalogue name is checked)."""
+    from skillprior.experiments.data import extracted_parts
+
+    per_demo, _ = extracted_parts(data)
+    clouds: dict[tuple[str, int], list] = {}
+    n_parts: dict[tuple[str, int], int] = {}
+    for d, objs in zip(data.demos, per_demo, strict=True):
+        k = int(d.object_set)
+        if not 0 <= k < len(task.object_sets):
+            raise ValueError(f"{task.name}: demo seed {d.seed} has object set {k}; the task "
+                             f"has {len(task.object_sets)}")
+        for slot in SLOTS:
+            want = getattr(task.object_sets[k], slot).name
+            if d.objects[slot].name != want:
+                raise ValueError(f"{task.name}: demo seed {d.seed} (object set {k}) shows "
+                                 f"{d.objects[slot].name!r} in {slot}; the task's set has "
+                                 f"{want!r}: regenerate the file")
+            clouds.setdefault((slot, k), []).append((objs[slot].points, objs[slot].part_labels))
+            n_parts[(slot, k)] = int(objs[slot].n_parts)
+    return PartLibrary({key: PartPrototype.union(c, n_parts[key]) for key, c in clouds.items()})
+
+
+def instance_sets(task: Task, scene: PreparedScene) -> tuple[int, ...]:
+    """The object set of each slot's object in ``scene`` (its drawn sets, else found)."""
+    if scene.object_sets:
+        return tuple(scene.object_sets)
+    out = []
+    for slot in SLOTS:
+        choice = getattr(scene.objects, slot)
+        found = [k for k, objects in enumerate(task.object_sets)
+                 if getattr(objects, slot) == choice]
+        if not found:
+            raise UnseenObjectError(f"{task.name}/{slot}: {choice.name!r} is in none of the "
+                                    "task's object sets, so no demonstration showed it")
+        out.append(found[0])
+    return tuple(out)
+
+
+def transferred_parts(library: PartLibrary, task: Task, scene: PreparedScene
+                      ) -> dict[str, ObjectParts]:
+    """slot → the scene's cloud (object frame) labelled with the extracted parts of the demos
+    that showed the same instance (:meth:`PartLibrary.transfer`: nearest prototype point); the
+    parts are named ``extracted_<i>``. An instance no demo showed raises
+    :class:`UnseenObjectError`; a part no point of the new cloud falls in, ValueError."""
+    out = {}
+    for slot, k in zip(SLOTS, instance_sets(task, scene), strict=True):
+        cloud = scene.parts[slot]
+        labels = library.transfer((slot, k), cloud.points)
+        n = library.n_parts((slot, k))
+        empty = [i for i in range(n) if not np.any(labels == i)]
+        if empty:
+            raise ValueError(f"{task.name}/{slot} (object set {k}): extracted parts {empty} got "
+                             f"no point of the new cloud ({len(labels)} points)")
+        out[slot] = ObjectParts(cloud.points, labels,
+                                tuple(f"extracted_{i + 1}" for i in range(n)))
+    return out
+
+
+def control_plans(data: TaskData, task: Task, controls: Sequence[str],
+                  offset: Sequence[float] = SABOTAGE_OFFSET) -> dict[str, dict[str, SkillPlan]]:
+    """The controls' plans (the demos' durations and orientation paths): ``ground_truth`` —
+    the task's noise-free rules (:func:`rule_skill`); ``sabotaged`` — the same with the goal
+    displaced by ``offset`` m in the task frame (:func:`displace_goal`)."""
+    unknown = [c for c in controls if c not in CONTROLS]
+    if unknown:
+        raise ValueError(f"controls: unknown {unknown}; known: {CONTROLS}")
+    rule = plans_from_demos(data, {s: rule_skill(task, s) for s in data.skills})
+    made = {"ground_truth": rule,
+            "sabotaged": {s: displace_goal(p, offset) for s, p in rule.items()}}
+    return {c: made[c] for c in controls}
+
+
 def _rate(rows: Sequence[Mapping]) -> float | None:
     return float(np.mean([r["success"] for r in rows])) if rows else None
 
 
 def summarise(trials: Sequence[Mapping], skills: Sequence[str]) -> dict[str, Any]:
-    """``{"success": {"overall", <skill>...}, "tasks": {...}, "n_executions", "failures"}``
-    over ``trials`` (one prior's rows)."""
+    """``{"success": {"overall", <skill>...}, "tasks": {...}, "n_executions", "failures",
+    "failures_by_skill": {<skill>: {reason: count}}}`` over ``trials`` (one prior's rows)."""
     success = {"overall": _rate(trials)}
     success.update({s: _rate([t for t in trials if t["skill"] == s]) for s in skills})
     tasks = list(dict.fromkeys(t["task"] for t in trials))
@@ -135,6 +235,9 @@ def summarise(trials: Sequence[Mapping], skills: Sequence[str]) -> dict[str, Any
         "n_executions": len(trials),
         "failures": dict(sorted(Counter(t["reason"] for t in trials
                                         if not t["success"]).items())),
+        "failures_by_skill": {s: dict(sorted(Counter(t["reason"] for t in trials
+                                                     if t["skill"] == s and not t["success"]
+                                                     ).items())) for s in skills},
     }
 
 
@@ -153,15 +256,25 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                   config: ExecutionConfig | None = None,
                   demonstrator: DemonstratorConfig | None = None,
                   skill_dir: str | os.PathLike | None = None,
+                  controls: Sequence[str] = CONTROLS,
+                  sabotage_offset: Sequence[float] = SABOTAGE_OFFSET,
                   progress: bool = False) -> dict[str, Any]:
     """Learn the skills of ``task_files`` with each prior (the pool: ``pool_files``' other
     tasks), execute each ``config.executions`` times in new scenes, return the results.
 
     ``skill_dir``: execute the skills saved there (``<skill_dir>/<skill>/skill.pt``, e.g. a
     ``skillprior.train`` run) instead of training (then ``priors`` only names them). All priors
-    are executed in the same scenes (paired). Writes the skills (``skills/<prior>/<skill>/
-    skill.pt``) and the PNGs (``png/<task>_e<i>.png``: the final frame of execution i;
-    ``png/<task>_e<i>_<prep>.png``: the end of its prep skill) under ``out_dir``.
+    and ``controls`` (:func:`control_plans`: ``ground_truth``, the rules; ``sabotaged``, the
+    rules with the goal displaced by ``sabotage_offset``) are executed in the same scenes
+    (paired). ``parts="extracted"``: the learned skills see the scene's parts transferred from
+    the demos (:func:`transferred_parts`); the controls always see the ground truth (the rules
+    are written in it).
+
+    Writes the skills (``skills/<prior>/<skill>/skill.pt``) and, with ``config.png``, a PNG per
+    skill of the priors' executions (the head camera's first, contact and last frame; a
+    kinematic run: its end state): ``png/<task>_e<i>[_<prior>].png`` for the main skill of
+    execution i, ``png/<task>_e<i>_<prep>[_<prior>].png`` for its prep skill (the prior's name
+    where there are several priors or controls), under ``out_dir``.
     """
     from tqdm import tqdm
 
@@ -173,6 +286,11 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
              for n, p in priors.items()}
     if not specs:
         raise ValueError("no prior to learn the skills with (priors is empty)")
+    controls = list(controls)
+    clash = sorted(set(specs) & set(controls))
+    if clash:
+        raise ValueError(f"priors {clash} share their names with controls; rename them or leave "
+                         "the controls out (experiment.controls)")
     files = {t: Path(p) for t, p in task_files.items()}
     sampled = any(s.sampled for s in specs.values()) and skill_dir is None
     if sampled:
@@ -215,35 +333,44 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     rejected: Counter[str] = Counter()
     bar = tqdm(total=len(task_files) * config.executions, desc="execution", unit="scene",
                disable=not progress)
-    many = len(specs) > 1
+    many = len(specs) + len(controls) > 1
+    physics_steps = 0
     for t in task_files:
         d = data[t]
+        task = get_task(t)
         plans = {n: plans_from_demos(d, {s: learned[n][s] for s in d.skills}) for n in specs}
-        part_map = part_map_from_demos(d) if parts == "extracted" else None
-        executor = Executor(t, config, demonstrator, part_map)
+        plans.update(control_plans(d, task, controls, sabotage_offset))
+        library = part_library(d, task) if parts == "extracted" else None
+        executor = Executor(task, config, demonstrator)
         demo_seeds = {int(x.seed) for x in d.demos}
         for i in range(config.executions):
             s = execution_seed(seed, t, i)
             if s in demo_seeds:  # never in practice (other spawn keys); checked all the same
                 raise RuntimeError(f"{t}: execution seed {s} is a demo's seed")
             scene = executor.prepare(s, i)
+            if library is not None:
+                scene = replace(scene, skill_parts=transferred_parts(library, task, scene))
             rejected.update(scene.rejections)
             scenes.append({"task": t, "execution": i, **scene.describe(), "seconds": {}})
-            for name in specs:
+            for name in plans:
                 result = executor.execute(scene, plans[name])
+                physics_steps += int(result.physics_steps)
                 scenes[-1]["seconds"][name] = result.seconds
                 suffix = f"_{name}" if many else ""
                 for k, (o, run) in enumerate(zip(result.outcomes, result.runs, strict=True)):
                     png = None
-                    if config.png:
+                    if config.png and name in specs:  # pictures of the priors' executions
                         last = k == len(result.outcomes) - 1
                         rel = Path("png") / (f"{t}_e{i}{suffix}.png" if last
                                              else f"{t}_e{i}_{o.skill}{suffix}.png")
-                        executor.save_png(scene, run.end, out_dir / rel,
-                                          _png_title(t, i, o, name, scene.describe()["objects"]))
+                        title = _png_title(t, i, o, name, scene.describe()["objects"])
+                        # the strip: first, contact and last frame (physics); else the end state
+                        if executor.save_strip(result, k, out_dir / rel, title) is None:
+                            executor.save_png(scene, run.end, out_dir / rel, title)
                         png = str(rel)
                         artefacts.append(png)
-                    trials.append({"prior": name, "task": t, "skill": o.skill, "execution": i,
+                    trials.append({"prior": name, "control": name in controls, "task": t,
+                                   "skill": o.skill, "execution": i,
                                    "repetition": i, "success": float(o.success),
                                    "reason": o.reason, "started_from": o.started_from,
                                    "goal_error_cm": o.goal_error_cm,
@@ -258,23 +385,28 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                                    for o in result.outcomes))
             bar.update()
     bar.close()
-    per_prior = {n: summarise([r for r in trials if r["prior"] == n], targets) for n in specs}
-    first = next(iter(specs))
-    summary = {**per_prior[first], "prior": first,
-               "paper_overall": PAPER.get("execution_success")}
-    if many:
-        summary["by_prior"] = per_prior
+    names = [*specs, *controls]
+    per_prior = {n: summarise([r for r in trials if r["prior"] == n], targets) for n in names}
+    for n, spec in specs.items():  # the paper's figure beside the meta prior's
+        if spec.kind == "meta":
+            per_prior[n]["paper_overall"] = PAPER.get("execution_success")
+    summary = {**per_prior, "physics_steps": physics_steps, "execution_parts": parts,
+               "priors": list(specs), "controls": controls,
+               "sabotage_offset_m": [float(v) for v in sabotage_offset]}
     return {
         "experiment": NAME,
         "settings": {"tasks": list(task_files), "priors": {n: vars(s) for n, s in specs.items()},
-                     "parts": parts, "n_demos": n_demos, "seed": seed,
+                     "parts": parts, "execution_parts": parts, "controls": controls,
+                     "sabotage_offset_m": [float(v) for v in sabotage_offset],
+                     "n_demos": n_demos, "seed": seed,
                      "execution": asdict(config), "skill_dir": None if skill_dir is None
                      else str(skill_dir), "train_seconds": train_s,
                      "execution_seconds": time.perf_counter() - tic - train_s},
         "summary": summary,
         "per_skill": {n: {s: {"success": per_prior[n]["success"][s],
                               **trained.get(n, {}).get(s, {})} for s in targets}
-                      for n in specs},
+                      for n in names},
+        "physics_steps": physics_steps,
         "scenes": scenes,
         "rejected_scenes": dict(sorted(rejected.items())),
         "trials": trials,
@@ -299,4 +431,8 @@ def run_from_config(config: Mapping, run_dir: str | os.PathLike) -> dict[str, An
         rtol=None if exp.get("pinv_rtol") is None else float(exp["pinv_rtol"]),
         config=ExecutionConfig.from_mapping(exp),
         demonstrator=DemonstratorConfig(**dict(demo)) if demo else None,
-        skill_dir=exp.get("skill_dir"), progress=bool(config.get("progress", False)))
+        skill_dir=exp.get("skill_dir"),
+        controls=CONTROLS if exp.get("controls") is None else list(exp["controls"]),
+        sabotage_offset=(SABOTAGE_OFFSET if exp.get("sabotage_offset") is None
+                         else [float(v) for v in exp["sabotage_offset"]]),
+        progress=bool(config.get("progress", False)))
