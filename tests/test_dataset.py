@@ -515,7 +515,7 @@ def test_newer_format_version(good: Path):
     with h5py.File(good, "r+") as f:
         f["data"].attrs["format_version"] = 99
     assert validate(good) == [f"{good}: data attribute 'format_version' is 99; this reader "
-                              "understands versions 1, 2"]
+                              "understands versions 3"]
 
 
 def test_error_is_value_error():
@@ -584,17 +584,111 @@ def test_a_valid_edit_outside_write_task_and_an_unchecked_array_are_reported(goo
         f["data/demo_0/time"] = a  # the same values, contiguous, no checksum
     problems = validate(good)
     assert problems[0] == (
-        f"{good}: data/demo_0/time is stored without its fletcher32 checksum (format version 2 "
+        f"{good}: data/demo_0/time is stored without its fletcher32 checksum (format version 3 "
         "stores every array with one)")
     assert len(problems) == 2 and "'checksum' does not match" in problems[1]  # its header
 
 
-def test_version_1_files_are_still_read(good: Path, task: TaskData):
+@pytest.mark.parametrize("version", [1, 2])
+def test_files_of_older_versions_are_refused_with_a_clear_error(good: Path, version: int):
     with h5py.File(good, "r+") as f:
-        f["data"].attrs["format_version"] = np.int64(1)
-        del f["data"].attrs["checksum"]
-        f["data/demo_1"].attrs["seed"] = np.int64(1001)
-    assert_task_equal(task, read_task(good))
+        f["data"].attrs["format_version"] = np.int64(version)
+    assert validate(good) == [
+        f"{good}: data attribute 'format_version' is {version}: the file predates format "
+        "version 3 (the head Kinect's frames, single-view models and tracked poses) and is no "
+        "longer read; generate it again (python -m skillprior.sim.generate)"]
+    with pytest.raises(DatasetError, match="generate it again"):
+        read_task(good)
+
+
+# --------------------------------------------------------------------------------------------
+# the head Kinect's frames and the perceived objects (version 3)
+
+
+def with_kinect(task: TaskData, seed: int = 1, n_points: int = 300) -> TaskData:
+    """``task`` with head-Kinect frames in every demo and a perceived model of every object."""
+    rng = np.random.default_rng(seed)
+    for d in task.demos:
+        T = len(d.time)
+        frames = np.unique(np.r_[np.arange(0, T, 30), T - 1])
+        F = len(frames)
+        d.kinect = ds.KinectFrames(
+            frame_index=frames,
+            camera_pose=np.concatenate([rng.normal(size=(F, 3)), _unit(rng.normal(size=(F, 4)))],
+                                       axis=1),
+            table_plane=np.concatenate([_unit(rng.normal(size=(F, 3))), rng.normal(size=(F, 1))],
+                                       axis=1),
+            cloud_points=rng.normal(size=(n_points, 3)),
+            cloud_frame=rng.integers(0, F, n_points),
+            cloud_object=rng.integers(-1, len(d.objects), n_points),
+            settings={"noise": {"axial_c0": 0.0012}, "rate_hz": 1.0})
+        for o in d.objects.values():
+            Q = 50
+            o.perceived = ds.PerceivedObject(
+                model_points=rng.normal(size=(Q, 3)), model_normals=_unit(rng.normal(size=(Q, 3))),
+                model_gt_part=rng.integers(-1, len(o.part_names), Q),
+                model_kind=rng.integers(0, 3, Q),
+                pose=np.concatenate([rng.normal(size=(T, 3)), _unit(rng.normal(size=(T, 4)))],
+                                    axis=1),
+                frame_pose=np.concatenate([rng.normal(size=(F, 3)),
+                                           _unit(rng.normal(size=(F, 4)))], axis=1),
+                lost=rng.integers(0, 2, F), fitness=rng.uniform(0, 1, F),
+                iou=rng.uniform(0, 1, F), visible=rng.integers(0, 5000, F))
+    return task
+
+
+def assert_kinect_equal(a: TaskData, b: TaskData) -> None:
+    for da, db in zip(a.demos, b.demos, strict=True):
+        assert db.kinect.settings == da.kinect.settings
+        for key in ds._KINECT_FLOAT + ds._KINECT_INT:
+            assert_arrays_equal(getattr(da.kinect, key), getattr(db.kinect, key))
+        for oa, ob in zip(da.objects.values(), db.objects.values(), strict=True):
+            for key in ds._PERCEIVED_FLOAT + ds._PERCEIVED_INT:
+                assert_arrays_equal(getattr(oa.perceived, key), getattr(ob.perceived, key))
+
+
+def test_kinect_frames_and_perceived_objects_round_trip(tmp_path: Path, task: TaskData):
+    task = with_kinect(task)
+    task.demos[1].kinect.cloud_points = np.zeros((0, 3))  # nothing segmented: still valid
+    task.demos[1].kinect.cloud_frame = np.zeros(0, np.int64)
+    task.demos[1].kinect.cloud_object = np.zeros(0, np.int64)
+    path = write_task(tmp_path / "k.h5", task)
+    assert validate(path) == []
+    back = read_task(path)
+    assert_task_equal(task, back)
+    assert_kinect_equal(task, back)
+    with h5py.File(path, "r") as f:
+        assert f["data/demo_0/kinect/cloud_points"].fletcher32
+        assert f["data/demo_0/objects/o2/perceived/frame_pose"].fletcher32
+    # without them the file is valid too (e.g. data from other code)
+    assert read_task(write_task(tmp_path / "plain.h5", make_task())).demos[0].kinect is None
+
+
+def test_kinect_problems_are_named(tmp_path: Path):
+    task = with_kinect(make_task())
+    task.demos[0].kinect.frame_index = task.demos[0].kinect.frame_index[::-1].copy()
+    task.demos[0].kinect.cloud_object[0] = 3  # only o1..o3: 0..2
+    task.demos[1].objects["o2"].perceived = None
+    task.demos[2].objects["o1"].perceived.iou[0] = 1.5
+    with pytest.raises(DatasetError) as err:
+        write_task(tmp_path / "bad.h5", task)
+    problems = err.value.problems
+    assert any("data/demo_0/kinect/frame_index is not strictly increasing" in p
+               for p in problems), problems
+    assert any("data/demo_0/kinect/cloud_object has 1 object numbers outside [-1, 2] (first 3"
+               in p for p in problems), problems
+    assert any("data/demo_1/objects/o2/perceived is missing (the demo has head-Kinect frames"
+               in p for p in problems), problems
+    assert any("data/demo_2/objects/o1/perceived/iou has 1 values outside [0, 1]" in p
+               for p in problems), problems
+    assert not (tmp_path / "bad.h5").exists()
+    # some demos with frames and some without
+    task = with_kinect(make_task())
+    task.demos[1].kinect = None
+    for o in task.demos[1].objects.values():
+        o.perceived = None
+    with pytest.raises(DatasetError, match=r"demos \[1\] lack head-Kinect frames"):
+        write_task(tmp_path / "bad.h5", task)
 
 
 def test_a_file_held_open_by_a_writer_is_reported_as_locked_not_corrupt(good: Path, task):

@@ -5,9 +5,9 @@ not. :func:`apply_noise` turns a :class:`~skillprior.sim.render.Frame` into what
 would have returned, pixel by pixel, in this order:
 
 1. **Incidence angle** θ of every pixel: the angle between the viewing ray and the surface
-   normal, the normal from the cross product of one-sided image differences of the rendered
-   points (on each image axis the side with the smaller depth change, so that a pixel next to a
-   depth edge takes its normal from its own surface).
+   normal, the normal from one-sided image differences of the rendered depth (on each image
+   axis the side with the smaller depth change, so that a pixel next to a depth edge takes its
+   normal from its own surface).
 2. **Lateral noise** (Nguyen, Izadi & Lovell 2012, "Modeling Kinect sensor noise for improved
    3D reconstruction and tracking", 3DIMPVT, eq. for σ_L): each pixel senses the surface seen
    by a pixel displaced by a rounded Gaussian offset per image axis of standard deviation
@@ -49,8 +49,9 @@ API
   ``T_base_camera`` and ``intrinsics`` are unchanged.
 * ``noisy_depth(depth, valid, intrinsics, noise, rng, spec=None) -> NoisyDepth``: the same on
   a bare (H, W) depth image (optical-axis metres, 0 where not valid).
-* ``incidence_angles(points_cam, valid) -> (H, W)`` and ``depth_edges(depth, valid, jump,
-  width) -> (H, W) bool``: the two per-pixel inputs of the model.
+* ``incidence_angles(points_cam, valid, intrinsics=None) -> (H, W)`` and
+  ``depth_edges(depth, valid, jump, width) -> (H, W) bool``: the two per-pixel inputs of the
+  model.
 * ``pixel_rays(intrinsics, height, width) -> (H, W, 3)``: each pixel centre's ray with z = 1
   (camera axes: x right, y down, z forward; pixel centres at integer + 0.5).
 """
@@ -188,41 +189,43 @@ def _rays(k: tuple[float, ...], height: int, width: int) -> np.ndarray:
     return np.stack([x, y, np.ones_like(x)], axis=-1)
 
 
-def _one_sided(p: np.ndarray, axis: int) -> np.ndarray:
-    """Per pixel, the forward or backward difference along ``axis``, whichever changes z less."""
-    fwd = np.zeros_like(p)
-    bwd = np.zeros_like(p)
-    sl = [slice(None)] * 3
-    a, b = list(sl), list(sl)
-    a[axis], b[axis] = slice(1, None), slice(None, -1)
-    d = p[tuple(a)] - p[tuple(b)]
-    fwd[tuple(b)] = d
-    bwd[tuple(a)] = d
-    # at the image border only one side exists
-    first, last = list(sl), list(sl)
-    first[axis], last[axis] = 0, -1
-    bwd[tuple(first)] = fwd[tuple(first)]
-    fwd[tuple(last)] = bwd[tuple(last)]
-    use_fwd = np.abs(fwd[..., 2]) <= np.abs(bwd[..., 2])
-    return np.where(use_fwd[..., None], fwd, bwd)
+def _one_sided(z: np.ndarray, axis: int) -> np.ndarray:
+    """Per pixel, the forward or backward difference of ``z`` (H, W; NaN where invalid) along
+    ``axis``, whichever is smaller in magnitude (the one that is not NaN if only one is)."""
+    d = np.diff(z, axis=axis)
+    pad = np.full((1, z.shape[1]) if axis == 0 else (z.shape[0], 1), np.nan)
+    fwd = np.concatenate([d, pad], axis=axis)
+    bwd = np.concatenate([pad, d], axis=axis)
+    use_fwd = (np.abs(fwd) <= np.abs(bwd)) | np.isnan(bwd)
+    return np.where(use_fwd, fwd, bwd)
 
 
-def incidence_angles(points_cam: np.ndarray, valid: np.ndarray) -> np.ndarray:
+def incidence_angles(points_cam: np.ndarray, valid: np.ndarray,
+                     intrinsics: np.ndarray | None = None) -> np.ndarray:
     """(H, W) angle (rad, 0..π/2) between each pixel's ray and the surface normal there.
 
-    ``points_cam``: (H, W, 3) points in camera axes; ``valid``: (H, W) bool. Normals come from
-    one-sided differences (see the module docstring); pixels without a valid neighbour on an
-    axis, and invalid pixels, get 0.
+    ``points_cam``: (H, W, 3) points in camera axes (a pinhole picture: x/z and y/z are each
+    pixel's ray); ``valid``: (H, W) bool. With z_u, z_v the one-sided depth differences to the
+    next pixel (see the module docstring) and r = (x/z, y/z, 1) the ray, the surface tangents
+    are z_u r + z ∂r/∂u and z_v r + z ∂r/∂v, whose cross product gives
+    cos θ = z / (|(−z_u f_x, −z_v f_y, z_u f_x r_x + z_v f_y r_y + z)| · |r|) with
+    f_x = 1 / ∂r_x/∂u, f_y = 1 / ∂r_y/∂v (from ``intrinsics`` (3, 3), or else from the rays of
+    neighbouring pixels). Pixels without a valid neighbour on an axis, and invalid pixels, get 0.
     """
-    p = np.where(valid[..., None], np.asarray(points_cam, dtype=np.float64), np.nan)
-    du = _one_sided(p, 1)
-    dv = _one_sided(p, 0)
-    n = np.cross(du, dv)
-    ray = np.asarray(points_cam, dtype=np.float64)
-    num = np.abs(np.einsum("hwi,hwi->hw", n, ray))
-    den = np.linalg.norm(n, axis=-1) * np.linalg.norm(ray, axis=-1)
+    p = np.asarray(points_cam, dtype=np.float64)
+    z = np.where(valid, p[..., 2], np.nan)
     with np.errstate(invalid="ignore", divide="ignore"):
-        cos = num / den
+        rx = p[..., 0] / p[..., 2]
+        ry = p[..., 1] / p[..., 2]
+        if intrinsics is not None:
+            fx, fy = float(intrinsics[0][0]), float(intrinsics[1][1])
+        else:  # the focal lengths in pixels, from the rays of neighbouring pixels
+            fx = 1.0 / np.nanmedian(np.diff(np.where(valid, rx, np.nan)[::8], axis=1))
+            fy = 1.0 / np.nanmedian(np.diff(np.where(valid, ry, np.nan)[:, ::8], axis=0))
+        a = _one_sided(z, 1) * fx
+        b = _one_sided(z, 0) * fy
+        nz = a * rx + b * ry + z
+        cos = z / (np.sqrt(a * a + b * b + nz * nz) * np.sqrt(rx * rx + ry * ry + 1.0))
     theta = np.arccos(np.clip(cos, 0.0, 1.0))
     return np.where(np.isfinite(theta) & valid, theta, 0.0)
 
@@ -275,7 +278,7 @@ def noisy_depth(depth: np.ndarray, valid: np.ndarray, intrinsics: np.ndarray,
     spec = spec or KinectSpec()
     H, W = depth.shape
     cam = pixel_rays(intrinsics, H, W) * np.where(valid, depth, 0.0)[..., None]
-    theta = incidence_angles(cam, valid)
+    theta = incidence_angles(cam, valid, intrinsics)
     edges = depth_edges(depth, valid, noise.edge_jump, noise.edge_width_px)
 
     # lateral: every pixel senses the surface of a nearby pixel

@@ -26,12 +26,12 @@ API
   (``except DatasetError``) leaves it alone.
 * ``package_versions() -> dict``: what the writer records.
 
-HDF5 layout (format "skillprior.task", version 2)
+HDF5 layout (format "skillprior.task", version 3)
 -------------------------------------------------
 ::
 
     /
-    └── data                        attrs: format="skillprior.task", format_version=2,
+    └── data                        attrs: format="skillprior.task", format_version=3,
         │                                  task (str), skills (JSON list), relevance (JSON),
         │                                  seed (int64), attrs (JSON, generator settings),
         │                                  package_versions (JSON), num_demos, total (Σ T),
@@ -48,9 +48,28 @@ HDF5 layout (format "skillprior.task", version 2)
         │       │   ├── pose     (T, 7)  float64  xyz + wxyz (unit) of the object in base_link
         │       │   ├── points   (P, 3)  float64  point-cloud model in the object frame
         │       │   ├── normals  (P, 3)  float64  unit normals
-        │       │   └── gt_part  (P,)    int64    index into part_names, -1 = unknown
+        │       │   ├── gt_part  (P,)    int64    index into part_names, -1 = unknown
+        │       │   └── perceived            (optional: what the head Kinect made of it)
+        │       │       ├── model_points  (Q, 3) float64  single-view model, object frame
+        │       │       ├── model_normals (Q, 3) float64  unit normals
+        │       │       ├── model_gt_part (Q,)   int64    part per point (scoring), -1 unknown
+        │       │       ├── model_kind    (Q,)   int64    0 seen, 1 side, 2 bottom (extruded)
+        │       │       ├── pose          (T, 7) float64  estimated pose at every sample
+        │       │       ├── frame_pose    (F, 7) float64  estimated pose at the Kinect frames
+        │       │       ├── lost          (F,)   int64    1: no measurement, pose carried on
+        │       │       ├── fitness       (F,)   float64  share of the segment the model explains
+        │       │       ├── iou           (F,)   float64  segmentation IoU (Hungarian matching)
+        │       │       └── visible       (F,)   int64    pixels that truly saw the object
         │       ├── o2 ...
         │       └── o3 ...
+        │   └── kinect                  (optional) attrs: settings (JSON: noise, segmentation,
+        │       │                              extrusion, tracker parameters)
+        │       ├── frame_index  (F,)    int64    sample index of each frame, increasing
+        │       ├── camera_pose  (F, 7)  float64  T_base_camera (optical frame), xyz + wxyz
+        │       ├── table_plane  (F, 4)  float64  fitted table: unit normal (up), offset d
+        │       ├── cloud_points (S, 3)  float64  segmented points above the table, base_link
+        │       ├── cloud_frame  (S,)    int64    frame of each point, in [0, F)
+        │       └── cloud_object (S,)    int64    object of each point (0 = o1, ...), -1 none
         ├── demo_1 ...
         └── demo_<N-1>
 
@@ -62,9 +81,12 @@ SHA-256 of every attribute of the file and every array's name, dtype, shape and 
 a flipped bit in an attribute (a seed, a coefficient) or an array's header is caught too. The
 integrity problems (a checksum that does not match, an array stored without one) are reported
 when the values themselves pass every check below (an edit that breaks a value is reported as
-that value's problem). Version 1 files (written before version 2: fletcher32 only on arrays of
->= 1024 elements, no ``checksum``) are still read. Nothing records a time stamp, so the same data
-gives the same array contents (and in practice the same bytes) every time.
+that value's problem). Files of versions 1 and 2 (written before the head-Kinect records) are
+refused with an error that says to generate them again. Nothing records a time stamp, so the
+same data gives the same array contents (and in practice the same bytes) every time.
+
+``kinect`` and ``perceived`` go together: a demo has either both (the frames, and every object's
+perceived model and poses) or neither, and so does every demo of a file.
 
 Values checked (on write and on read)
 -------------------------------------
@@ -78,6 +100,9 @@ Values checked (on write and on read)
 * ``relevance``: skill (one of ``skills``) -> component ("x", "y", "z") -> list of terms
   ``{"object": "o<k>" (an object of the demos), "part": str, "kind": "pos"|"len",
   "axis": "x"|"y"|"z", "coef": finite number}`` (extra keys in a term are kept);
+* ``kinect``: ``frame_index`` strictly increasing in [0, T − 1]; quaternions and plane normals
+  unit; ``cloud_frame`` in [0, F), ``cloud_object`` in [−1, K); ``perceived``: shapes as above,
+  ``lost`` 0 or 1, ``fitness`` and ``iou`` in [0, 1], ``visible`` >= 0, ``model_kind`` 0, 1, 2;
 * ``arm`` "right" or "left"; ``joint_names`` 8 unique strings; seeds and ``object_set`` integers
   in int64's range; ``task``, object ``name`` and ``role`` non-empty strings (``role`` is free
   text: the demonstrator uses "grasped", "target", "distractor", "tool", "support").
@@ -120,7 +145,9 @@ __all__ = [
     "DatasetError",
     "DatasetLockedError",
     "Demo",
+    "KinectFrames",
     "ObjectTrack",
+    "PerceivedObject",
     "TaskData",
     "package_versions",
     "read_task",
@@ -129,9 +156,11 @@ __all__ = [
 ]
 
 FORMAT = "skillprior.task"
-FORMAT_VERSION = 2
-READ_VERSIONS = (1, 2)
-"""Versions :func:`read_task` understands (1: no checksum on small arrays and attributes)."""
+FORMAT_VERSION = 3
+READ_VERSIONS = (3,)
+"""Versions :func:`read_task` understands (1 and 2 predate the head-Kinect records: refused)."""
+OLD_VERSIONS = (1, 2)
+KINDS_OF_MODEL_POINT = (0, 1, 2)  # seen, side, bottom
 CHECKSUM_ATTR = "checksum"
 N_JOINTS = 8
 MIN_RATE_HZ = 30.0
@@ -174,6 +203,47 @@ class ObjectTrack:
     normals: np.ndarray  # (P, 3) float64 unit normals
     gt_part: np.ndarray  # (P,) int64 ground-truth part index per point (-1 = unknown)
     part_names: list[str]  # names of the ground-truth parts, indexed by gt_part
+    perceived: PerceivedObject | None = None  # what the head Kinect made of it (version 3)
+
+
+@dataclass
+class PerceivedObject:
+    """An object as perception saw it (F head-Kinect frames, T samples).
+
+    The model is perception's own (the single-view model: the first view's segmented points
+    extruded down to the table), in the object's frame; ``pose`` and ``frame_pose`` are the
+    estimated poses of that frame (tracked), beside ``ObjectTrack.pose``, the true ones.
+    """
+
+    model_points: np.ndarray  # (Q, 3) float64, in the object frame
+    model_normals: np.ndarray  # (Q, 3) float64 unit
+    model_gt_part: np.ndarray  # (Q,) int64 index into part_names (scoring only), -1 unknown
+    model_kind: np.ndarray  # (Q,) int64: 0 seen, 1 side (extruded), 2 bottom (on the table)
+    pose: np.ndarray  # (T, 7) float64 estimated xyz + wxyz at every sample
+    frame_pose: np.ndarray  # (F, 7) float64 estimated at the Kinect frames
+    lost: np.ndarray  # (F,) int64 1 where the tracker had no measurement (pose carried)
+    fitness: np.ndarray  # (F,) float64 share of the frame's segment explained by the model
+    iou: np.ndarray  # (F,) float64 segmentation IoU of the object (Hungarian matching)
+    visible: np.ndarray  # (F,) int64 pixels that truly saw the object (scoring)
+
+
+@dataclass
+class KinectFrames:
+    """The head-Kinect frames of a demonstration (F frames; S segmented points in all).
+
+    ``cloud_*`` is every segmented point above the table (5 mm voxels) with its frame and the
+    object it was assigned to (index into the demo's objects in key order o1, o2, ...; -1: a
+    segment assigned to none). ``settings``: the noise model's, segmentation's, extrusion's and
+    tracker's parameters (JSON).
+    """
+
+    frame_index: np.ndarray  # (F,) int64 sample indices, strictly increasing
+    camera_pose: np.ndarray  # (F, 7) float64 T_base_camera (optical frame), xyz + wxyz
+    table_plane: np.ndarray  # (F, 4) float64 unit normal (up) and offset: height n.p + d
+    cloud_points: np.ndarray  # (S, 3) float64 in base_link
+    cloud_frame: np.ndarray  # (S,) int64 in [0, F)
+    cloud_object: np.ndarray  # (S,) int64 in [-1, K)
+    settings: dict = field(default_factory=dict)
 
 
 @dataclass
@@ -190,6 +260,7 @@ class Demo:
     arm: str  # "right" | "left"
     seed: int
     joint_names: list[str]
+    kinect: KinectFrames | None = None  # the head Kinect during the demo (version 3)
 
 
 @dataclass
@@ -385,7 +456,37 @@ def _coerce_object(o: Any, key: str, P: _Problems) -> ObjectTrack | None:
         normals=_float_array(o.normals, f"{key}/normals", P),
         gt_part=_int_array(o.gt_part, f"{key}/gt_part", P),
         part_names=_check_str_list(o.part_names, f"{key} attribute 'part_names'", P),
+        perceived=None if o.perceived is None else _coerce_perceived(
+            o.perceived, f"{key}/perceived", P),
     )
+
+
+_PERCEIVED_FLOAT = ("model_points", "model_normals", "pose", "frame_pose", "fitness", "iou")
+_PERCEIVED_INT = ("model_gt_part", "model_kind", "lost", "visible")
+_KINECT_FLOAT = ("camera_pose", "table_plane", "cloud_points")
+_KINECT_INT = ("frame_index", "cloud_frame", "cloud_object")
+
+
+def _coerce_perceived(o: Any, key: str, P: _Problems) -> PerceivedObject | None:
+    if not isinstance(o, PerceivedObject):
+        P.add(key, f"is {type(o).__name__}, expected PerceivedObject")
+        return None
+    kw = {f: _float_array(getattr(o, f), f"{key}/{f}", P) for f in _PERCEIVED_FLOAT}
+    kw |= {f: _int_array(getattr(o, f), f"{key}/{f}", P) for f in _PERCEIVED_INT}
+    return PerceivedObject(**kw)
+
+
+def _coerce_kinect(k: Any, key: str, P: _Problems) -> KinectFrames | None:
+    if not isinstance(k, KinectFrames):
+        P.add(key, f"is {type(k).__name__}, expected KinectFrames")
+        return None
+    kw = {f: _float_array(getattr(k, f), f"{key}/{f}", P) for f in _KINECT_FLOAT}
+    kw |= {f: _int_array(getattr(k, f), f"{key}/{f}", P) for f in _KINECT_INT}
+    settings = k.settings if k.settings is not None else {}
+    if not isinstance(settings, dict):
+        P.add(f"{key} attribute 'settings'", f"is {type(settings).__name__}, expected a dict")
+        settings = {}
+    return KinectFrames(**kw, settings=_jsonable(settings, f"{key} attribute 'settings'", P))
 
 
 def _coerce_segments(segs: Any, key: str, P: _Problems) -> dict[str, tuple[int, int]] | None:
@@ -434,6 +535,7 @@ def _coerce_demo(d: Any, key: str, P: _Problems) -> Demo | None:
         seed=_check_int(d.seed, f"{key} attribute 'seed'", P),
         joint_names=_check_str_list(d.joint_names, f"{key} attribute 'joint_names'", P,
                                     N_JOINTS),
+        kinect=None if d.kinect is None else _coerce_kinect(d.kinect, f"{key}/kinect", P),
     )
 
 
@@ -486,6 +588,82 @@ def _check_object(o: ObjectTrack, key: str, T: int | None, P: _Problems) -> None
                                     f"{int(o.gt_part[i])} at {i}; part_names has {n} names)")
 
 
+def _check_range(a: np.ndarray, lo: float, hi: float, key: str, P: _Problems,
+                 what: str = "values") -> None:
+    bad = (a < lo) | (a > hi)
+    if bad.any():
+        i = np.unravel_index(int(np.argmax(bad)), a.shape)
+        P.add(key, f"has {int(bad.sum())} {what} outside [{lo:g}, {hi:g}] (first "
+                   f"{a[i].item()!r} at index {tuple(int(j) for j in i)})")
+
+
+def _check_perceived(o: PerceivedObject, key: str, T: int | None, F: int | None,
+                     n_parts: int | None, P: _Problems) -> None:
+    dims: dict[str, int] = {} if T is None else {"T": T}
+    if F is not None:
+        dims["F"] = F
+    if _check_shape(o.model_points, ("Q", 3), {}, f"{key}/model_points", P):
+        if o.model_points.shape[0] < 1:
+            P.add(f"{key}/model_points", "is empty, expected at least one point")
+            return
+        _check_finite(o.model_points, f"{key}/model_points", P)
+        dims["Q"] = o.model_points.shape[0]
+    if _check_shape(o.model_normals, ("Q", 3), dims, f"{key}/model_normals", P) and \
+            _check_finite(o.model_normals, f"{key}/model_normals", P):
+        _check_unit(o.model_normals, f"{key}/model_normals", "normals", P)
+    if _check_shape(o.model_gt_part, ("Q",), dims, f"{key}/model_gt_part", P) and \
+            n_parts is not None:
+        _check_range(o.model_gt_part, -1, n_parts - 1, f"{key}/model_gt_part", P, "indices")
+    if _check_shape(o.model_kind, ("Q",), dims, f"{key}/model_kind", P):
+        bad = ~np.isin(o.model_kind, KINDS_OF_MODEL_POINT)
+        if bad.any():
+            P.add(f"{key}/model_kind", f"has {int(bad.sum())} values not in "
+                                       f"{KINDS_OF_MODEL_POINT} (0 seen, 1 side, 2 bottom)")
+    for name, rows in (("pose", "T"), ("frame_pose", "F")):
+        a = getattr(o, name)
+        if _check_shape(a, (rows, 7), dims, f"{key}/{name}", P) and _check_finite(
+                a, f"{key}/{name}", P):
+            _check_unit(a[:, 3:], f"{key}/{name}", "quaternions (columns 3:7)", P)
+    for name, lo, hi in (("lost", 0, 1), ("fitness", 0.0, 1.0), ("iou", 0.0, 1.0),
+                         ("visible", 0, _INT64_MAX)):
+        a = getattr(o, name)
+        if _check_shape(a, ("F",), dims, f"{key}/{name}", P) and _check_finite(
+                a, f"{key}/{name}", P):
+            _check_range(a, lo, hi, f"{key}/{name}", P)
+
+
+def _check_kinect(k: KinectFrames, key: str, T: int | None, K: int, P: _Problems
+                  ) -> int | None:
+    """Check the frames; return F (or None if frame_index is unusable)."""
+    F = None
+    if _check_shape(k.frame_index, ("F",), {}, f"{key}/frame_index", P):
+        fi = k.frame_index
+        if fi.shape[0] < 1:
+            P.add(f"{key}/frame_index", "is empty, expected at least one frame")
+        else:
+            F = fi.shape[0]
+            if (np.diff(fi) <= 0).any():
+                P.add(f"{key}/frame_index", "is not strictly increasing")
+            if T is not None:
+                _check_range(fi, 0, T - 1, f"{key}/frame_index", P, "sample indices")
+    dims = {} if F is None else {"F": F}
+    if _check_shape(k.camera_pose, ("F", 7), dims, f"{key}/camera_pose", P) and _check_finite(
+            k.camera_pose, f"{key}/camera_pose", P):
+        _check_unit(k.camera_pose[:, 3:], f"{key}/camera_pose", "quaternions (columns 3:7)", P)
+    if _check_shape(k.table_plane, ("F", 4), dims, f"{key}/table_plane", P) and _check_finite(
+            k.table_plane, f"{key}/table_plane", P):
+        _check_unit(k.table_plane[:, :3], f"{key}/table_plane", "plane normals (columns 0:3)",
+                    P)
+    if _check_shape(k.cloud_points, ("S", 3), {}, f"{key}/cloud_points", P):
+        _check_finite(k.cloud_points, f"{key}/cloud_points", P)
+        dims["S"] = k.cloud_points.shape[0]
+    if _check_shape(k.cloud_frame, ("S",), dims, f"{key}/cloud_frame", P) and F is not None:
+        _check_range(k.cloud_frame, 0, F - 1, f"{key}/cloud_frame", P, "frame numbers")
+    if _check_shape(k.cloud_object, ("S",), dims, f"{key}/cloud_object", P):
+        _check_range(k.cloud_object, -1, K - 1, f"{key}/cloud_object", P, "object numbers")
+    return F
+
+
 def _check_demo(d: Demo, key: str, skills: list[str] | None, P: _Problems) -> None:
     T = None
     if _check_shape(d.time, ("T",), {}, f"{key}/time", P):
@@ -519,6 +697,22 @@ def _check_demo(d: Demo, key: str, skills: list[str] | None, P: _Problems) -> No
         for name, o in d.objects.items():
             if o is not None:
                 _check_object(o, f"{key}/objects/{name}", T, P)
+        F = None
+        if d.kinect is not None:
+            F = _check_kinect(d.kinect, f"{key}/kinect", T, len(d.objects), P)
+        for name, o in sorted(d.objects.items()):
+            if o is None:
+                continue
+            okey = f"{key}/objects/{name}/perceived"
+            if o.perceived is None and d.kinect is not None:
+                P.add(okey, "is missing (the demo has head-Kinect frames: every object needs "
+                            "its perceived model and poses)")
+            elif o.perceived is not None and d.kinect is None:
+                P.add(okey, f"is given, but {key}/kinect (the frames it was perceived in) "
+                            "is missing")
+            elif o.perceived is not None:
+                n_parts = None if o.part_names is None else len(o.part_names)
+                _check_perceived(o.perceived, okey, T, F, n_parts, P)
     if d.segments is not None and skills is not None:
         skey = f"{key} attribute 'segments'"
         extra = [s for s in d.segments if s not in skills]
@@ -603,6 +797,10 @@ def _check_task(data: TaskData, P: _Problems) -> None:
                 elif set(d.objects) != keys:
                     P.add(f"data/demo_{i}/objects", f"has objects {sorted(d.objects)}, but "
                                                     f"the first demo has {sorted(keys)}")
+        has = [d.kinect is not None for d in data.demos if d is not None]
+        if any(has) and not all(has):
+            P.add("data", f"demos {[i for i, h in enumerate(has) if not h]} lack head-Kinect "
+                          "frames (kinect) that the others have: all demos or none")
         objects = keys
     else:
         objects = None
@@ -632,6 +830,8 @@ def _put(g: h5py.Group, key: str, a: np.ndarray) -> None:
     kw: dict[str, Any] = {"track_times": False, "fletcher32": True}
     if a.size >= COMPRESS_MIN_SIZE:
         kw.update(chunks=True, compression="gzip", compression_opts=4, shuffle=True)
+    elif a.size == 0:  # a chunk may not exceed a fixed shape: an empty array is resizable
+        kw.update(chunks=tuple(max(1, n) for n in a.shape), maxshape=(None,) * a.ndim)
     else:  # one chunk: fletcher32 needs a chunked layout
         kw.update(chunks=a.shape)
     g.create_dataset(key, data=a, **kw)
@@ -667,17 +867,15 @@ def _checksum(f: h5py.File) -> str:
 
 
 def _integrity(f: h5py.File, version: int) -> list[tuple[str, str]]:
-    """(key, message) for every integrity problem of an open version-2 file."""
-    if version < 2:
-        return []
+    """(key, message) for every integrity problem of an open file."""
     out = []
     try:
         unchecked: list[str] = []
         f.visititems(lambda name, obj: unchecked.append(name) if isinstance(
             obj, h5py.Dataset) and not obj.fletcher32 else None)
         for name in sorted(unchecked):
-            out.append((name, "is stored without its fletcher32 checksum (format version 2 "
-                              "stores every array with one)"))
+            out.append((name, f"is stored without its fletcher32 checksum (format version "
+                              f"{version} stores every array with one)"))
         stored = f["data"].attrs.get(CHECKSUM_ATTR)
         if isinstance(stored, bytes):
             stored = stored.decode("utf-8", "replace")
@@ -710,6 +908,15 @@ def _write_demo(g: h5py.Group, d: Demo) -> None:
         h.attrs["part_names"] = _json(o.part_names)
         for key in ("pose", "points", "normals", "gt_part"):
             _put(h, key, getattr(o, key))
+        if o.perceived is not None:
+            pg = h.create_group("perceived")
+            for key in _PERCEIVED_FLOAT + _PERCEIVED_INT:
+                _put(pg, key, getattr(o.perceived, key))
+    if d.kinect is not None:
+        kg = g.create_group("kinect")
+        kg.attrs["settings"] = _json(d.kinect.settings)
+        for key in _KINECT_FLOAT + _KINECT_INT:
+            _put(kg, key, getattr(d.kinect, key))
 
 
 def _write_file(f: h5py.File, data: TaskData) -> None:
@@ -864,8 +1071,31 @@ def _members(g: h5py.Group, pattern: re.Pattern, what: str, prefix: str, key: st
     return [nums[i] for i in sorted(nums)]
 
 
+def _read_perceived(g: h5py.Group, key: str, P: _Problems) -> PerceivedObject:
+    kw = {f: _dataset(g, f, "f", key, P) for f in _PERCEIVED_FLOAT}
+    kw |= {f: _dataset(g, f, "i", key, P) for f in _PERCEIVED_INT}
+    return PerceivedObject(**kw)
+
+
+def _read_kinect(g: h5py.Group, key: str, P: _Problems) -> KinectFrames:
+    kw = {f: _dataset(g, f, "f", key, P) for f in _KINECT_FLOAT}
+    kw |= {f: _dataset(g, f, "i", key, P) for f in _KINECT_INT}
+    settings = _attr(g, "settings", "json", key, P)
+    if settings is not None and not isinstance(settings, dict):
+        P.add(f"{key} attribute 'settings'", f"is {type(settings).__name__}, expected a JSON "
+                                             "object")
+        settings = None
+    return KinectFrames(**kw, settings=settings or {})
+
+
 def _read_object(g: h5py.Group, key: str, P: _Problems) -> ObjectTrack:
     pn = _attr(g, "part_names", "json", key, P)
+    perceived = None
+    if "perceived" in g:
+        if isinstance(g["perceived"], h5py.Group):
+            perceived = _read_perceived(g["perceived"], f"{key}/perceived", P)
+        else:
+            P.add(f"{key}/perceived", "is not a group")
     return ObjectTrack(
         name=_attr(g, "name", "str", key, P),
         role=_attr(g, "role", "str", key, P),
@@ -875,6 +1105,7 @@ def _read_object(g: h5py.Group, key: str, P: _Problems) -> ObjectTrack:
         gt_part=_dataset(g, "gt_part", "i", key, P),
         part_names=None if pn is None else _check_str_list(pn, f"{key} attribute 'part_names'",
                                                            P),
+        perceived=perceived,
     )
 
 
@@ -892,6 +1123,12 @@ def _read_demo(g: h5py.Group, key: str, P: _Problems) -> Demo:
                 P.add(f"{key}/objects/{name}", "is not a group")
     jn = _attr(g, "joint_names", "json", key, P)
     segs = _attr(g, "segments", "json", key, P)
+    kinect = None
+    if "kinect" in g:
+        if isinstance(g["kinect"], h5py.Group):
+            kinect = _read_kinect(g["kinect"], f"{key}/kinect", P)
+        else:
+            P.add(f"{key}/kinect", "is not a group")
     d = Demo(
         time=_dataset(g, "time", "f", key, P),
         joint_pos=_dataset(g, "joint_pos", "f", key, P),
@@ -905,6 +1142,7 @@ def _read_demo(g: h5py.Group, key: str, P: _Problems) -> Demo:
         seed=_attr(g, "seed", "int", key, P),
         joint_names=None if jn is None else _check_str_list(
             jn, f"{key} attribute 'joint_names'", P, N_JOINTS),
+        kinect=kinect,
     )
     n = _attr(g, "num_samples", "int", key, P)
     if n is not None and d.time is not None and d.time.ndim == 1 and n != d.time.shape[0]:
@@ -929,6 +1167,12 @@ def _read_open(f: h5py.File, P: _Problems,
         return None
     version = _attr(g, "format_version", "int", "data", P)
     if version is None:
+        return None
+    if version in OLD_VERSIONS:
+        P.add("data attribute 'format_version'",
+              f"is {version}: the file predates format version {FORMAT_VERSION} (the head "
+              f"Kinect's frames, single-view models and tracked poses) and is no longer read; "
+              f"generate it again (python -m skillprior.sim.generate)")
         return None
     if version not in READ_VERSIONS:
         P.add("data attribute 'format_version'",

@@ -28,6 +28,17 @@ set's three objects). ``demonstrate(seed)`` records one demonstration:
 5. **Objects.** o1 moves rigidly with the recorded hand; other objects follow the task's script
    (a pushed block); objects must not overlap (except pairs the task allows to touch) nor sink
    into the table, and the task's success check must pass, else the scene is drawn again.
+6. **The head Kinect** (``perceive``, on by default; :mod:`skillprior.perception.head_kinect`):
+   the accepted demonstration is replayed kinematically and the head camera renders it at
+   ``kinect_hz`` (1 Hz) and at every skill segment's first and last sample (so the first and
+   last sample of the demo); the pictures go through the Kinect noise model and the table-top
+   segmentation, each object gets a single-view model (o1's from its first capture view, alone
+   on the table; the others' from the first frame) and a tracked pose (o1 with the hand's
+   forward kinematics after a registration at the first frame). They are stored beside the
+   fused models and the true poses (``Demo.kinect``, ``ObjectTrack.perceived``); the seconds it
+   took go to ``DemoInfo.perception_s``. An object that cannot be modelled (no segment of it)
+   rejects the layout ("perception"). The noise has its own random stream (from the demo's
+   seed), so a demo is the same with and without it.
 
 The result is a :class:`~skillprior.sim.dataset.Demo` and a :class:`DemoInfo` (rule and
 demonstrated goal per skill, success details, how many layouts were rejected and why).
@@ -43,6 +54,7 @@ from __future__ import annotations
 import functools
 import logging
 import math
+import time
 from collections import Counter
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
@@ -53,6 +65,7 @@ import torch
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from skillprior.perception.head_kinect import PerceptionConfig, PerceptionError, perceive_demo
 from skillprior.robot import IKError, solve_ik, track_ik
 from skillprior.robot.kinematics import ArmKinematics, JointLimits
 from skillprior.sim.dataset import Demo, ObjectTrack
@@ -131,6 +144,8 @@ class DemonstratorConfig:
     label_samples: int = 20_000  # mesh points for the nearest-neighbour part labels
     overlap_tol: float = 0.003  # boxes of objects that may not touch may overlap this much
     below_table_tol: float = 0.005
+    perceive: bool = True  # the head Kinect during the demo (step 6 of the module docstring)
+    kinect_hz: float = 1.0  # its frame rate (plus every skill segment's first and last sample)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -144,6 +159,7 @@ class DemoInfo:
     success: dict[str, float] = field(default_factory=dict)
     attempts: int = 1
     rejections: dict[str, int] = field(default_factory=dict)
+    perception_s: float = 0.0  # wall seconds of step 6 (render, noise, segment, model, track)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -336,6 +352,7 @@ class Demonstrator:
         self.q_ready = self.kin.limits.clamp(torch.tensor(
             [DEFAULT_JOINTS[j] for j in self.kin.joint_names], dtype=self.kin.dtype))
         self._scene: TableScene | None = None
+        self._dense: dict[str, tuple[cKDTree, np.ndarray]] = {}
 
     @property
     def environment(self) -> dict[str, dict[str, Any]]:
@@ -446,14 +463,68 @@ class Demonstrator:
             seed=int(seed),
             joint_names=list(self.kin.joint_names),
         )
+        if cfg.perceive:
+            start_s = time.perf_counter()
+            kinect, perceived = self._perceive(demo, hand_all, poses, clouds, seed)
+            demo.kinect = kinect
+            for slot, seen in perceived.items():
+                demo.objects[slot].perceived = seen
+            info.perception_s = time.perf_counter() - start_s
         return demo, info
+
+    # -- the head Kinect during the demo -------------------------------------------------------
+
+    def kinect_indices(self, n_samples: int, segments: dict[str, tuple[int, int]]) -> list[int]:
+        """Sample indices the head Kinect renders: every ``rate_hz / kinect_hz`` samples from 0,
+        and every segment's first and last sample."""
+        cfg = self.config
+        if not cfg.kinect_hz > 0:
+            raise ValueError(f"kinect_hz must be > 0, got {cfg.kinect_hz!r}")
+        step = max(1, round(cfg.rate_hz / cfg.kinect_hz))
+        idx = set(range(0, n_samples, step)) | {n_samples - 1}
+        for s, e in segments.values():
+            idx |= {int(s), int(e)}
+        return sorted(idx)
+
+    def _perceive(self, demo: Demo, hand: np.ndarray, poses: dict[str, np.ndarray],
+                  clouds: dict[str, dict[str, Any]], seed: int):
+        scene = self.scene
+        frames = []
+        for t in self.kinect_indices(len(demo.time), demo.segments):
+            joints = dict(zip(demo.joint_names, map(float, demo.joint_pos[t]), strict=True))
+            scene.set_joint_positions({**DEFAULT_JOINTS, **joints})
+            for slot, T in poses.items():
+                scene.set_object_pose(slot, T[t])
+            frames.append((t, scene.render()))
+        view = clouds["o1"]["view"]
+        centres = {slot: T[:, :3, :3] @ self.models[slot].mesh.centroid + T[:, :3, 3]
+                   for slot, T in poses.items()}
+        try:
+            return perceive_demo(
+                frames, ("o1", view["frame"], view["pose"]), times=demo.time, hand=hand,
+                true_poses=poses, centres=centres, held="o1", object_ids=scene.object_ids,
+                robot_ids=scene.robot_ids, label_points=self._label_points,
+                rng=np.random.default_rng([int(seed), 1]), config=PerceptionConfig())
+        except PerceptionError as err:
+            raise DemoError("perception", str(err)) from err
+
+    def _label_points(self, slot: str, points: np.ndarray) -> np.ndarray:
+        """(Q,) the ground-truth part of each point (object frame): the nearest of the mesh's
+        ``label_samples`` points (sampled once per object, seed 0)."""
+        if slot not in self._dense:
+            dense, _, part = self.models[slot].sample_points(self.config.label_samples,
+                                                             np.random.default_rng(0))
+            self._dense[slot] = (cKDTree(dense), part)
+        tree, part = self._dense[slot]
+        return part[tree.query(points)[1]].astype(np.int64)
 
     # -- the object models ---------------------------------------------------------------------
 
     def capture(self, layout: Layout, rng: np.random.Generator) -> dict[str, dict[str, Any]]:
         """Each object's cloud model (object frame) from the head Kinect, with part labels.
 
-        Returns slot → {"points" (P, 3), "normals" (P, 3), "gt_part" (P,) int64}.
+        Returns slot → {"points" (P, 3), "normals" (P, 3), "gt_part" (P,) int64, "view": the
+        first view's {"frame": the rendered Frame, "pose": the object's (4, 4) pose then}}.
         """
         scene = self.scene
         torso = self.config.torso_lift
@@ -466,11 +537,14 @@ class Demonstrator:
         for slot, model in self.models.items():
             T0 = where[slot]
             views = []
+            first = None
             for flip, turn in CAPTURE_VIEWS:
                 T = place_pose(model, T0[0, 3], T0[1, 3], _yaw(T0) + turn, self.task.table_z,
                                flip)
                 scene.set_object_pose(slot, T)
-                views.append(scene.object_view(slot, scene.render()))
+                frame = scene.render()
+                first = first or {"frame": frame, "pose": T}
+                views.append(scene.object_view(slot, frame))
             scene.set_object_pose(slot, _PARKED)
             try:
                 cloud = fuse_object_views(views, voxel=self.config.voxel)
@@ -485,7 +559,8 @@ class Demonstrator:
                 missing = [model.part_names[i] for i in np.flatnonzero(seen == 0)]
                 raise DemoError("capture", f"{slot} ({model.name}): parts {missing} unseen")
             normals = cloud.normals / np.linalg.norm(cloud.normals, axis=1, keepdims=True)
-            out[slot] = {"points": cloud.points, "normals": normals, "gt_part": labels}
+            out[slot] = {"points": cloud.points, "normals": normals, "gt_part": labels,
+                         "view": first}
         return out
 
     # -- the arm -------------------------------------------------------------------------------

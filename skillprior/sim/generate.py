@@ -14,6 +14,11 @@ read it. Everything it does is importable without Hydra:
   demonstrations of one task (:class:`~skillprior.sim.demonstrator.Demonstrator`);
 * ``write_tasks(tasks, seed, out, ...) -> list[Path]``: generate and write one HDF5 file per
   task (:func:`~skillprior.sim.dataset.write_task`, atomic);
+* the head Kinect during each demo (``sim.demonstrator.perceive``, on by default, at
+  ``kinect_hz``): every demo also holds its frames, single-view models and tracked poses
+  (:mod:`skillprior.perception.head_kinect`); the 4-view fused models and the true poses stay
+  beside them (``perception.head_kinect.select_inputs`` picks either). The log line of each
+  task says how many of its seconds the perception took;
 * ``demo_seed(seed, task, object_set, index) -> int``: the seed of one demonstration (a numpy
   ``SeedSequence`` of the run's seed, the task, the set and the index), so every demo can be
   redone alone and tasks do not share random streams.
@@ -120,6 +125,7 @@ def generate_task(
     bar = tqdm(total=len(sets) * n_per_set, desc=task.name, unit="demo", disable=not progress)
     demos, infos = [], []
     environment = None
+    perception_s = []
     start = time.perf_counter()
     for k in sets:
         teacher = Demonstrator(task, k, config)
@@ -128,7 +134,9 @@ def generate_task(
             s = demo_seed(seed, task.name, k, i)
             demo, info = teacher.demonstrate(s)
             demos.append(demo)
-            infos.append({"object_set": k, "index": i, **info.as_dict()})
+            record = info.as_dict()
+            perception_s.append(record.pop("perception_s"))  # a wall time: not in the file
+            infos.append({"object_set": k, "index": i, **record})
             if png_dir is not None and i == 0:
                 for which, t in (("first", 0), ("last", len(demo.time) - 1)):
                     teacher.save_png(demo, t, Path(png_dir) / f"{task.name}_set{k}_{which}.png",
@@ -136,7 +144,9 @@ def generate_task(
             bar.update()
     bar.close()
     elapsed = time.perf_counter() - start
-    log.info("%s: %d demos in %.1f s", task.name, len(demos), elapsed)
+    log.info("%s: %d demos in %.1f s, of which the head Kinect's perception %.1f s (median "
+             "%.1f s per demo)", task.name, len(demos), elapsed, sum(perception_s),
+             float(np.median(perception_s)))
     attrs: dict[str, Any] = {
         "generator": {"module": "skillprior.sim.generate", "n_per_set": n_per_set,
                       "object_sets": sets, "demonstrator": config.as_dict()},
