@@ -1,17 +1,21 @@
 """Benchmark part extraction: the wall time of every task's parts from an empty cache.
 
     .venv/bin/python scripts/bench_parts.py [--data outputs/data] [--out outputs/bench/parts.json]
-                                            [--repeats 1] [--tasks push,cut]
+                                            [--repeats 1] [--tasks push,cut] [--refit warm,kmeans]
 
-For each task file in ``--data`` (every ``*.h5`` there, or those named by ``--tasks``), the
+For each task file in ``--data`` (every ``*.h5`` there, or those named by ``--tasks``) and each
+GrabCut re-fit named by ``--refit`` (``PartConfig.refit``; default: the default config's), the
 extraction the evaluation and the experiments run (`skillprior.perception.task_parts.task_parts`:
 every demo's `extract_parts` with the file's environment, then `match_parts`) is timed from an
 empty part cache (a fresh temporary directory per run), ``--repeats`` times. The JSON holds per
 task the median wall seconds over the repeats, every repeat's seconds, the median CPU seconds of
 this process (on a shared machine the wall time grows with the load, the CPU time much less),
 the median seconds per demo of the first repeat, the number of demos and of part estimates
-(one GrabCut result each), and the load average (1, 5, 15 min) before and after, so that a
-figure measured on a shared machine says so. The last line printed is that JSON.
+(one GrabCut result each), the mean part IoU of the first repeat's parts (the evaluation's
+metric, `skillprior.perception.evaluate.evaluate_task` on the same parts, untimed), and the load
+average (1, 5, 15 min) before and after, so that a figure measured on a shared machine says so.
+With one re-fit the tasks sit under ``tasks``; with several under ``refits[<name>]["tasks"]``.
+The last line printed is that JSON.
 """
 
 from __future__ import annotations
@@ -26,25 +30,41 @@ import time
 import warnings
 from pathlib import Path
 
-from skillprior.perception.task_parts import task_parts
+from skillprior.perception.evaluate import evaluate_task
+from skillprior.perception.parts import PartConfig
+from skillprior.perception.task_parts import CACHE_ENV, task_parts
 from skillprior.sim.dataset import read_task
 
 
-def time_task(data, repeats: int) -> dict:
-    runs, cpu, per_demo, n_grabcut = [], [], None, 0
+def time_task(data, repeats: int, config: PartConfig) -> dict:
+    runs, cpu, per_demo, n_grabcut, iou = [], [], None, 0, None
     for _ in range(repeats):
         with tempfile.TemporaryDirectory() as cache, warnings.catch_warnings():
             warnings.simplefilter("ignore")
-            start, start_cpu = time.perf_counter(), time.process_time()
-            parts = task_parts(data, directory=cache)
-            runs.append(time.perf_counter() - start)
-            cpu.append(time.process_time() - start_cpu)
-        if per_demo is None:
-            per_demo = statistics.median(parts.seconds)
-            n_grabcut = sum(len(ps.estimates) for demo in parts.matched for ps in demo.values())
+            previous = os.environ.get(CACHE_ENV)
+            os.environ[CACHE_ENV] = cache  # the evaluation below reads these parts back
+            try:
+                start, start_cpu = time.perf_counter(), time.process_time()
+                parts = task_parts(data, config=config)
+                runs.append(time.perf_counter() - start)
+                cpu.append(time.process_time() - start_cpu)
+                if per_demo is None:
+                    per_demo = statistics.median(parts.seconds)
+                    n_grabcut = sum(len(ps.estimates) for demo in parts.matched
+                                    for ps in demo.values())
+                    metrics, _, _ = evaluate_task(data, config=config)
+                    if not metrics["from_cache"]:
+                        raise RuntimeError("the evaluation re-extracted the parts")
+                    iou = metrics["mean_part_iou"]
+            finally:
+                if previous is None:
+                    os.environ.pop(CACHE_ENV, None)
+                else:
+                    os.environ[CACHE_ENV] = previous
     return {"seconds": statistics.median(runs), "runs": runs,
             "cpu_seconds": statistics.median(cpu), "n_demos": len(data.demos),
-            "median_seconds_per_demo": per_demo, "estimates": n_grabcut}
+            "median_seconds_per_demo": per_demo, "estimates": n_grabcut,
+            "mean_part_iou": iou}
 
 
 def main() -> None:
@@ -53,6 +73,8 @@ def main() -> None:
     parser.add_argument("--out", default="outputs/bench/parts.json")
     parser.add_argument("--repeats", type=int, default=1)
     parser.add_argument("--tasks", default=None, help="comma-separated task names")
+    parser.add_argument("--refit", default=PartConfig().refit,
+                        help="comma-separated PartConfig.refit values (warm, kmeans)")
     args = parser.parse_args()
     if args.repeats < 1:
         parser.error("--repeats must be at least 1")
@@ -65,18 +87,30 @@ def main() -> None:
             parser.error(f"no task file for {sorted(missing)} in {args.data}")
     if not files:
         parser.error(f"no .h5 task files in {args.data}")
+    refits = args.refit.split(",")
+    try:
+        configs = {r: PartConfig(refit=r) for r in refits}
+    except ValueError as err:
+        parser.error(str(err))
 
     result = {"load_average_start": os.getloadavg(), "cpus": os.cpu_count(),
               "python": platform.python_version(), "repeats": args.repeats,
               "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")},
-              "tasks": {}}
+              "target_total_seconds": 60.0}
+    tables = {r: {"tasks": {}} for r in refits}
     for f in files:
         data = read_task(f)
-        result["tasks"][data.task] = time_task(data, args.repeats)
-        print(f"{data.task}: {result['tasks'][data.task]['seconds']:.1f} s", flush=True)
-    result["total_seconds"] = sum(t["seconds"] for t in result["tasks"].values())
-    result["total_cpu_seconds"] = sum(t["cpu_seconds"] for t in result["tasks"].values())
-    result["target_total_seconds"] = 60.0
+        for r, config in configs.items():
+            t = tables[r]["tasks"][data.task] = time_task(data, args.repeats, config)
+            print(f"{data.task} ({r}): {t['seconds']:.1f} s, {t['cpu_seconds']:.1f} s CPU, "
+                  f"IoU {t['mean_part_iou']}", flush=True)
+    for table in tables.values():
+        table["total_seconds"] = sum(t["seconds"] for t in table["tasks"].values())
+        table["total_cpu_seconds"] = sum(t["cpu_seconds"] for t in table["tasks"].values())
+    if len(refits) == 1:
+        result.update(tables[refits[0]], refit=refits[0])
+    else:
+        result["refits"] = tables
     result["load_average_end"] = os.getloadavg()
 
     out = Path(args.out)

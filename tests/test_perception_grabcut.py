@@ -15,7 +15,15 @@ import pytest
 import trimesh
 
 from skillprior.perception.geometry import knn_graph, point_features
-from skillprior.perception.grabcut import UnaryCache, _unaries, grabcut, grabcut_features
+from skillprior.perception.grabcut import (
+    UnaryCache,
+    _unaries,
+    energy,
+    grabcut,
+    grabcut_features,
+    min_cut,
+)
+from skillprior.perception.mixture import Mixture, fit_gmm, hard_em_step
 
 ROD_LENGTH, ROD_RADIUS = 0.2, 0.006  # m, a screwdriver's shaft
 
@@ -76,12 +84,62 @@ def test_a_shared_unary_cache_changes_no_result():
     seeds = [np.linalg.norm(p - tip, axis=1) < r for r in (0.008, 0.01, 0.012)]
     cache = UnaryCache(X)
     for s in seeds:
-        alone = grabcut(X, edges, s)
-        shared = grabcut(X, edges, s, cache=cache)
+        alone = grabcut(X, edges, s, refit="kmeans")
+        shared = grabcut(X, edges, s, cache=cache, refit="kmeans")
         np.testing.assert_array_equal(alone.labels, shared.labels)
         assert alone.n_iter == shared.n_iter and alone.energies == shared.energies
     misses = cache.misses
-    again = grabcut(X, edges, seeds[0], cache=cache)
+    again = grabcut(X, edges, seeds[0], cache=cache, refit="kmeans")
     assert cache.misses == misses and cache.hits >= again.n_iter
     with pytest.raises(ValueError, match="another feature matrix"):
         grabcut(X[:-1], knn_graph(p[:-1]), seeds[0][:-1], cache=cache)
+
+
+def _side_fit(X: np.ndarray) -> Mixture:
+    """The first mixture of a side: k-means alone (3 components, pruned below 0.1)."""
+    for k in (3, 2, 1):
+        g = fit_gmm(X, k, reg_covar=1.0, seed=0, max_iter=0)
+        if k == 1 or g.weights.min() >= 0.1:
+            return g
+    raise AssertionError
+
+
+@pytest.mark.parametrize("seed", range(2))
+def test_warm_refit_is_rothers_loop(seed):
+    """``refit="warm"`` is Rother et al.'s iteration, rebuilt here from the public pieces: the
+    sides' mixtures from k-means, a cut, then per cut one `hard_em_step` of each side's previous
+    mixture on its new points; the same labels, cut count and energies, and the same again."""
+    p, n, _, s = _rod(seed)
+    X = grabcut_features(point_features(p, n))
+    edges = knn_graph(p)
+    labels, mix, energies = s.copy(), None, []
+    for _ in range(30):
+        if mix is None:
+            mix = [_side_fit(X[~labels]), _side_fit(X[labels])]
+        else:
+            mix = [hard_em_step(X[side], g.weighted_log_prob(X)[side], 1.0, 0.1)
+                   for side, g in zip((~labels, labels), mix, strict=True)]
+        u = np.stack([-g.score_samples(X) for g in mix], axis=1)
+        u[s] = [1e9, 0.0]
+        new = min_cut(u, edges)
+        energies.append(energy(new, u, edges))
+        if np.array_equal(new, labels):
+            break
+        labels = new
+    res = grabcut(X, edges, s, refit="warm")
+    np.testing.assert_array_equal(res.labels, labels)
+    assert res.n_iter == len(energies) and res.converged
+    np.testing.assert_allclose(res.energies, energies, rtol=1e-9)
+    again = grabcut(X, edges, s, refit="warm")
+    np.testing.assert_array_equal(again.labels, res.labels)
+    assert again.energies == res.energies
+    # the k-means re-fit is another algorithm: on these clouds its cut sequence differs
+    old = grabcut(X, edges, s, refit="kmeans")
+    assert old.energies != res.energies
+
+
+def test_unknown_refit_is_refused():
+    p, n, _, s = _rod(0, n=200)
+    X = grabcut_features(point_features(p, n))
+    with pytest.raises(ValueError, match="refit must be one of"):
+        grabcut(X, knn_graph(p), s, refit="fresh")

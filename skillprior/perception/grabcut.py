@@ -21,12 +21,33 @@ API
 * ``potts_edges(edges, normals, min_dot=-0.5) -> edges (E', 2)``: the graph without the edges
   between points whose normals oppose (``n_i . n_j < min_dot``), see "Thin walls" below.
 * ``UnaryCache(X)``: the unaries of one cloud's segmentations, shared by the runs from
-  different seeds on that cloud (``grabcut(..., cache=)``; the results are the same without).
+  different seeds on that cloud (``grabcut(..., cache=)``; the results are the same without;
+  ``refit="kmeans"`` only: the warm re-fit's unaries depend on the run's history).
 
-The mixtures are fitted by `skillprior.perception.mixture.fit_gmm`, scikit-learn's
-``GaussianMixture`` algorithm (k-means initialisation, EM, ``tol`` 1e-3) in plain NumPy: the same
-labels and parameters to rounding, at a fraction of the cost (most of scikit-learn's time per
-fit of this size is validation and dispatch).
+Re-fitting the mixtures (``refit``; default ``"warm"``)
+------------------------------------------------------
+* ``"warm"`` (default): Rother, Kolmogorov & Blake's GrabCut (2004, Fig. 3) as published: each
+  side's mixture is initialised once from k-means on the seed segmentation (each cluster's
+  weight, mean and covariance: `skillprior.perception.mixture.fit_gmm` with ``max_iter=0``),
+  and before every cut each point is assigned to the most likely component of its current
+  label's mixture and the components re-estimated from that assignment (one hard-EM step,
+  `skillprior.perception.mixture.hard_em_step`), then the min-cut. Components lighter than
+  ``min_weight`` are dropped (as below), so a side never gains components.
+* ``"kmeans"``: before every cut both mixtures are fitted afresh to the current segmentation
+  by `skillprior.perception.mixture.fit_gmm`, scikit-learn's ``GaussianMixture`` algorithm
+  (k-means initialisation, EM, ``tol`` 1e-3) in plain NumPy; the unaries are memoised per
+  segmentation (`UnaryCache`). This was the default until the warm re-fit replaced it.
+
+The default is the warm re-fit because it is the algorithm the paper cites (a rule fixed before
+measuring, kept whatever the measurement gave). Measured afterwards on the six task files of
+``sim=quick`` (seed 0, 15 demos each, 594 GrabCut estimates; ``scripts/bench_parts.py --refit
+kmeans,warm``, shared 2-core machine, load 4.6-6.4), CPU seconds and mean part IoU per task,
+kmeans / warm: cut 19.9 / 5.5 s, IoU 0.573 / 0.573; place 7.2 / 5.0 s, 0.741 / 0.732; pour
+26.3 / 8.6 s, 0.144 / 0.137; push 23.7 / 7.4 s, 0.483 / 0.487; tilt 17.4 / 8.2 s, 0.919 /
+0.915; wipe 61.4 / 20.6 s, 0.825 / 0.832; all six 156.0 / 55.4 s (2.8x less CPU), mean IoU
+0.614 / 0.613. The parts change little; the kmeans re-fit's IoUs are those of the code before
+the option existed (the same figures to every digit). The measurements in the sections below
+were made with the ``"kmeans"`` re-fit.
 
 Choices the paper leaves open (documented here, parameters of `grabcut`)
 -----------------------------------------------------------------------
@@ -162,11 +183,12 @@ import numpy as np
 from threadpoolctl import ThreadpoolController
 
 from skillprior.perception.geometry import FEATURE_BLOCKS, PointFeatures
-from skillprior.perception.mixture import Mixture, fit_gmm
+from skillprior.perception.mixture import Mixture, fit_gmm, hard_em_step, logsumexp_rows
 
 __all__ = [
     "DEFAULT_BLOCKS",
     "DEFAULT_RESOLUTION",
+    "REFITS",
     "GrabCutResult",
     "UnaryCache",
     "energy",
@@ -188,6 +210,9 @@ DEFAULT_RESOLUTION: Mapping[str, float] = {
     "eigenentropy": 0.05,
 }
 """Per-block feature resolution (the GMM covariance floor's standard deviation, see above)."""
+
+REFITS: tuple[str, ...] = ("warm", "kmeans")
+"""`grabcut`'s ways of re-fitting the mixtures between cuts (see "Re-fitting the mixtures")."""
 
 _HARD = 1e9  # cost that a hard constraint puts on the forbidden label
 
@@ -299,10 +324,10 @@ def _n_distinct(X: np.ndarray, cap: int) -> int:
 
 
 def _fit_gmm(X: np.ndarray, n_components: int, reg_covar: float, seed: int,
-             min_weight: float = 0.0) -> Mixture:
+             min_weight: float = 0.0, max_iter: int = 200) -> Mixture:
     m = max(1, _n_distinct(X, n_components))
     while True:
-        gmm = fit_gmm(X, m, reg_covar=reg_covar, seed=seed, max_iter=200)
+        gmm = fit_gmm(X, m, reg_covar=reg_covar, seed=seed, max_iter=max_iter)
         if m == 1 or gmm.weights.min() >= min_weight:
             return gmm
         m -= 1
@@ -363,7 +388,8 @@ def grabcut(X: np.ndarray, edges: np.ndarray, seed: np.ndarray, *, n_components:
             pairwise: float = 1.0, max_iter: int = 30, hard_seed: bool = True,
             background: np.ndarray | None = None, reg_covar: float = 1.0,
             min_weight: float = 0.1, class_weights: bool = False,
-            random_state: int = 0, cache: UnaryCache | None = None) -> GrabCutResult:
+            random_state: int = 0, cache: UnaryCache | None = None,
+            refit: str = "warm") -> GrabCutResult:
     """Segment the foreground part of a cloud, starting from a seed mask.
 
     X (P, D) per-point features (see `grabcut_features`), edges (E, 2) kNN graph, seed (P,) bool
@@ -371,7 +397,10 @@ def grabcut(X: np.ndarray, edges: np.ndarray, seed: np.ndarray, *, n_components:
     hard background. Iterates GMM re-fit and min-cut until the labels stop changing.
     ``class_weights``: the unaries carry ``-log(n_l / N)``, the sides' shares of the points
     (default False: the two models weigh equally; see "Why small parts spread"). ``cache``: a
-    `UnaryCache` of this X, shared by the runs on one cloud (the result is the same without).
+    `UnaryCache` of this X, shared by the runs on one cloud (the result is the same without;
+    used by ``refit="kmeans"`` only). ``refit``: ``"warm"`` (Rother et al.'s re-fit, one hard-EM
+    step from the previous mixtures) or ``"kmeans"`` (a fresh k-means + EM fit per cut); see
+    "Re-fitting the mixtures".
     """
     X = np.asarray(X, dtype=np.float64)
     if X.ndim != 2:
@@ -391,18 +420,50 @@ def grabcut(X: np.ndarray, edges: np.ndarray, seed: np.ndarray, *, n_components:
         raise ValueError("seed and background overlap")
     if pairwise < 0:
         raise ValueError("pairwise coefficient must be non-negative")
+    if refit not in REFITS:
+        raise ValueError(f"refit must be one of {REFITS}, got {refit!r}")
     if cache is None:
         cache = UnaryCache(X)
     elif cache.X.shape != X.shape or not (cache.X is X or np.array_equal(cache.X, X)):
         raise ValueError("the UnaryCache was made for another feature matrix")
     settings = (n_components, reg_covar, random_state, min_weight, class_weights)
     with _one_thread():
-        return _grabcut(X, edges, sd, bg_hard, cache, settings, pairwise, max_iter, hard_seed)
+        if refit == "kmeans":
+            def unaries(fg: np.ndarray) -> np.ndarray:
+                return cache.unaries(fg, *settings)
+        else:
+            unaries = _WarmUnaries(X, *settings).unaries
+        return _grabcut(X, edges, sd, bg_hard, unaries, pairwise, max_iter, hard_seed)
+
+
+class _WarmUnaries:
+    """Rother et al.'s re-fit: the mixtures of the first call from k-means alone, those of every
+    later call by one `hard_em_step` of each side's previous mixture on its new points."""
+
+    def __init__(self, X: np.ndarray, n_components: int, reg_covar: float, seed: int,
+                 min_weight: float, class_weights: bool) -> None:
+        self.X, self.k, self.reg, self.seed = X, n_components, reg_covar, seed
+        self.min_weight, self.class_weights = min_weight, class_weights
+        self.wlp: tuple[np.ndarray, np.ndarray] | None = None  # (bg, fg), (P, K) each
+
+    def unaries(self, fg: np.ndarray) -> np.ndarray:
+        X = self.X
+        if self.wlp is None:
+            sides = [_fit_gmm(X[s], self.k, self.reg, self.seed, self.min_weight, max_iter=0)
+                     for s in (~fg, fg)]
+        else:
+            sides = [hard_em_step(X[s], w[s], self.reg, self.min_weight)
+                     for s, w in zip((~fg, fg), self.wlp, strict=True)]
+        self.wlp = tuple(g.weighted_log_prob(X) for g in sides)
+        u = np.stack([-logsumexp_rows(w) for w in self.wlp], axis=1)
+        if self.class_weights:
+            n_fg = int(np.count_nonzero(fg))
+            u -= np.log(np.array([fg.size - n_fg, n_fg], np.float64) / fg.size)[None, :]
+        return u
 
 
 def _grabcut(X: np.ndarray, edges: np.ndarray, sd: np.ndarray, bg_hard: np.ndarray,
-             cache: UnaryCache, settings: tuple, pairwise: float, max_iter: int,
-             hard_seed: bool) -> GrabCutResult:
+             unaries, pairwise: float, max_iter: int, hard_seed: bool) -> GrabCutResult:
     labels = sd.copy()
     energies: list[float] = []
     converged = False
@@ -413,7 +474,7 @@ def _grabcut(X: np.ndarray, edges: np.ndarray, sd: np.ndarray, bg_hard: np.ndarr
             degenerate = True
             log.debug("grabcut: one side is empty after %d cuts", n_iter)
             break
-        unary = cache.unaries(labels, *settings)
+        unary = unaries(labels)
         if hard_seed:
             unary[sd, 0] = _HARD
             unary[sd, 1] = 0.0

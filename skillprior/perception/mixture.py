@@ -25,6 +25,15 @@ API
 ---
 * ``fit_gmm(X, n_components, reg_covar=1e-6, seed=0, tol=1e-3, max_iter=100) -> Mixture``;
   X (n, D) float64, n >= max(2, n_components).
+  ``max_iter=0`` gives the k-means initialisation alone (each cluster's weight, mean and
+  covariance, no EM step).
+* ``hard_em_step(X, weighted_log_prob, reg_covar, min_weight=0) -> Mixture``: one hard-EM
+  step from a current mixture (GrabCut's re-fit, Rother et al. 2004): each row of X (n, D) goes
+  to its most likely component (the largest entry of its row of ``weighted_log_prob`` (n, K),
+  the first on ties), and each component's weight, mean and covariance (+ ``reg_covar``) are
+  those of its rows. Components left with no row are dropped, then, while the lightest weighs
+  less than ``min_weight``, the lightest (the first on ties) is dropped and its rows re-assigned
+  among the rest the same way. ``n_iter=1``, ``converged=False``.
 * ``Mixture``: ``weights`` (K,), ``means`` (K, D), ``covariances`` (K, D, D), ``prec_chol``
   (K, D, D); ``score_samples(X) -> (n,)`` the log density of each row;
   ``converged`` and ``n_iter``.
@@ -39,7 +48,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-__all__ = ["Mixture", "fit_gmm", "kmeans_labels"]
+__all__ = ["Mixture", "fit_gmm", "hard_em_step", "kmeans_labels", "logsumexp_rows"]
 
 _LOG_2PI = math.log(2.0 * math.pi)
 
@@ -61,7 +70,7 @@ class Mixture:
 
     def score_samples(self, X: np.ndarray) -> np.ndarray:
         """(n,): the mixture's log density at each row of X (n, D)."""
-        return _logsumexp_rows(self.weighted_log_prob(X))
+        return logsumexp_rows(self.weighted_log_prob(X))
 
 
 def _sq_dist(C: np.ndarray, X: np.ndarray, x_sq: np.ndarray) -> np.ndarray:
@@ -172,7 +181,7 @@ def _log_gauss(X: np.ndarray, means: np.ndarray, prec_chol: np.ndarray) -> np.nd
     return -0.5 * (D * _LOG_2PI + maha) + log_det
 
 
-def _logsumexp_rows(a: np.ndarray) -> np.ndarray:
+def logsumexp_rows(a: np.ndarray) -> np.ndarray:
     """log sum exp over axis 1: (n, K) -> (n,)."""
     amax = _row_max(a)
     return np.log(np.exp(a - amax[:, None]) @ np.ones(a.shape[1])) + amax
@@ -227,6 +236,8 @@ def fit_gmm(X: np.ndarray, n_components: int, reg_covar: float = 1e-6, seed: int
     k = int(n_components)
     if k < 1:
         raise ValueError(f"n_components must be at least 1, got {n_components}")
+    if max_iter < 0:
+        raise ValueError(f"max_iter must be non-negative, got {max_iter}")
     if X.shape[0] < max(2, k):
         raise ValueError(f"a {k}-component mixture needs at least {max(2, k)} rows, got "
                          f"{X.shape[0]}")
@@ -251,7 +262,7 @@ def fit_gmm(X: np.ndarray, n_components: int, reg_covar: float = 1e-6, seed: int
         it += 1
         prev = lower
         wlp = _log_gauss(X, means, prec) + np.log(weights)
-        norm = _logsumexp_rows(wlp)
+        norm = logsumexp_rows(wlp)
         resp = np.exp(wlp - norm[:, None])
         nk, means, covs, prec = _m_step(X, resp, reg_covar)
         weights = nk / nk.sum()
@@ -261,3 +272,35 @@ def fit_gmm(X: np.ndarray, n_components: int, reg_covar: float = 1e-6, seed: int
             break
     return Mixture(weights=weights, means=means, covariances=covs, prec_chol=prec,
                    converged=converged, n_iter=it)
+
+
+def hard_em_step(X: np.ndarray, weighted_log_prob: np.ndarray, reg_covar: float,
+                 min_weight: float = 0.0) -> Mixture:
+    """One hard-EM step (see the module docstring): X (n, D), weighted_log_prob (n, K) of the
+    current mixture at X's rows -> the re-estimated mixture (K' <= K components)."""
+    X = np.ascontiguousarray(X, dtype=np.float64)
+    wlp = np.asarray(weighted_log_prob, dtype=np.float64)
+    if X.ndim != 2 or X.shape[0] < 1:
+        raise ValueError(f"X must have shape (n, D) with n >= 1, got {X.shape}")
+    if wlp.ndim != 2 or wlp.shape[0] != X.shape[0] or wlp.shape[1] < 1:
+        raise ValueError(f"weighted_log_prob must have shape ({X.shape[0]}, K), got {wlp.shape}")
+    if np.isnan(wlp).any():
+        raise ValueError("weighted_log_prob contains NaN")
+    if not reg_covar >= 0:
+        raise ValueError(f"reg_covar must be non-negative, got {reg_covar}")
+    n = X.shape[0]
+    keep = np.arange(wlp.shape[1])
+    while True:
+        assign = _row_argmin(-wlp[:, keep])
+        counts = np.bincount(assign, minlength=keep.size)
+        if np.any(counts == 0):
+            keep = keep[counts > 0]
+            continue
+        if keep.size == 1 or counts.min() >= min_weight * n:
+            break
+        keep = np.delete(keep, int(np.argmin(counts)))
+    resp = np.zeros((n, keep.size))
+    resp[np.arange(n), assign] = 1.0
+    nk, means, covs, prec = _m_step(X, resp, reg_covar)
+    return Mixture(weights=nk / n, means=means, covariances=covs, prec_chol=prec,
+                   converged=False, n_iter=1)

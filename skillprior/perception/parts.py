@@ -97,7 +97,7 @@ from scipy.spatial import cKDTree
 from sklearn.cluster import SpectralClustering
 
 from skillprior.perception.geometry import MIN_POINTS, edge_normals, knn_graph, point_features
-from skillprior.perception.grabcut import UnaryCache, grabcut, grabcut_features, potts_edges
+from skillprior.perception.grabcut import REFITS, UnaryCache, grabcut, grabcut_features, potts_edges
 
 __all__ = [
     "MatchReport",
@@ -154,6 +154,10 @@ class PartConfig:
     # option: the unaries carry -log of each side's share of the points (the labelled mixture's
     # weights; skillprior.perception.grabcut, "Why small parts spread"); False: equal weights
     class_weights: bool = False
+    # how the mixtures are re-fitted between cuts: "warm", Rother et al.'s GrabCut (one hard-EM
+    # step from the previous mixtures), or "kmeans", a fresh k-means + EM fit per cut
+    # (skillprior.perception.grabcut, "Re-fitting the mixtures")
+    refit: Literal["warm", "kmeans"] = "warm"
     position_resolution: float = 0.02  # m, GMM covariance floor on positions (ibid.)
     position_sigma: float = 0.025  # m, added to the part Gaussians' position std (paper)
     normal_sigma: float = 0.25  # added to their normal std (paper)
@@ -186,6 +190,8 @@ class PartConfig:
         if self.potts_normal_dot is not None and not -1.0 <= self.potts_normal_dot <= 1.0:
             raise ValueError("PartConfig.potts_normal_dot must lie in [-1, 1] or be None, got "
                              f"{self.potts_normal_dot}")
+        if self.refit not in REFITS:
+            raise ValueError(f"PartConfig.refit must be one of {REFITS}, got {self.refit!r}")
         if self.nan_policy not in ("raise", "drop"):
             raise ValueError(f"unknown nan_policy {self.nan_policy!r}")
 
@@ -797,7 +803,7 @@ def _grabcut_parts(o: _Obj, seeds: list[tuple[int, str, np.ndarray]], t: np.ndar
             r = grabcut(X, edges, seed, n_components=cfg.n_components, pairwise=cfg.pairwise,
                         max_iter=cfg.max_iter, hard_seed=cfg.hard_seed,
                         min_weight=cfg.min_weight, class_weights=cfg.class_weights,
-                        random_state=cfg.random_state, cache=unaries)
+                        random_state=cfg.random_state, cache=unaries, refit=cfg.refit)
             if r.degenerate:
                 notes.append(f"{o.name}: GrabCut at frame {f} (with {b}) took the whole cloud")
             cache[key] = (r.labels, r.n_iter, r.converged)
