@@ -39,9 +39,10 @@ Re-fitting the mixtures (``refit``; default ``"warm"``)
   segmentation (`UnaryCache`). This was the default until the warm re-fit replaced it.
 
 The default is the warm re-fit because it is the algorithm the paper cites (a rule fixed before
-measuring, kept whatever the measurement gave). Measured afterwards on the six task files of
-``sim=quick`` (seed 0, 15 demos each, 594 GrabCut estimates; ``scripts/bench_parts.py --refit
-kmeans,warm``, shared 2-core machine, load 4.6-6.4), CPU seconds and mean part IoU per task,
+measuring, kept whatever the measurement gave). Measured afterwards on six task files in the
+format of 2026-12 (15 demos each, 5 per object set; 594 GrabCut estimates;
+``scripts/bench_parts.py --refit kmeans,warm``, shared 2-core machine, load 4.6-6.4, one BLAS
+thread), CPU seconds of the extraction and mean part IoU per task,
 kmeans / warm: cut 19.9 / 5.5 s, IoU 0.573 / 0.573; place 7.2 / 5.0 s, 0.741 / 0.732; pour
 26.3 / 8.6 s, 0.144 / 0.137; push 23.7 / 7.4 s, 0.483 / 0.487; tilt 17.4 / 8.2 s, 0.919 /
 0.915; wipe 61.4 / 20.6 s, 0.825 / 0.832; all six 156.0 / 55.4 s (2.8x less CPU), mean IoU
