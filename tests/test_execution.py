@@ -336,3 +336,28 @@ def test_an_object_no_demo_showed_has_no_parts_to_transfer():
         task.object_sets[0], o1=get_task("push").object_sets[0].o1))
     with pytest.raises(UnseenObjectError, match="none of the task's object sets"):
         instance_sets(task, alien)
+
+
+def test_part_library_groups_the_demos_by_instance(monkeypatch):
+    from types import SimpleNamespace
+
+    import skillprior.experiments.data as data_module
+    from skillprior.experiments.execution import part_library
+    from skillprior.features import ObjectParts as DemoParts
+
+    task = get_task("place")
+    rng = np.random.default_rng(1)
+    demos, per_demo = [], []
+    for k in (0, 0, 1):  # two demos of object set 0, one of set 1
+        objects = {s: SimpleNamespace(name=getattr(task.object_sets[k], s).name) for s in SLOTS}
+        demos.append(SimpleNamespace(object_set=k, seed=len(demos), objects=objects))
+        per_demo.append({s: DemoParts(np.zeros((1, 7)), rng.normal(size=(20, 3)),
+                                      np.repeat([0, -1], 10), 1) for s in SLOTS})
+    monkeypatch.setattr(data_module, "extracted_parts", lambda data: (per_demo, None))
+    library = part_library(SimpleNamespace(demos=demos), task)
+    assert set(library.prototypes) == {(s, k) for s in SLOTS for k in (0, 1)}
+    assert len(library.prototypes[("o1", 0)].points) == 40  # the union of both demos of set 0
+    assert ("o1", 2) not in library
+    demos[2].objects["o2"].name = "not_the_sets_object"
+    with pytest.raises(ValueError, match="shows 'not_the_sets_object' in o2"):
+        part_library(SimpleNamespace(demos=demos), task)
