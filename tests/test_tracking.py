@@ -1,8 +1,8 @@
 """Tracking rendered objects: known rigid motions recovered, wrong seeds and wrong objects lost.
 
 The clouds are SAPIEN head-Kinect renderings of catalogue objects (CPU lavapipe here) at known
-poses, with axial depth noise σ(z) = 1.2 mm + 1.9 mm (z − 0.4 m)² along each pixel's ray (Nguyen
-et al. 2012, the Kinect v1 fit) and 10 % of the points dropped; the object's segment is taken
+poses, through the project's Kinect noise model (:mod:`skillprior.perception.kinect`: axial and
+lateral noise, quantisation, dropout at grazing angles and edges); the object's segment is taken
 from the simulator's ids (segmentation is not under test here). The model is the first frame's
 single view in the object's frame, so later frames see sides the model lacks.
 """
@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.tracking import (
     TrackerConfig,
     TrackingModel,
@@ -21,6 +22,7 @@ from skillprior.perception.tracking import (
     pose_errors,
     register,
     track_object,
+    track_objects,
 )
 from skillprior.sim.objects import make_object
 from skillprior.sim.render import transform_points
@@ -46,13 +48,8 @@ def world():
 
 
 def _cloud(scene, name, rng):
-    frame = scene.render()
-    mask = frame.mask(scene.object_ids[name])
-    p, z = frame.points[mask], frame.depth[mask]
-    ray = p - frame.camera_origin
-    ray /= np.linalg.norm(ray, axis=1, keepdims=True)
-    p = p + ray * (rng.normal(size=len(p)) * (0.0012 + 0.0019 * (z - 0.4) ** 2))[:, None]
-    return p[rng.random(len(p)) > 0.1]
+    frame = apply_noise(scene.render(), KinectNoise(), rng)
+    return frame.points[frame.mask(scene.object_ids[name])]
 
 
 def _render(world, name, poses, seed=0):
@@ -92,6 +89,13 @@ def _carried_motion(mesh, n=6):
     return hands @ grasp, hands
 
 
+def _recovered(mm, deg):
+    """The issue's target, on the median of the frames after the first (<= 5 mm, <= 3°), and
+    no frame beyond twice it (the track stays on the object)."""
+    return (np.median(mm[1:]) <= 5 and np.median(deg[1:]) <= 3
+            and mm.max() <= 10 and deg.max() <= 6)
+
+
 def _model(cloud, pose):
     return TrackingModel(transform_points(np.linalg.inv(pose), cloud))
 
@@ -103,7 +107,7 @@ def test_tracks_a_rendered_object_sliding_on_the_table(world, name):
     track = track_object(_model(clouds[0], poses[0]), clouds, poses[0])
     mm, deg = pose_errors(track.poses, poses)
     assert not track.lost.any(), track.fitness
-    assert mm.max() < 5 and deg.max() < 3, (mm, deg)
+    assert _recovered(mm, deg), (mm, deg)
     moved_mm, moved_deg = pose_errors(poses[:1].repeat(len(poses), 0), poses)
     assert moved_mm[-1] > 50 and moved_deg[-1] > 30  # a motion far beyond the errors
 
@@ -115,7 +119,7 @@ def test_tracks_a_carried_object_seeded_by_the_hand(world):
     track = track_object(_model(clouds[0], poses[0]), clouds, poses[0], hand=hands, attached=held)
     mm, deg = pose_errors(track.poses, poses)
     assert not track.lost.any(), track.fitness
-    assert mm.max() < 5 and deg.max() < 3, (mm, deg)
+    assert _recovered(mm, deg), (mm, deg)
     # the control: the same frames seeded from the previous pose alone (hand ignored) lose it
     blind = track_object(_model(clouds[0], poses[0]), clouds, poses[0])
     mm_b, _ = pose_errors(blind.poses, poses)
@@ -208,3 +212,63 @@ def test_bad_input_is_named():
         track_object(model, [np.zeros((0, 3))] * 2, np.eye(4), attached=[False, True])
     with pytest.raises(ValueError, match=r"cloud must have shape \(P, 3\)"):
         register(model, np.zeros((10, 2)), np.eye(4))
+
+
+def test_tracks_two_objects_at_once_naming_segments_by_the_seeds(world):
+    scene, models = world
+    slid = _table_motion(models["box"].mesh, 4)
+    carried, hands = _carried_motion(models["mustard_bottle"].mesh, 4)
+    carried[:, 1, 3] += 0.2  # to the left of the box, clear of it and of the PR2's right arm
+    hands[:, 1, 3] += 0.2
+    rng = np.random.default_rng(1)
+    segments = []
+    for T_box, T_bottle in zip(slid, carried, strict=True):
+        scene.set_object_pose("box", T_box)
+        scene.set_object_pose("mustard_bottle", T_bottle)
+        frame = apply_noise(scene.render(), KinectNoise(), rng)
+        segments.append([frame.points[frame.mask(scene.object_ids[n])]
+                         for n in ("mustard_bottle", "box")])  # unnamed, in no fixed order
+    for n, m in models.items():
+        scene.set_object_pose(n, place_on_table(m.mesh, *AWAY))
+    seen_seeds = []
+
+    def clouds_at(f, seeds):  # each segment to the object whose seed is nearest its centroid
+        seen_seeds.append({n: T.copy() for n, T in seeds.items()})
+        out = {}
+        for cloud in segments[f]:
+            c = cloud.mean(axis=0)
+            out[min(seeds, key=lambda n: np.linalg.norm(seeds[n][:3, 3] - c))] = cloud
+        return out
+
+    tracks = track_objects(
+        {"box": _model(segments[0][1], slid[0]), "bottle": _model(segments[0][0], carried[0])},
+        {"box": slid[0], "bottle": carried[0]}, 4, clouds_at, hand=hands,
+        attached={"bottle": np.r_[False, True, True, True]})
+    assert not tracks["box"].lost.any()  # (a held frame may be lost: it keeps the hand's pose)
+    for name, true in (("box", slid), ("bottle", carried)):
+        mm, deg = pose_errors(tracks[name].poses, true)
+        assert _recovered(mm, deg), (name, mm, deg)
+    # the carried bottle's seed came with the hand: within a few mm of where it was
+    mm, _ = pose_errors(np.stack([s["bottle"] for s in seen_seeds]), carried)
+    assert mm.max() < 5, mm
+
+
+def test_a_partial_first_view_sliding_off_the_hand_is_caught(world):
+    """The PR2's right arm hides most of the bottle in the first frame, so the model is a
+    sliver; carried into full view, the sliver slides along the fuller cloud by ~4 cm while
+    still explaining 70 % of it. The held-object rule (no correction beyond 2 cm / 10° of the
+    hand's prediction) keeps the hand's pose instead."""
+    carried, hands = _carried_motion(world[1]["mustard_bottle"].mesh, 4)
+    carried[:, 1, 3] -= 0.25
+    hands[:, 1, 3] -= 0.25
+    clouds = _render(world, "mustard_bottle", carried, seed=1)
+    assert len(clouds[0]) < 0.6 * max(len(c) for c in clouds)  # the first view is partial
+    held = np.r_[False, True, True, True]
+    model = _model(clouds[0], carried[0])
+    track = track_object(model, clouds, carried[0], hand=hands, attached=held)
+    mm, _ = pose_errors(track.poses, carried)
+    assert mm.max() < 10, mm
+    loose = TrackingModel(model.points, TrackerConfig(max_correction=(1.0, 180.0)))
+    slid = track_object(loose, clouds, carried[0], hand=hands, attached=held)
+    mm_slid, _ = pose_errors(slid.poses, carried)
+    assert mm_slid.max() > 20 and not slid.lost.any(), mm_slid  # the control: it does slide

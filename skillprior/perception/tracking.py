@@ -3,6 +3,7 @@
     model = TrackingModel(points)                      # (P, 3) in the model's own frame
     track = track_object(model, clouds, T0)            # clouds: F × (Q_f, 3) in base_link
     track = track_object(model, clouds, T0, hand=H, attached=held)   # a grasped object
+    tracks = track_objects(models, initial, F, clouds_at, hand=H, attached={"o1": held})
     track.poses (F, 4, 4), track.lost (F,), track.fitness (F,), track.rmse (F,)
     mm, deg = pose_errors(track.poses, true_poses)     # (F,) each
     summary = error_summary(mm, deg)                   # medians and 95th percentiles
@@ -17,9 +18,10 @@ distances, metres).
 The check: after registration, ``fitness`` is the share of the frame's points within
 ``inlier_distance`` of the model (mapped by the estimate), ``rmse`` the RMS distance of those
 inliers. A frame is **lost** when its cloud has fewer than ``min_points`` points, or fitness is
-below ``min_fitness``, or rmse above ``max_rmse``. A lost frame's pose is the seed (the
-previous estimate, carried by the hand if held), and the next frame is seeded from it; the
-pose of a lost frame is reported, flagged, never silently used as a measurement.
+below ``min_fitness``, or rmse above ``max_rmse``, or (a held object) the registration moved
+the pose more than ``max_correction`` away from the hand's prediction. A lost frame's pose is
+the seed (the previous estimate, carried by the hand if held), and the next frame is seeded
+from it; the pose of a lost frame is reported, flagged, never silently used as a measurement.
 
 Poses are 4×4 float64 ``T_base_model`` matrices: the model frame's pose in ``base_link``. The
 errors compare them with the true poses of the same frame (:func:`pose_errors`); when the model
@@ -29,7 +31,7 @@ object's pose then), the true poses are the object's.
 
 from __future__ import annotations
 
-from collections.abc import Sequence
+from collections.abc import Callable, Mapping, Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -50,7 +52,10 @@ class TrackerConfig:
     voxels: the model's points are a voxel apart and the Kinect's depth noise at 1 m is a few
     mm); ``min_fitness``: share of the frame's points that must be explained (an extruded
     single-view model misses some of what a later view shows); ``max_rmse``: of the inliers;
-    ``min_points``: fewer points in a frame's cloud is no measurement.
+    ``min_points``: fewer points in a frame's cloud is no measurement; ``max_correction``
+    (metres, degrees): for a held object, a registration that moves the pose further than this
+    from the hand's prediction is rejected (a rigid grasp does not slip by centimetres between
+    frames, but a partial model can slide along a fuller cloud and still explain most of it).
     """
 
     registration: str = "GICP"
@@ -62,6 +67,7 @@ class TrackerConfig:
     min_fitness: float = 0.7
     max_rmse: float = 0.006
     min_points: int = 30
+    max_correction: tuple[float, float] = (0.02, 10.0)
 
     def __post_init__(self) -> None:
         if self.registration not in REGISTRATION_TYPES:
@@ -141,9 +147,11 @@ class TrackingModel:
         return self._kdtree.query(points_model)[0]
 
 
-def register(model: TrackingModel, cloud: np.ndarray, seed: np.ndarray) -> Registration:
+def register(model: TrackingModel, cloud: np.ndarray, seed: np.ndarray,
+             held: bool = False) -> Registration:
     """Register one frame's cloud (Q, 3, ``base_link``) to ``model`` from the pose ``seed``
-    (4, 4 ``T_base_model``); see the module docstring for the check."""
+    (4, 4 ``T_base_model``); see the module docstring for the check. ``held``: the seed is the
+    hand's prediction, and a correction beyond ``config.max_correction`` counts as lost."""
     import small_gicp
 
     cfg = model.config
@@ -165,6 +173,9 @@ def register(model: TrackingModel, cloud: np.ndarray, seed: np.ndarray) -> Regis
     pose = np.linalg.inv(T_model_base)
     fitness, rmse = fit_quality(model, cloud, pose)
     lost = not (fitness >= cfg.min_fitness and rmse <= cfg.max_rmse)
+    if held and not lost:
+        mm, deg = pose_errors(pose[None], seed[None])
+        lost = bool(mm[0] > 1000 * cfg.max_correction[0] or deg[0] > cfg.max_correction[1])
     return Registration(pose if not lost else seed.copy(), fitness, rmse, len(cloud), lost)
 
 
@@ -226,10 +237,71 @@ def track_object(model: TrackingModel, clouds: Sequence[np.ndarray], initial_pos
             n_points[0] = len(clouds[0])
             poses[0], seeded[0] = seed, True
             continue
-        reg = register(model, clouds[f], seed)
+        reg = register(model, clouds[f], seed, held=bool(attached[f]))
         poses[f], lost[f], fitness[f], rmse[f], n_points[f] = (reg.pose, reg.lost, reg.fitness,
                                                                reg.rmse, reg.n_points)
     return Track(poses, lost, fitness, rmse, n_points, seeded)
+
+
+CloudsAt = Callable[[int, Mapping[str, np.ndarray]], Mapping[str, np.ndarray]]
+"""``clouds_at(f, seeds)``: frame f's segmented cloud (Q, 3, ``base_link``) per object, given
+each object's predicted pose ``seeds[name]`` (4, 4) (to tell the segments apart: the segment
+nearest an object's prediction is its). An object missing from the answer has no cloud."""
+
+
+def track_objects(models: Mapping[str, TrackingModel], initial: Mapping[str, np.ndarray],
+                  n_frames: int, clouds_at: CloudsAt, *, hand: np.ndarray | None = None,
+                  attached: Mapping[str, np.ndarray] | None = None) -> dict[str, Track]:
+    """Track several objects through ``n_frames`` frames at once, frame by frame.
+
+    ``models`` and ``initial`` (4, 4 at frame 0) per object name; ``clouds_at`` gives each
+    frame's segments once the objects' seeds are predicted (frame 0 with the initial poses);
+    ``hand`` (F, 4, 4) and ``attached`` (name → (F,) bool) as in :func:`track_object`.
+    Returns name → :class:`Track` (frame 0 holds the initial pose).
+    """
+    names = list(models)
+    if set(initial) != set(names):
+        raise ValueError(f"initial poses for {sorted(initial)}, models for {sorted(names)}")
+    attached = {n: np.asarray((attached or {}).get(n, np.zeros(n_frames, bool)), bool)
+                for n in names}
+    for n, a in attached.items():
+        if a.shape != (n_frames,):
+            raise ValueError(f"attached[{n!r}] must have shape ({n_frames},), got {a.shape}")
+    if any(a.any() for a in attached.values()):
+        if hand is None:
+            raise ValueError("attached frames need the hand's poses (hand=(F, 4, 4))")
+        hand = np.asarray(hand, np.float64)
+        if hand.shape != (n_frames, 4, 4) or not np.all(np.isfinite(hand)):
+            raise ValueError(f"hand must be finite with shape ({n_frames}, 4, 4), "
+                             f"got {hand.shape}")
+    poses = {n: np.empty((n_frames, 4, 4)) for n in names}
+    stats = {n: {"lost": np.zeros(n_frames, bool), "fitness": np.zeros(n_frames),
+                 "rmse": np.full(n_frames, np.nan), "n_points": np.zeros(n_frames, np.int64)}
+             for n in names}
+    for f in range(n_frames):
+        seeds = {}
+        for n in names:
+            if f == 0:
+                seeds[n] = _as_pose(initial[n], f"initial[{n!r}]")
+            elif attached[n][f]:
+                seeds[n] = hand[f] @ np.linalg.inv(hand[f - 1]) @ poses[n][f - 1]
+            else:
+                seeds[n] = poses[n][f - 1]
+        clouds = clouds_at(f, seeds)
+        for n in names:
+            cloud = _as_points(clouds.get(n, np.zeros((0, 3))), f"frame {f}, {n}")
+            s = stats[n]
+            if f == 0:
+                poses[n][0] = seeds[n]
+                s["fitness"][0], s["rmse"][0] = fit_quality(models[n], cloud, seeds[n])
+                s["n_points"][0] = len(cloud)
+                continue
+            reg = register(models[n], cloud, seeds[n], held=bool(attached[n][f]))
+            poses[n][f] = reg.pose
+            s["lost"][f], s["fitness"][f], s["rmse"][f], s["n_points"][f] = (
+                reg.lost, reg.fitness, reg.rmse, reg.n_points)
+    seeded = np.arange(n_frames) == 0
+    return {n: Track(poses[n], seeded=seeded, **stats[n]) for n in names}
 
 
 def pose_errors(estimated: np.ndarray, true: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
