@@ -26,6 +26,12 @@ its labelled parts follow (:mod:`skillprior.features.object`):
   the whole is always there). Labels then go through ``part_match`` (the whole ↔ "whole";
   each extracted part's best-IoU ground-truth affordance part).
 
+Inputs (``inputs``, :mod:`skillprior.perception.inputs`): by default the parts and features
+come from what the head Kinect saw, each object's single-view model and tracked poses
+(``"single_view_tracked"``); ``"fused_true"`` uses the 4-view fused models and the simulator's
+poses (the oracle inputs). A file without head-Kinect records (e.g. a fake one) has only the
+latter: it is used with a warning.
+
 Everything is numpy float64 except the DMP fit (torch, converted).
 """
 
@@ -48,6 +54,7 @@ from skillprior.features import (
     segment_features,
     stack_demos,
 )
+from skillprior.perception.inputs import DEFAULT_INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.task_parts import task_parts
 from skillprior.sim.affordance import (
     affordance_definition,
@@ -168,10 +175,13 @@ def _best_gt_part(mask: np.ndarray, gt_labels: np.ndarray, n_parts: int) -> int 
 
 
 def task_skills(data: TaskData, parts: str = "oracle",
-                constants: DMPConstants | None = None) -> dict[str, SkillData]:
-    """Per skill of one task (in its execution order), its :class:`SkillData`."""
+                constants: DMPConstants | None = None,
+                inputs: str = DEFAULT_INPUTS) -> dict[str, SkillData]:
+    """Per skill of one task (in its execution order), its :class:`SkillData`, from the
+    ``inputs``' models and poses (module docstring)."""
     if parts not in PARTS:
         raise ValueError(f"parts: expected one of {PARTS}, got {parts!r}")
+    data = with_inputs(data, resolve_inputs(data, inputs))
     demo_parts, part_match = oracle_parts(data) if parts == "oracle" else extracted_parts(data)
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))
     part_names = gt_part_names(data)
@@ -201,8 +211,8 @@ def task_skills(data: TaskData, parts: str = "oracle",
 
 
 def load_skills(files: Mapping[str, str | os.PathLike] | Iterable[str | os.PathLike],
-                parts: str = "oracle", constants: DMPConstants | None = None
-                ) -> dict[str, SkillData]:
+                parts: str = "oracle", constants: DMPConstants | None = None,
+                inputs: str = DEFAULT_INPUTS) -> dict[str, SkillData]:
     """All skills of the given task files, task by task in the given order.
 
     ``files``: task → path, or paths. Raises ``ValueError`` if two tasks share a skill name or a
@@ -220,7 +230,7 @@ def load_skills(files: Mapping[str, str | os.PathLike] | Iterable[str | os.PathL
         data = read_task(path)
         if name is not None and data.task != name:
             raise ValueError(f"{path}: holds task {data.task!r}, expected {name!r}")
-        for skill, sd in task_skills(data, parts, constants).items():
+        for skill, sd in task_skills(data, parts, constants, inputs).items():
             if skill in out:
                 raise ValueError(f"skill {skill!r} appears in two tasks ({out[skill].task!r}, "
                                  f"{data.task!r})")

@@ -37,9 +37,11 @@ from pathlib import Path
 import numpy as np
 
 from skillprior.perception.environment import environment_clouds
+from skillprior.perception.inputs import DEFAULT_INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.metrics import score_parts
 from skillprior.perception.parts import PartConfig
 from skillprior.perception.task_parts import task_parts
+from skillprior.perception.tracking import error_summary, pose_errors
 from skillprior.sim.affordance import affordance_definition, track_affordance_labels
 from skillprior.sim.dataset import TaskData, read_task
 
@@ -47,6 +49,53 @@ log = logging.getLogger(__name__)
 
 TARGET_IOU = 0.6
 """The issue's target for every task's mean part IoU."""
+
+def _xyzwxyz_matrices(x: np.ndarray) -> np.ndarray:
+    from scipy.spatial.transform import Rotation
+
+    x = np.asarray(x, float).reshape(-1, 7)
+    T = np.tile(np.eye(4), (len(x), 1, 1))
+    T[:, :3, :3] = Rotation.from_quat(x[:, [4, 5, 6, 3]]).as_matrix()
+    T[:, :3, 3] = x[:, :3]
+    return T
+
+
+def perception_metrics(data: TaskData) -> dict | None:
+    """Segmentation and tracking figures of the file's head-Kinect records (None without).
+
+    ``segmentation_iou``: mean over every object and frame in which the object was truly
+    visible of its segment's IoU (:attr:`PerceivedObject.iou`). Tracking: the estimated poses at
+    the frames against the true ones (:func:`~skillprior.perception.tracking.pose_errors`) over
+    the tracked objects (every object but the held one, which moves with the hand's forward
+    kinematics from its grasp), frame 0 excluded (the model's frame is defined there):
+    medians and 95th percentiles, and the same over the moved objects only (true motion over
+    the demo > 5 mm or 2°) under ``moved``; ``held`` the held object's errors.
+    """
+    if not data.demos or data.demos[0].kinect is None:
+        return None
+    ious, groups = [], {"tracked": ([], [], []), "moved": ([], [], []), "held": ([], [], [])}
+    for demo in data.demos:
+        idx = np.asarray(demo.kinect.frame_index)
+        for track in demo.objects.values():
+            seen = track.perceived
+            vis = np.asarray(seen.visible) > 0
+            ious.extend(np.asarray(seen.iou, float)[vis].tolist())
+            est = _xyzwxyz_matrices(seen.frame_pose)
+            true = _xyzwxyz_matrices(np.asarray(track.pose)[idx])
+            mm, deg = pose_errors(est, true)
+            lost = np.asarray(seen.lost, bool)
+            sel = slice(1, None)
+            span_mm, span_deg = pose_errors(true[:1].repeat(len(true), 0), true)
+            keys = ["held"] if track.role == "grasped" else ["tracked"]
+            if track.role != "grasped" and (span_mm.max() > 5 or span_deg.max() > 2):
+                keys.append("moved")
+            for k in keys:
+                for acc, x in zip(groups[k], (mm[sel], deg[sel], lost[sel]), strict=True):
+                    acc.extend(x.tolist())
+    tracked = error_summary(*groups["tracked"])
+    return {"segmentation_iou": float(np.mean(ious)) if ious else None,
+            "segmentation_frames": len(ious), **tracked,
+            "moved": error_summary(*groups["moved"]), "held": error_summary(*groups["held"])}
 
 Affordance = Callable[[str, object], tuple[np.ndarray, tuple[str, ...]]]
 """(slot, ObjectTrack) -> (affordance label per point (P,) int, -1 = none; the part names)."""
@@ -103,15 +152,20 @@ def _mean(x) -> float:
 
 def evaluate_task(data: TaskData, mode: str = "grabcut", config: PartConfig | None = None,
                   progress: bool = False, environment: bool = True, cache: bool = True,
-                  affordance: Affordance | None = None) -> tuple[dict, list, object]:
+                  affordance: Affordance | None = None, inputs: str = DEFAULT_INPUTS
+                  ) -> tuple[dict, list, object]:
     """Extract, match and score the parts of one task's demos.
 
     ``environment``: use the file's static environment (``data.attrs["environment"]``, if any)
     as an interaction partner; ``cache``: read and fill the part cache
     (:func:`skillprior.perception.task_parts.task_parts`); ``affordance``: the ground truth
-    (default :func:`file_affordance` of ``data``). Returns (metrics, matched parts per
-    demo {object key: PartSet}, MatchReport).
+    (default :func:`file_affordance` of ``data``); ``inputs``: the models and poses the
+    parts come from (:data:`INPUTS`; the ground truth is the chosen model's labels). Returns
+    (metrics, matched parts per demo {object key: PartSet}, MatchReport).
     """
+    perception = perception_metrics(data)
+    inputs = resolve_inputs(data, inputs)
+    data = with_inputs(data, inputs)
     affordance = affordance or file_affordance(data)
     source = _with_affordance_labels(data, affordance) if mode != "grabcut" else data
     parts = task_parts(source, mode=mode, config=config, environment=environment,
@@ -147,6 +201,8 @@ def evaluate_task(data: TaskData, mode: str = "grabcut", config: PartConfig | No
     metrics = {
         "task": data.task,
         "mode": mode,
+        "inputs": inputs,
+        "perception": perception,
         "environment": sorted(env),
         "n_demos": len(data.demos),
         # over every object instance with affordance parts (a missed one counts 0);
@@ -228,6 +284,87 @@ def plot_task_parts(data: TaskData, matched: list, prototype: int, path,
     return path
 
 
+PERCEPTION_KEYS = ("segmentation_iou", "tracking_error_mm", "tracking_error_mm_p95",
+                   "tracking_error_deg", "tracking_error_deg_p95")
+
+
+def _pooled_perception(tasks: dict) -> dict:
+    """The perception figures over every task: the segmentation IoU weighted by frames, the
+    tracking errors' medians and 95th percentiles taken as the frame-weighted mean of the
+    tasks' (an approximation of the pooled percentile, exact for one task)."""
+    per = [m["perception"] for m in tasks.values() if m.get("perception")]
+    out: dict = {k: None for k in PERCEPTION_KEYS}
+    seg = [(p["segmentation_iou"], p["segmentation_frames"]) for p in per
+           if p["segmentation_iou"] is not None]
+    if seg:
+        out["segmentation_iou"] = float(np.average([a for a, _ in seg],
+                                                   weights=[w for _, w in seg]))
+    trk = [p for p in per if p["frames"]]
+    for k in PERCEPTION_KEYS[1:]:
+        if trk:
+            out[k] = float(np.average([p[k] for p in trk], weights=[p["frames"] for p in trk]))
+    moved = [p["moved"] for p in per if p["moved"]["frames"]]
+    out["tracking_moved"] = {k: float(np.average([p[k] for p in moved],
+                                                 weights=[p["frames"] for p in moved]))
+                             for k in PERCEPTION_KEYS[1:]} if moved else None
+    out["tracking_frames"] = int(sum(p["frames"] for p in per))
+    return out
+
+
+def plot_demo_frames(data: TaskData, demo_index: int, directory) -> list[Path]:
+    """One PNG per head-Kinect frame of a demo: the segmented cloud coloured by the object it
+    was assigned to (grey: none), each object's single-view model at its tracked pose overlaid
+    (black dots), seen from above and from the robot's side. Returns the paths written."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    demo = data.demos[demo_index]
+    k = demo.kinect
+    directory = Path(directory)
+    directory.mkdir(parents=True, exist_ok=True)
+    cmap = plt.get_cmap("tab10")
+    slots = sorted(demo.objects, key=lambda s: int(s[1:]))
+    pts, fr, obj = (np.asarray(k.cloud_points), np.asarray(k.cloud_frame),
+                    np.asarray(k.cloud_object))
+    lo, hi = pts.min(axis=0) - 0.05, pts.max(axis=0) + 0.05
+    paths = []
+    for f, sample in enumerate(np.asarray(k.frame_index)):
+        fig, axes = plt.subplots(1, 2, figsize=(11, 4.5))
+        sel = fr == f
+        colours = np.where(obj[sel, None] >= 0, cmap(np.maximum(obj[sel], 0) % 10),
+                           (0.7, 0.7, 0.7, 1.0))
+        for ax, (a, b, la, lb) in zip(axes, ((1, 0, "y (m)", "x (m)"), (1, 2, "y (m)", "z (m)")),
+                                      strict=True):
+            ax.scatter(pts[sel, a], pts[sel, b], c=colours, s=2, linewidths=0)
+            for i, slot in enumerate(slots):
+                seen = demo.objects[slot].perceived
+                T = _xyzwxyz_matrices(seen.frame_pose[f])[0]
+                m = np.asarray(seen.model_points) @ T[:3, :3].T + T[:3, 3]
+                ax.scatter(m[::3, a], m[::3, b], s=0.5, c="k", linewidths=0)
+                ax.scatter([], [], color=cmap(i % 10),
+                           label=f"{slot} {demo.objects[slot].name}"
+                                 + (" (lost)" if seen.lost[f] else ""))
+            ax.set_xlim(hi[a], lo[a])
+            ax.set_ylim(lo[b], hi[b])
+            ax.set_aspect("equal")
+            ax.set_xlabel(la)
+            ax.set_ylabel(lb)
+        axes[0].legend(fontsize=7, loc="upper right", markerscale=3)
+        fig.suptitle(f"{data.task}, demo {demo_index}, frame {f} (t = "
+                     f"{float(demo.time[sample]):.2f} s): segments by colour, tracked "
+                     "single-view models in black")
+        fig.tight_layout()
+        path = directory / f"frame_{f:03d}.png"
+        tmp = path.with_suffix(".tmp.png")
+        fig.savefig(tmp, dpi=90)
+        plt.close(fig)
+        os.replace(tmp, path)
+        paths.append(path)
+    return paths
+
+
 def task_files(data) -> list[Path]:
     """The task files named by ``data``: one .h5 file, or every .h5 file in a directory."""
     path = Path(data)
@@ -242,19 +379,26 @@ def task_files(data) -> list[Path]:
 
 
 def evaluate(data, out_dir, mode: str = "grabcut", environment: bool = True,
-             cache: bool = True, affordance: Affordance | None = None) -> dict:
+             cache: bool = True, affordance: Affordance | None = None,
+             inputs: str = DEFAULT_INPUTS, frame_pngs: bool = True) -> dict:
     """Evaluate every task file in ``data``; writes PNGs and metrics.json into ``out_dir``.
+    ``inputs``: :data:`INPUTS`; ``frame_pngs``: one PNG per head-Kinect frame of each task's
+    first demo (:func:`plot_demo_frames`) under ``frames_<task>/``.
     ``cache``: read and fill the part cache (the experiments reuse its extractions);
     ``affordance``: the ground truth for every file (default: each file's own)."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     tasks = {}
     for file in task_files(data):
-        task = read_task(file)
+        raw = read_task(file)
+        task = with_inputs(raw, resolve_inputs(raw, inputs))
         aff = affordance or file_affordance(task)
-        metrics, matched, report = evaluate_task(task, mode=mode, progress=True,
+        metrics, matched, report = evaluate_task(raw, mode=mode, progress=True,
                                                  environment=environment, cache=cache,
-                                                 affordance=aff)
+                                                 affordance=aff, inputs=inputs)
+        if frame_pngs and raw.demos and raw.demos[0].kinect is not None:
+            metrics["frame_pngs"] = [str(p) for p in plot_demo_frames(
+                raw, 0, out / f"frames_{raw.task}")]
         votes = list(report.prototype.values())
         prototype = max(set(votes), key=votes.count) if votes else 0
         metrics["png"] = str(plot_task_parts(task, matched, prototype,
@@ -279,15 +423,19 @@ def evaluate(data, out_dir, mode: str = "grabcut", environment: bool = True,
     weights = [m["n_demos"] for m in tasks.values()]
     summary = {
         "mode": mode,
+        # the inputs used (a file without head-Kinect records falls back to fused_true)
+        "inputs": "+".join(sorted({m["inputs"] for m in tasks.values()})) or inputs,
+        **_pooled_perception(tasks),
         "mean_part_iou": pooled("mean_part_iou"),
         "mean_part_precision": pooled("mean_part_precision"),
         "mean_part_recall": pooled("mean_part_recall"),
         "target_iou": TARGET_IOU,
         "tasks_below_target": sorted(t for t, m in scored.items()
                                      if m["mean_part_iou"] < TARGET_IOU),
-        "per_task": {t: {k: m[k] for k in ("mean_part_iou", "mean_part_precision",
-                                            "mean_part_recall", "scored_objects",
-                                            "missed_objects", "seconds_per_demo")}
+        "per_task": {t: {**{k: m[k] for k in ("mean_part_iou", "mean_part_precision",
+                                               "mean_part_recall", "scored_objects",
+                                               "missed_objects", "seconds_per_demo")},
+                         **{k: (m["perception"] or {}).get(k) for k in PERCEPTION_KEYS}}
                      for t, m in tasks.items()},
         "mode_parts_fraction": float(np.average([m["mode_parts_fraction"]
                                                  for m in tasks.values()], weights=weights)),
@@ -306,9 +454,12 @@ def main() -> None:
 
     @hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
     def app(cfg) -> None:
+        perception = cfg.get("perception") or {}
         summary = evaluate(cfg.data, HydraConfig.get().runtime.output_dir, mode=cfg.mode,
                            environment=bool(cfg.get("environment", True)),
-                           cache=bool(cfg.get("cache", True)))
+                           cache=bool(cfg.get("cache", True)),
+                           inputs=str(perception.get("inputs", "single_view_tracked")),
+                           frame_pngs=bool(perception.get("frame_pngs", True)))
         print(json.dumps(summary, allow_nan=False))
 
     app()
