@@ -186,6 +186,7 @@ def perceive_demo(
     label_points: Callable[[str, np.ndarray], np.ndarray],
     rng: np.random.Generator,
     config: PerceptionConfig | None = None,
+    fallback: Mapping[str, tuple[np.ndarray, np.ndarray]] | None = None,
 ) -> tuple[KinectFrames, dict[str, PerceivedObject]]:
     """What the robot perceives of one demonstration (see the module docstring).
 
@@ -196,7 +197,12 @@ def perceive_demo(
     centres (for naming the segments at the models' pictures); ``held``: the grasped slot (held
     throughout); ``object_ids``: slot → simulator id and ``robot_ids`` (scoring, self filter);
     ``label_points(slot, points (Q, 3) object frame) -> (Q,) int64``: ground-truth part labels
-    for scoring; ``rng``: the noise's and RANSAC's randomness.
+    for scoring; ``rng``: the noise's and RANSAC's randomness; ``fallback``: slot → (points,
+    normals) in the object frame, the model used for an object that is not held and has no
+    segment in the first frame (e.g. a spatula flatter than the segmentation's 1 cm
+    ``min_height``): its points get ``model_kind`` 3, it is never tracked (every frame lost),
+    and ``settings["unsegmented"]`` names it. Without one such an object raises
+    :class:`PerceptionError`.
     """
     cfg = config or PerceptionConfig()
     slots = sorted(true_poses, key=lambda k: int(k[1:]) if k[1:].isdigit() else k)
@@ -221,9 +227,18 @@ def perceive_demo(
                            cfg.naming_distance)
     models: dict[str, tuple[SingleViewModel, np.ndarray, np.ndarray]] = {
         held: _model(held_view, named_pic[held], T_held_pic, cfg, held)}
+    unsegmented = []
     for s in slots:
-        if s != held:
+        if s == held:
+            continue
+        try:
             models[s] = _model(views[0], named0[s], true_poses[s][0], cfg, s)
+        except PerceptionError:
+            if fallback is None or s not in fallback:
+                raise
+            unsegmented.append(s)
+            p, n = (np.asarray(a, dtype=np.float64) for a in fallback[s])
+            models[s] = (None, p, n)
     tracking = {s: TrackingModel(models[s][1], cfg.tracker) for s in slots}
 
     # -- the held object: registered at frame 0, then with the hand ---------------------------
@@ -299,19 +314,21 @@ def perceive_demo(
             track = track_object(tracking[s], clouds[s], true_poses[s][0])
             frame_poses, lost, fitness = track.poses, track.lost.astype(np.int64), track.fitness
             pose = interpolate_poses(times[index], frame_poses, times)
-        _, p, n = models[s]
-        sv = models[s][0]
+        sv, p, n = models[s]
+        kind = np.full(len(p), 3, np.int64) if sv is None else sv.kind.astype(np.int64)
+        if sv is None:
+            lost = np.ones(F, np.int64)
         out[s] = PerceivedObject(
             model_points=p, model_normals=n, model_gt_part=np.asarray(label_points(s, p),
                                                                       dtype=np.int64),
-            model_kind=sv.kind.astype(np.int64), pose=_xyzwxyz(pose),
+            model_kind=kind, pose=_xyzwxyz(pose),
             frame_pose=_xyzwxyz(frame_poses), lost=np.asarray(lost, np.int64),
             fitness=np.clip(np.asarray(fitness, np.float64), 0.0, 1.0),
             iou=np.array([v.iou[s] for v in views]),
             visible=np.array([v.visible[s] for v in views], dtype=np.int64))
 
     settings = {**cfg.as_dict(), "held_model_view": "the held object alone on the table",
-                "held_model_iou": float(held_view.iou[held]),
+                "held_model_iou": float(held_view.iou[held]), "unsegmented": unsegmented,
                 "frames": int(F)}
     kinect = KinectFrames(
         frame_index=index,

@@ -53,7 +53,8 @@ HDF5 layout (format "skillprior.task", version 3)
         │       │       ├── model_points  (Q, 3) float64  single-view model, object frame
         │       │       ├── model_normals (Q, 3) float64  unit normals
         │       │       ├── model_gt_part (Q,)   int64    part per point (scoring), -1 unknown
-        │       │       ├── model_kind    (Q,)   int64    0 seen, 1 side, 2 bottom (extruded)
+        │       │       ├── model_kind    (Q,)   int64    0 seen, 1 side, 2 bottom (extruded),
+        │       │       │                                 3 stand-in (no segment: fused model)
         │       │       ├── pose          (T, 7) float64  estimated pose at every sample
         │       │       ├── frame_pose    (F, 7) float64  estimated pose at the Kinect frames
         │       │       ├── lost          (F,)   int64    1: no measurement, pose carried on
@@ -102,7 +103,7 @@ Values checked (on write and on read)
   "axis": "x"|"y"|"z", "coef": finite number}`` (extra keys in a term are kept);
 * ``kinect``: ``frame_index`` strictly increasing in [0, T − 1]; quaternions and plane normals
   unit; ``cloud_frame`` in [0, F), ``cloud_object`` in [−1, K); ``perceived``: shapes as above,
-  ``lost`` 0 or 1, ``fitness`` and ``iou`` in [0, 1], ``visible`` >= 0, ``model_kind`` 0, 1, 2;
+  ``lost`` 0 or 1, ``fitness`` and ``iou`` in [0, 1], ``visible`` >= 0, ``model_kind`` 0 .. 3;
 * ``arm`` "right" or "left"; ``joint_names`` 8 unique strings; seeds and ``object_set`` integers
   in int64's range; ``task``, object ``name`` and ``role`` non-empty strings (``role`` is free
   text: the demonstrator uses "grasped", "target", "distractor", "tool", "support").
@@ -160,7 +161,7 @@ FORMAT_VERSION = 3
 READ_VERSIONS = (3,)
 """Versions :func:`read_task` understands (1 and 2 predate the head-Kinect records: refused)."""
 OLD_VERSIONS = (1, 2)
-KINDS_OF_MODEL_POINT = (0, 1, 2)  # seen, side, bottom
+KINDS_OF_MODEL_POINT = (0, 1, 2, 3)  # seen, side, bottom, stand-in (not segmented)
 CHECKSUM_ATTR = "checksum"
 N_JOINTS = 8
 MIN_RATE_HZ = 30.0
@@ -218,7 +219,8 @@ class PerceivedObject:
     model_points: np.ndarray  # (Q, 3) float64, in the object frame
     model_normals: np.ndarray  # (Q, 3) float64 unit
     model_gt_part: np.ndarray  # (Q,) int64 index into part_names (scoring only), -1 unknown
-    model_kind: np.ndarray  # (Q,) int64: 0 seen, 1 side (extruded), 2 bottom (on the table)
+    model_kind: np.ndarray  # (Q,) int64: 0 seen, 1 side, 2 bottom (extruded), 3 stand-in*
+    # *3: the object had no segment (too flat for the table-top segmentation): the fused model
     pose: np.ndarray  # (T, 7) float64 estimated xyz + wxyz at every sample
     frame_pose: np.ndarray  # (F, 7) float64 estimated at the Kinect frames
     lost: np.ndarray  # (F,) int64 1 where the tracker had no measurement (pose carried)
@@ -618,7 +620,8 @@ def _check_perceived(o: PerceivedObject, key: str, T: int | None, F: int | None,
         bad = ~np.isin(o.model_kind, KINDS_OF_MODEL_POINT)
         if bad.any():
             P.add(f"{key}/model_kind", f"has {int(bad.sum())} values not in "
-                                       f"{KINDS_OF_MODEL_POINT} (0 seen, 1 side, 2 bottom)")
+                                       f"{KINDS_OF_MODEL_POINT} (0 seen, 1 side, 2 bottom, "
+                                       "3 stand-in)")
     for name, rows in (("pose", "T"), ("frame_pose", "F")):
         a = getattr(o, name)
         if _check_shape(a, (rows, 7), dims, f"{key}/{name}", P) and _check_finite(

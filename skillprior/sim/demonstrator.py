@@ -36,8 +36,10 @@ set's three objects). ``demonstrate(seed)`` records one demonstration:
    on the table; the others' from the first frame) and a tracked pose (o1 with the hand's
    forward kinematics after a registration at the first frame). They are stored beside the
    fused models and the true poses (``Demo.kinect``, ``ObjectTrack.perceived``); the seconds it
-   took go to ``DemoInfo.perception_s``. An object that cannot be modelled (no segment of it)
-   rejects the layout ("perception"). The noise has its own random stream (from the demo's
+   took go to ``DemoInfo.perception_s``. An object not held that has no segment in the first
+   frame (a spatula flatter than the segmentation's 1 cm) keeps its fused model as a stand-in
+   (``model_kind`` 3) and is never tracked; a held object without one rejects the layout
+   ("perception"). The noise has its own random stream (from the demo's
    seed), so a demo is the same with and without it.
 
 The result is a :class:`~skillprior.sim.dataset.Demo` and a :class:`DemoInfo` (rule and
@@ -504,7 +506,8 @@ class Demonstrator:
                 frames, ("o1", view["frame"], view["pose"]), times=demo.time, hand=hand,
                 true_poses=poses, centres=centres, held="o1", object_ids=scene.object_ids,
                 robot_ids=scene.robot_ids, label_points=self._label_points,
-                rng=np.random.default_rng([int(seed), 1]), config=PerceptionConfig())
+                rng=np.random.default_rng([int(seed), 1]), config=PerceptionConfig(),
+                fallback={s: (c["points"], c["normals"]) for s, c in clouds.items()})
         except PerceptionError as err:
             raise DemoError("perception", str(err)) from err
 
