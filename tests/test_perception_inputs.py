@@ -63,6 +63,9 @@ def test_inputs_swap_the_models_and_fall_back_without_records():
     o = sv.demos[0].objects["o2"]
     np.testing.assert_array_equal(o.points, o.perceived.model_points)
     assert with_inputs(data, "fused_true") is data
+    twice = with_inputs(sv, "single_view_tracked").demos[0].objects["o2"]  # idempotent
+    np.testing.assert_array_equal(twice.points, o.points)
+    np.testing.assert_array_equal(twice.pose, o.pose)
     with pytest.raises(ValueError, match="inputs must be one of"):
         with_inputs(data, "single_view")
 

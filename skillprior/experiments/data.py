@@ -118,8 +118,11 @@ def one_torch_thread():
         torch.set_num_threads(n)
 
 
-def oracle_parts(data: TaskData) -> tuple[list[dict[str, ObjectParts]], None]:
-    """Ground-truth affordance parts for every demo (no part matching needed)."""
+def oracle_parts(data: TaskData, inputs: str = DEFAULT_INPUTS
+                 ) -> tuple[list[dict[str, ObjectParts]], None]:
+    """Ground-truth affordance parts for every demo (no part matching needed), on the
+    ``inputs``' models and poses."""
+    data = with_inputs(data, resolve_inputs(data, inputs))
     definition = affordance_definition(data)
     parts = [{k: ObjectParts.ground_truth(o, track_affordance_labels(data, k, o, definition),
                                           len(definition[k]))
@@ -127,8 +130,9 @@ def oracle_parts(data: TaskData) -> tuple[list[dict[str, ObjectParts]], None]:
     return parts, None
 
 
-def extracted_parts(data: TaskData):
-    """Parts found from the demonstrations, matched across them
+def extracted_parts(data: TaskData, inputs: str = DEFAULT_INPUTS):
+    """Parts found from the demonstrations (on the ``inputs``' models and poses; choosing them
+    again on a task that had them chosen changes nothing), matched across them
     (:func:`skillprior.perception.task_parts.task_parts`: cached, with the file's static
     environment, the table, as an interaction partner).
 
@@ -140,6 +144,7 @@ def extracted_parts(data: TaskData):
     :func:`gt_part_names` of the affordance part it overlaps most (by IoU, majority over the
     demos), or None.
     """
+    data = with_inputs(data, resolve_inputs(data, inputs))
     matched = task_parts(data).matched
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))
     definition = affordance_definition(data)
@@ -181,8 +186,10 @@ def task_skills(data: TaskData, parts: str = "oracle",
     ``inputs``' models and poses (module docstring)."""
     if parts not in PARTS:
         raise ValueError(f"parts: expected one of {PARTS}, got {parts!r}")
-    data = with_inputs(data, resolve_inputs(data, inputs))
-    demo_parts, part_match = oracle_parts(data) if parts == "oracle" else extracted_parts(data)
+    inputs = resolve_inputs(data, inputs)
+    data = with_inputs(data, inputs)
+    demo_parts, part_match = (oracle_parts(data, inputs) if parts == "oracle"
+                              else extracted_parts(data, inputs))
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))
     part_names = gt_part_names(data)
     out = {}
