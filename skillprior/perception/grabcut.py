@@ -24,9 +24,9 @@ API
   different seeds on that cloud (``grabcut(..., cache=)``; the results are the same without;
   ``refit="kmeans"`` only: the warm re-fit's unaries depend on the run's history).
 
-Re-fitting the mixtures (``refit``; default ``"warm"``)
-------------------------------------------------------
-* ``"warm"`` (default): Rother, Kolmogorov & Blake's GrabCut (2004, Fig. 3) as published: each
+Re-fitting the mixtures (``refit``; default ``"kmeans"``)
+--------------------------------------------------------
+* ``"warm"``: Rother, Kolmogorov & Blake's GrabCut (2004, Fig. 3) as published: each
   side's mixture is initialised once from k-means on the seed segmentation (each cluster's
   weight, mean and covariance: `skillprior.perception.mixture.fit_gmm` with ``max_iter=0``),
   and before every cut each point is assigned to the most likely component of its current
@@ -36,10 +36,13 @@ Re-fitting the mixtures (``refit``; default ``"warm"``)
 * ``"kmeans"``: before every cut both mixtures are fitted afresh to the current segmentation
   by `skillprior.perception.mixture.fit_gmm`, scikit-learn's ``GaussianMixture`` algorithm
   (k-means initialisation, EM, ``tol`` 1e-3) in plain NumPy; the unaries are memoised per
-  segmentation (`UnaryCache`). This was the default until the warm re-fit replaced it.
+  segmentation (`UnaryCache`). The default, for now (below).
 
-The default is the warm re-fit because it is the algorithm the paper cites (a rule fixed before
-measuring, kept whatever the measurement gave). Measured afterwards on six task files in the
+The warm re-fit was to become the default as the algorithm the paper cites (a rule fixed before
+measuring). It is not, because with it `tests/test_perception_metrics.py`'s thin-wall check
+fails: seeded on the bowl's rim, the cut graph's part takes 60 of the 1306 outer-wall points
+(the check allows 1 %; the k-means re-fit takes at most 2), so "Thin walls" below holds for the
+k-means re-fit only. Left for whoever decides the default. Measured on six task files in the
 format of 2026-12 (15 demos each, 5 per object set; 594 GrabCut estimates;
 ``scripts/bench_parts.py --refit kmeans,warm``, shared 2-core machine, load 4.6-6.4, one BLAS
 thread), CPU seconds of the extraction and mean part IoU per task,
@@ -390,7 +393,7 @@ def grabcut(X: np.ndarray, edges: np.ndarray, seed: np.ndarray, *, n_components:
             background: np.ndarray | None = None, reg_covar: float = 1.0,
             min_weight: float = 0.1, class_weights: bool = False,
             random_state: int = 0, cache: UnaryCache | None = None,
-            refit: str = "warm") -> GrabCutResult:
+            refit: str = "kmeans") -> GrabCutResult:
     """Segment the foreground part of a cloud, starting from a seed mask.
 
     X (P, D) per-point features (see `grabcut_features`), edges (E, 2) kNN graph, seed (P,) bool

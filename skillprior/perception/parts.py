@@ -156,8 +156,8 @@ class PartConfig:
     class_weights: bool = False
     # how the mixtures are re-fitted between cuts: "warm", Rother et al.'s GrabCut (one hard-EM
     # step from the previous mixtures), or "kmeans", a fresh k-means + EM fit per cut
-    # (skillprior.perception.grabcut, "Re-fitting the mixtures")
-    refit: Literal["warm", "kmeans"] = "warm"
+    # (skillprior.perception.grabcut, "Re-fitting the mixtures": why "kmeans" is the default)
+    refit: Literal["warm", "kmeans"] = "kmeans"
     position_resolution: float = 0.02  # m, GMM covariance floor on positions (ibid.)
     position_sigma: float = 0.025  # m, added to the part Gaussians' position std (paper)
     normal_sigma: float = 0.25  # added to their normal std (paper)
