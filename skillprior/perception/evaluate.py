@@ -66,8 +66,8 @@ def perception_metrics(data: TaskData) -> dict | None:
     ``segmentation_iou``: mean over every object and frame in which the object was truly
     visible of its segment's IoU (:attr:`PerceivedObject.iou`). Tracking: the estimated poses at
     the frames against the true ones (:func:`~skillprior.perception.tracking.pose_errors`) over
-    the tracked objects (every object but the held one, which moves with the hand's forward
-    kinematics from its grasp), frame 0 excluded (the model's frame is defined there):
+    the tracked objects (every object but the held one, ``o1``, which moves with the hand's
+    forward kinematics from its grasp), frame 0 excluded (the model's frame is defined there):
     medians and 95th percentiles, and the same over the moved objects only (true motion over
     the demo > 5 mm or 2°) under ``moved``; ``held`` the held object's errors.
     """
@@ -76,7 +76,8 @@ def perception_metrics(data: TaskData) -> dict | None:
     ious, groups = [], {"tracked": ([], [], []), "moved": ([], [], []), "held": ([], [], [])}
     for demo in data.demos:
         idx = np.asarray(demo.kinect.frame_index)
-        for track in demo.objects.values():
+        for slot, track in demo.objects.items():
+            held = slot == "o1"  # the held object (the dataset's convention), whatever its role
             seen = track.perceived
             vis = np.asarray(seen.visible) > 0
             ious.extend(np.asarray(seen.iou, float)[vis].tolist())
@@ -86,8 +87,8 @@ def perception_metrics(data: TaskData) -> dict | None:
             lost = np.asarray(seen.lost, bool)
             sel = slice(1, None)
             span_mm, span_deg = pose_errors(true[:1].repeat(len(true), 0), true)
-            keys = ["held"] if track.role == "grasped" else ["tracked"]
-            if track.role != "grasped" and (span_mm.max() > 5 or span_deg.max() > 2):
+            keys = ["held"] if held else ["tracked"]
+            if not held and (span_mm.max() > 5 or span_deg.max() > 2):
                 keys.append("moved")
             for k in keys:
                 for acc, x in zip(groups[k], (mm[sel], deg[sel], lost[sel]), strict=True):
