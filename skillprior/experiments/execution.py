@@ -245,7 +245,7 @@ def _png_title(task: str, index: int, outcome: SkillOutcome, prior: str, objects
     verdict = "success" if outcome.success else f"FAILED ({outcome.reason})"
     start = "" if outcome.started_from != "teacher" else ", from the teacher's prep state"
     names = ", ".join(f"{s} {n}" for s, n in objects.items())
-    return f"{task} #{index}, {outcome.skill} ({prior}{start}): {verdict} — {names}"
+    return f"{task} #{index}, {outcome.skill} ({prior}{start}): {verdict}; {names}"
 
 
 def run_execution(task_files: Mapping[str, str | os.PathLike],
