@@ -142,3 +142,17 @@ def test_grabcut_does_not_leak_through_a_thin_wall():
     assert (new & outer).sum() <= 0.01 * outer.sum()
     assert (new & inner).sum() > seed.sum()  # the part still grows on its own side
     assert PartConfig().potts_normal_dot == -0.5  # and extraction uses the cut graph
+
+
+def test_an_unobserved_part_scores_zero_only_when_allowed():
+    # part 1 has no point in the cloud (a model that never saw it); part 0 is found exactly
+    aff = np.array([0, 0, -1, -1])
+    found = np.array([[1, 1, 0, 0]], bool)
+    with pytest.raises(ValueError, match="no point"):
+        score_parts(found, aff, n_affordance=2)
+    s = score_parts(found, aff, n_affordance=2, allow_empty=True)
+    assert s.iou.tolist() == [1.0, 0.0] and s.matched.tolist() == [0, -1]
+    assert s.recall.tolist() == [1.0, 0.0] and s.extra_parts == 0
+    # the empty part must not steal the only extracted part from the real one
+    s = score_parts(np.array([[1, 0, 0, 0]], bool), aff, n_affordance=2, allow_empty=True)
+    assert s.matched.tolist() == [0, -1] and s.iou[0] == pytest.approx(0.5)

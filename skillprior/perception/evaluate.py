@@ -175,6 +175,7 @@ def evaluate_task(data: TaskData, mode: str = "grabcut", config: PartConfig | No
     env = environment_clouds(data.attrs.get("environment")) if environment else {}
     scores: list[tuple[float, float, float]] = []  # per scored object instance
     missed = extra = distractor_parts = 0
+    unobserved: list[dict] = []  # affordance parts with no point in the chosen model
     per_object: dict[str, dict] = {}
     for d, demo in enumerate(data.demos):
         for key, track in demo.objects.items():
@@ -183,8 +184,12 @@ def evaluate_task(data: TaskData, mode: str = "grabcut", config: PartConfig | No
             if not names:  # no affordance part: nothing to find, every part found is spurious
                 distractor_parts += ps.n_parts
                 continue
+            # a perceived model may never have seen a part (a single view of a held blade):
+            # that part scores 0, like a missed one, and is counted
+            unseen = [n for a, n in enumerate(names) if not np.any(np.asarray(lab) == a)]
+            unobserved.extend({"demo": d, "object": key, "part": n} for n in unseen)
             try:
-                s = score_parts(ps.masks, lab, len(names))
+                s = score_parts(ps.masks, lab, len(names), allow_empty=True)
             except ValueError as err:
                 raise ValueError(f"{data.task}, demo {d}, {key} ({track.name}): {err}") from None
             scores.append((s.mean_iou, s.mean_precision, s.mean_recall))
@@ -213,6 +218,7 @@ def evaluate_task(data: TaskData, mode: str = "grabcut", config: PartConfig | No
         "mean_part_recall": _mean(sc[:, 2]) if len(sc) else None,
         "scored_objects": len(sc),
         "missed_objects": missed,  # scored instances with no extracted part matched
+        "unobserved_parts": unobserved,  # affordance parts the model has no point of (scored 0)
         "extra_parts": int(extra),  # extracted parts on them left unassigned
         "distractor_parts": int(distractor_parts),  # extracted parts on objects without any
         "mode_parts_fraction": float(report.frac_mode),

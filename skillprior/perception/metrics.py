@@ -84,8 +84,13 @@ def as_masks(extracted: np.ndarray, n_points: int) -> np.ndarray:
 
 
 def score_parts(extracted: np.ndarray, affordance: np.ndarray,
-                n_affordance: int | None = None) -> PartScore:
-    """Score extracted parts against the affordance parts of one object (see the module doc)."""
+                n_affordance: int | None = None, allow_empty: bool = False) -> PartScore:
+    """Score extracted parts against the affordance parts of one object (see the module doc).
+
+    An affordance part with no point in the cloud raises ValueError, unless ``allow_empty``:
+    then it scores 0 (IoU, precision, recall; unmatched), like a part that was missed — the
+    case of a perceived model that never saw the part (a single view of a held knife's blade).
+    """
     aff = np.asarray(affordance)
     if aff.ndim != 1 or not np.issubdtype(aff.dtype, np.integer):
         raise ValueError(f"affordance must be a (P,) int array, got {aff.dtype} {aff.shape}")
@@ -98,7 +103,7 @@ def score_parts(extracted: np.ndarray, affordance: np.ndarray,
         raise ValueError(f"affordance label {int(aff.max())} >= n_affordance={n_aff}")
     gt = aff[None] == np.arange(n_aff)[:, None]  # (A, P)
     sizes = gt.sum(axis=1)
-    if np.any(sizes == 0):
+    if np.any(sizes == 0) and not allow_empty:
         raise ValueError(f"affordance parts {np.nonzero(sizes == 0)[0].tolist()} have no point")
     ex = as_masks(extracted, aff.size)  # (K, P)
     inter = (gt[:, None] & ex[None]).sum(axis=2).astype(np.float64)  # (A, K)
