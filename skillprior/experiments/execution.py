@@ -123,6 +123,26 @@ def part_map_from_demos(data: TaskData, whole: float = 0.9) -> dict[str, list[in
     return out
 
 
+def read_task_files(task_files: Mapping[str, str | os.PathLike],
+                    pool_files: Mapping[str, str | os.PathLike] | None = None
+                    ) -> dict[str, TaskData]:
+    """Read the tasks' files (and the pool's, for tasks not among them): each must exist, hold
+    its task, and (the tasks proper) follow the rules the task's code has now."""
+    files = {t: Path(p) for t, p in task_files.items()}
+    files.update({t: Path(p) for t, p in (pool_files or {}).items() if t not in files})
+    for t, p in files.items():
+        if not p.is_file():
+            raise FileNotFoundError(f"task file {p} not found (write it with "
+                                    f"`python -m skillprior.sim.generate task={t}`)")
+    data = {t: read_task(p) for t, p in files.items()}
+    for t, d in data.items():
+        if d.task != t:
+            raise ValueError(f"{files[t]}: holds task {d.task!r}, expected {t!r}")
+    for t in task_files:
+        check_rules(data[t], get_task(t), files[t])
+    return data
+
+
 def check_rules(data: TaskData, task: Task, path: str | os.PathLike = "the task file") -> None:
     """Raise ValueError if the file's demos followed other rules than the task's code has now
     (``attrs["rules"]``, written by the generator; files without it pass): the skills would be
@@ -291,21 +311,9 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     if clash:
         raise ValueError(f"priors {clash} share their names with controls; rename them or leave "
                          "the controls out (experiment.controls)")
-    files = {t: Path(p) for t, p in task_files.items()}
     sampled = any(s.sampled for s in specs.values()) and skill_dir is None
-    if sampled:
-        files.update({t: Path(p) for t, p in (pool_files or {}).items() if t not in files})
-    for t, p in files.items():
-        if not p.is_file():
-            raise FileNotFoundError(f"task file {p} not found (write it with "
-                                    f"`python -m skillprior.sim.generate task={t}`)")
     tic = time.perf_counter()
-    data = {t: read_task(p) for t, p in files.items()}
-    for t, d in data.items():
-        if d.task != t:
-            raise ValueError(f"{files[t]}: holds task {d.task!r}, expected {t!r}")
-    for t in task_files:
-        check_rules(data[t], get_task(t), files[t])
+    data = read_task_files(task_files, pool_files if sampled else None)
     skills: dict[str, SkillData] = {}
     for d in data.values():
         skills.update(task_skills(d, parts))

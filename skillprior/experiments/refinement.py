@@ -53,9 +53,9 @@ import numpy as np
 from skillprior.experiments.core import PriorSpec, prior_specs
 from skillprior.experiments.data import PARTS, SkillData, task_skills
 from skillprior.experiments.execution import (
-    check_rules,
     execution_seed,
     part_map_from_demos,
+    read_task_files,
     summarise,
 )
 from skillprior.experiments.inputs import task_files as config_task_files
@@ -66,10 +66,10 @@ from skillprior.refine import (
     refine,
     search_coordinates,
 )
-from skillprior.sim.dataset import TaskData, read_task
+from skillprior.sim.dataset import TaskData
 from skillprior.sim.demonstrator import DemonstratorConfig
 from skillprior.sim.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome, stitch
-from skillprior.sim.tasks import TASK_NAMES, get_task
+from skillprior.sim.tasks import TASK_NAMES
 from skillprior.skill import Skill, load_skill
 from skillprior.skill_plan import SkillPlan, plans_from_demos
 
@@ -301,19 +301,7 @@ def _learn(task_files: Mapping[str, Path], pool_files: Mapping[str, Path], spec:
                                           dict[str, np.ndarray], dict[str, dict], list[str]]:
     """The execution experiment's training: task data, learned skills, the demos' features
     per skill, the training rows and the saved skills (relative to ``out_dir``)."""
-    files = {t: Path(p) for t, p in task_files.items()}
-    if spec.sampled:
-        files.update({t: Path(p) for t, p in pool_files.items() if t not in files})
-    for t, p in files.items():
-        if not p.is_file():
-            raise FileNotFoundError(f"task file {p} not found (write it with "
-                                    f"`python -m skillprior.sim.generate task={t}`)")
-    data = {t: read_task(p) for t, p in files.items()}
-    for t, d in data.items():
-        if d.task != t:
-            raise ValueError(f"{files[t]}: holds task {d.task!r}, expected {t!r}")
-    for t in task_files:
-        check_rules(data[t], get_task(t), files[t])
+    data = read_task_files(task_files, pool_files if spec.sampled else None)
     skills: dict[str, SkillData] = {}
     for d in data.values():
         skills.update(task_skills(d, parts))
