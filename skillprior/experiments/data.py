@@ -26,11 +26,13 @@ its labelled parts follow (:mod:`skillprior.features.object`):
   the whole is always there). Labels then go through ``part_match`` (the whole ↔ "whole";
   each extracted part's best-IoU ground-truth affordance part).
 
-Inputs (``inputs``, :mod:`skillprior.perception.inputs`): by default the parts and features
-come from what the head Kinect saw, each object's single-view model and tracked poses
-(``"single_view_tracked"``); ``"fused_true"`` uses the 4-view fused models and the simulator's
-poses (the oracle inputs). A file without head-Kinect records (e.g. a fake one) has only the
-latter: it is used with a warning.
+Inputs (``inputs``, :mod:`skillprior.perception.inputs`): by default extracted parts and
+their features come from what the head Kinect saw, each object's single-view model and tracked
+poses (``"single_view_tracked"``); oracle parts come from ``"fused_true"``, the 4-view fused
+models and the simulator's poses (the oracle perceives perfectly: a single view may never see an
+affordance part, e.g. a held knife's blade or a screwdriver's tip, and a part without points has
+no features). Either can be chosen explicitly. A file without head-Kinect records (e.g. a fake
+one) has only the fused models and true poses: they are used with a warning.
 
 Everything is numpy float64 except the DMP fit (torch, converted).
 """
@@ -54,7 +56,12 @@ from skillprior.features import (
     segment_features,
     stack_demos,
 )
-from skillprior.perception.inputs import DEFAULT_INPUTS, resolve_inputs, with_inputs
+from skillprior.perception.inputs import (
+    DEFAULT_INPUTS,
+    ORACLE_INPUTS,
+    resolve_inputs,
+    with_inputs,
+)
 from skillprior.perception.task_parts import task_parts
 from skillprior.sim.affordance import (
     affordance_definition,
@@ -118,10 +125,12 @@ def one_torch_thread():
         torch.set_num_threads(n)
 
 
-def oracle_parts(data: TaskData, inputs: str = DEFAULT_INPUTS
+def oracle_parts(data: TaskData, inputs: str = ORACLE_INPUTS
                  ) -> tuple[list[dict[str, ObjectParts]], None]:
     """Ground-truth affordance parts for every demo (no part matching needed), on the
-    ``inputs``' models and poses."""
+    ``inputs``' models and poses: by default the oracle's (the fused models and true poses),
+    since a single view may never see a part (a held knife's blade) and a part without points
+    has no features."""
     data = with_inputs(data, resolve_inputs(data, inputs))
     definition = affordance_definition(data)
     parts = [{k: ObjectParts.ground_truth(o, track_affordance_labels(data, k, o, definition),
@@ -181,11 +190,14 @@ def _best_gt_part(mask: np.ndarray, gt_labels: np.ndarray, n_parts: int) -> int 
 
 def task_skills(data: TaskData, parts: str = "oracle",
                 constants: DMPConstants | None = None,
-                inputs: str = DEFAULT_INPUTS) -> dict[str, SkillData]:
+                inputs: str | None = None) -> dict[str, SkillData]:
     """Per skill of one task (in its execution order), its :class:`SkillData`, from the
-    ``inputs``' models and poses (module docstring)."""
+    ``inputs``' models and poses (module docstring; None: the parts' own default, what the
+    robot saw for ``extracted`` and the oracle's fused models and true poses for ``oracle``)."""
     if parts not in PARTS:
         raise ValueError(f"parts: expected one of {PARTS}, got {parts!r}")
+    if inputs is None:
+        inputs = ORACLE_INPUTS if parts == "oracle" else DEFAULT_INPUTS
     inputs = resolve_inputs(data, inputs)
     data = with_inputs(data, inputs)
     demo_parts, part_match = (oracle_parts(data, inputs) if parts == "oracle"
@@ -219,7 +231,7 @@ def task_skills(data: TaskData, parts: str = "oracle",
 
 def load_skills(files: Mapping[str, str | os.PathLike] | Iterable[str | os.PathLike],
                 parts: str = "oracle", constants: DMPConstants | None = None,
-                inputs: str = DEFAULT_INPUTS) -> dict[str, SkillData]:
+                inputs: str | None = None) -> dict[str, SkillData]:
     """All skills of the given task files, task by task in the given order.
 
     ``files``: task → path, or paths. Raises ``ValueError`` if two tasks share a skill name or a
