@@ -30,6 +30,7 @@ import time
 import warnings
 from pathlib import Path
 
+from skillprior.experiments.runs import write_json_atomic
 from skillprior.perception.evaluate import evaluate_task
 from skillprior.perception.parts import PartConfig
 from skillprior.perception.task_parts import CACHE_ENV, task_parts
@@ -113,11 +114,7 @@ def main() -> None:
         result["refits"] = tables
     result["load_average_end"] = os.getloadavg()
 
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".json.tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    os.replace(tmp, out)
+    write_json_atomic(args.out, result)
     print(json.dumps(result))
 
 

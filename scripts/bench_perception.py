@@ -22,10 +22,10 @@ import os
 import platform
 import statistics
 import time
-from pathlib import Path
 
 import numpy as np
 
+from skillprior.experiments.runs import write_json_atomic
 from skillprior.perception.tracking import error_summary, pose_errors
 from skillprior.sim.demonstrator import Demonstrator, DemonstratorConfig
 from skillprior.sim.generate import demo_seed
@@ -81,11 +81,7 @@ def main() -> None:
     result = {"tasks": {t: bench_task(t, args.demos) for t in args.tasks.split(",")},
               "load_before": load_before, "load_after": os.getloadavg(),
               "cpus": os.cpu_count(), "machine": platform.node()}
-    out = Path(args.out)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    tmp = out.with_suffix(".tmp")
-    tmp.write_text(json.dumps(result, indent=2))
-    os.replace(tmp, out)
+    write_json_atomic(args.out, result)
     print(json.dumps(result))
 
 

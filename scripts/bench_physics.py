@@ -18,13 +18,12 @@ import argparse
 import json
 import os
 import statistics
-import tempfile
 import time
-from pathlib import Path
 
 import numpy as np
 import torch
 
+from skillprior.experiments.runs import write_json_atomic
 from skillprior.robot import solve_ik, track_ik
 from skillprior.sim.demonstrator import arm_kinematics
 from skillprior.sim.objects import make_object
@@ -108,11 +107,7 @@ def main(argv=None) -> dict:
             "median_wall_s_per_10s_motion": statistics.median(r["wall_s_per_10s"]
                                                               for r in runs),
             "runs": runs}
-    path = Path(args.out)
-    fd, tmp = tempfile.mkstemp(dir=path.parent or ".", prefix=path.name, suffix=".tmp")
-    with os.fdopen(fd, "w") as f:
-        json.dump(out, f, indent=2)
-    os.replace(tmp, path)
+    write_json_atomic(args.out, out)
     print(json.dumps({k: v for k, v in out.items() if k != "cases"}
                      | {n: {k: round(v, 4) for k, v in c.items() if k != "runs"}
                         for n, c in out["cases"].items()}))

@@ -24,12 +24,7 @@ import tempfile
 import time
 from pathlib import Path
 
-
-def write_json_atomic(path: Path, data: dict) -> None:
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = path.with_name(f".{path.name}.tmp")
-    tmp.write_text(json.dumps(data, indent=2) + "\n")
-    os.replace(tmp, path)
+from skillprior.experiments.runs import write_json_atomic
 
 
 def main(argv: list[str] | None = None) -> dict:
