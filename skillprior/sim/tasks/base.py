@@ -537,10 +537,19 @@ class Rollout:
 
 @dataclass
 class Success:
-    """A success check's verdict and the numbers it was based on."""
+    """A success check's verdict, the numbers it was based on and the names of its terms that
+    failed (``failed``; empty where the check does not name them)."""
 
     ok: bool
     details: dict[str, float] = field(default_factory=dict)
+    failed: tuple[str, ...] = ()
+
+    @classmethod
+    def of(cls, terms: Mapping[str, bool], details: Mapping[str, float] | None = None
+           ) -> Success:
+        """ok = every term holds; ``failed`` = the names of those that do not (in order)."""
+        failed = tuple(name for name, holds in terms.items() if not holds)
+        return cls(not failed, dict(details or {}), failed)
 
     def __bool__(self) -> bool:
         return self.ok
