@@ -21,8 +21,11 @@ isotropic there: ``sigma0 = 1``). Its random numbers come from a ``numpy`` Gener
 The returned skill is the search distribution's final **mean** (CMA's ``xfavorite``), not the
 best candidate seen: with a noisy reward (a 0/1 success in a random scene) the best single
 evaluation is biased upwards (the winner's curse), while the mean is what the ranked updates
-estimate. The budget counts reward evaluations (candidates); ``budget // population``
-generations run, never more.
+estimate. The mean is not checked here: on a noisy reward it drifts (one generation moves it by
+about σ/√μ_eff, 0.6 σ at 8 candidates, even when the reward ranks at random), so a caller that
+must not return a worse skill compares it with the start on the same scenes (the refinement
+experiment's acceptance rule, :func:`skillprior.experiments.refinement.accept`). The budget
+counts reward evaluations (candidates); ``budget // population`` generations run, never more.
 
 The step-size rule (:func:`goal_step_scales`, fixed before any measurement): one standard
 deviation of the search distribution moves the goal of component d by ``step`` (default 1 cm,

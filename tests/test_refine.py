@@ -202,23 +202,150 @@ def test_bad_rewards_and_settings_raise():
 # -- the refinement experiment's reward, seeds and run --------------------------------------
 
 
-def test_distance_terms_and_reward_closed_form():
-    from skillprior.experiments.refinement import distance_terms, execution_reward
+def test_band_margins_and_reward_closed_form():
+    from skillprior.experiments.refinement import SUCCESS_BONUS, band_margins, execution_reward
 
-    details = {"gap": 0.02, "tilt_deg": 20.0, "inside": 1.0, "collisions": 2.0, "same": 0.3}
-    reference = {"gap": 0.01, "tilt_deg": 10.0, "inside": 0.0, "same": 0.3, "only_ref": 5.0}
-    terms = distance_terms(details, reference)
-    assert terms == pytest.approx({"gap": 0.5, "tilt_deg": 0.5, "inside": 1 / 1.01,
-                                   "same": 0.0})
-    assert execution_reward(True, details, reference) == pytest.approx(
-        1 - (0.5 + 0.5 + 1 / 1.01) / 4)
-    assert execution_reward(True, reference, reference) == 1.0
-    assert distance_terms({"edge": float("inf")}, {"edge": 0.002}) == {"edge": 1.0}
-    # a failure further from the teacher's numbers scores lower, and never below -1
-    near = execution_reward(False, {"gap": 0.012}, {"gap": 0.01})
-    far = execution_reward(False, {"gap": 0.2}, {"gap": 0.01})
-    assert -1.0 < far < near < 0.0
-    assert execution_reward(False, {}, {}) == 0.0
+    # place: height band [-5, 15] mm, centre offset <= offset_limit, rests_on_target a flag
+    details = {"height_above_top": 0.0, "centre_offset": 0.04, "offset_limit": 0.03,
+               "rests_on_target": 1.0}
+    m = band_margins("place", details)
+    # inside 5 mm from the low edge -> 0.5; 1 cm beyond the limit -> -1/(1+1); flag +1;
+    # no collisions reported -> +1
+    assert m == pytest.approx({"height_above_top": 0.5, "centre_offset": -0.5,
+                               "rests_on_target": 1.0, "collisions": 1.0})
+    assert execution_reward("place", False, details) == pytest.approx(0.5)
+    ok = {**details, "centre_offset": 0.0}  # 3 cm inside its band: capped at 1
+    assert band_margins("place", ok)["centre_offset"] == 1.0
+    assert execution_reward("place", True, ok) == pytest.approx(SUCCESS_BONUS + 3.5 / 4)
+    # a collision, a flag that does not hold, an infinite number, angles in 10 degrees
+    bad = band_margins("cut", {"edge_above_table": float("inf"), "over_banana": 0.0,
+                               "collisions": 2.0})
+    assert bad == {"edge_above_table": -1.0, "over_banana": -1.0, "collisions": -1.0}
+    assert band_margins("tilt", {"face_down_error_deg": 35.0})["face_down_error_deg"] == \
+        pytest.approx(-2 / 3)
+    # wipe's travel band is relative: at least half the free length; fractions in tenths
+    w = band_margins("wipe", {"travel": 0.09, "free_length": 0.2, "contact_fraction": 0.85})
+    assert w["travel"] == pytest.approx(-0.5) and w["contact_fraction"] == pytest.approx(-1 / 3)
+    # further off scores lower, never flat; every success outranks every failure
+    far = [execution_reward("tilt", False, {"lowest_above_table": 0.015 + d})
+           for d in (0.01, 0.03, 0.1, 1.0)]
+    assert far == sorted(far, reverse=True) and len(set(far)) == 4 and far[-1] > -1
+    worst_success = execution_reward("tilt", True, {"lowest_above_table": 0.015,
+                                                    "face_down_error_deg": 15.0})
+    best_failure = execution_reward("tilt", False, {"lowest_above_table": 0.005,
+                                                    "face_down_error_deg": 0.0})
+    assert worst_success > best_failure
+    with pytest.raises(ValueError, match="no success bands"):
+        band_margins("juggle", {})
+
+
+def test_the_acceptance_rule():
+    from skillprior.experiments.refinement import accept
+
+    start = [(True, 2.5), (False, 0.2), (True, 2.1)]
+    assert accept(start, start)  # not worse: kept
+    assert accept(start, [(True, 2.6), (True, 2.2), (False, 0.3)])  # as many successes, more reward
+    assert not accept(start, [(True, 2.9), (False, 0.9), (False, 0.9)])  # fewer successes
+    assert not accept(start, [(True, 2.4), (False, 0.2), (True, 2.1)])  # less reward
+    with pytest.raises(ValueError, match="same non-zero number"):
+        accept(start, start[:2])
+
+
+# -- a hand-built problem with a known optimum: the goal of a skill vs a rule ----------------
+
+_W = np.array([[0.5, 0.0], [0.0, 0.0], [0.0, 0.8]])  # (D, M) the rule's goal weights
+_B = np.array([0.02, -0.01, 0.05])  # the rule's goal constants (m)
+
+
+def _toy_bands():
+    from skillprior.experiments.refinement import Band
+
+    return tuple(Band(f"error_{a}", -0.01, 0.01) for a in "xyz")  # a 1 cm band per axis
+
+
+def _toy_skill(offset) -> Skill:
+    """The rule's goal weights, its constants + ``offset`` (3,) m."""
+    sel = torch.tensor([[True, False], [False, False], [False, True]])
+    w = torch.zeros(2, 3, 5, dtype=torch.float64)
+    w[:, :, 0] = torch.as_tensor(_W.T)
+    b = torch.zeros(3, 5, dtype=torch.float64)
+    b[:, 0] = torch.as_tensor(_B + np.asarray(offset))
+    return Skill(["f0", "f1"], ["x", "y", "z"], w, b, sel)
+
+
+def _toy_scene(*key):
+    """A scene: its features (2,) and the execution's noise on the goal (3,), 4 mm."""
+    rng = np.random.default_rng(list(key))
+    return rng.uniform(0.05, 0.3, 2), rng.normal(0.0, 0.004, 3)
+
+
+def _toy_outcome(skill, scene, sign=1.0):
+    """(success, reward) in closed form: success iff the executed goal lies within 1 cm of the
+    rule's on every axis; the reward is the experiment's, on those three numbers."""
+    from skillprior.experiments.refinement import execution_reward
+
+    phi, noise = scene
+    error = skill.shape_parameters(torch.as_tensor(phi))[:, 0].numpy() - (_W @ phi + _B) + noise
+    details = {f"error_{a}": float(e) for a, e in zip("xyz", error, strict=True)}
+    ok = bool(np.all(np.abs(error) <= 0.01))
+    return ok, sign * execution_reward("toy", ok, details, bands=_toy_bands())
+
+
+def _toy_search(offset, seed, sign=1.0):
+    """The experiment's search and acceptance (default settings, bias coordinates) on the toy;
+    returns the start's, the final mean's and the chosen skill's held-out success rates and z
+    goal errors (m), and whether the mean was accepted."""
+    from skillprior.experiments.refinement import RefinementConfig, search_and_accept
+
+    cfg = RefinementConfig()
+    start = _toy_skill(offset)
+    c = search_coordinates(start)
+    c = c[c[:, 0] < 0]
+    demos = np.random.default_rng(99).uniform(0.05, 0.3, (2, 15))
+    scales = goal_step_scales(start, c, demos, cfg.step)
+
+    def trials(candidates, g, phase):
+        return [[_toy_outcome(s, _toy_scene(1000 + seed, g, k), sign) for s in candidates]
+                for k in range(cfg.scenes_per_generation)]
+
+    found = search_and_accept(start, c, scales, trials, cfg, seed)
+    held_out = [_toy_scene(5000, k) for k in range(200)]  # never a search scene
+    out = {}
+    for name, s in (("start", start), ("mean", found.result.skill), ("chosen", found.skill)):
+        out[name] = (float(np.mean([_toy_outcome(s, h)[0] for h in held_out])),
+                     abs(float(get_coordinates(s, c)[2] - _B[2])))
+    assert found.result.evaluations == cfg.budget
+    assert len(found.pairs["start"]) == cfg.generations * cfg.scenes_per_generation
+    return out, found.accepted
+
+
+def test_on_a_known_optimum_the_search_moves_the_goal_toward_it_and_raises_success():
+    """A skill whose z constant is 3 cm off the rule's fails every time; 32 executions move its
+    goal toward the rule's and raise held-out success; the same search on the sign-flipped
+    reward moves it away and never raises success (the gain comes from the reward)."""
+    runs = [_toy_search([0.0, 0.0, 0.03], seed) for seed in range(10)]
+    flipped = [_toy_search([0.0, 0.0, 0.03], seed, sign=-1.0) for seed in range(10)]
+    start = np.array([r["start"] for r, _ in runs])
+    chosen = np.array([r["chosen"] for r, _ in runs])
+    assert np.all(start[:, 0] == 0.0) and np.allclose(start[:, 1], 0.03)
+    assert chosen[:, 1].mean() < 0.025 and chosen[:, 0].mean() > 0.1, chosen.mean(0)
+    assert np.all(chosen[:, 0] >= start[:, 0])
+    f = np.array([r["chosen"] for r, _ in flipped])
+    assert f[:, 1].mean() > 0.03 and np.all(f[:, 0] == 0.0), f.mean(0)
+
+
+def test_at_the_optimum_the_acceptance_rule_keeps_what_the_search_would_lose():
+    """A skill at the rule's goal succeeds ~98 % of the time; the search's final mean drifts on
+    the noisy reward and loses success held out, the acceptance rule keeps the start unless
+    the mean did as well on the search's scenes, so the chosen skill does not lose."""
+    runs = [_toy_search([0.0, 0.0, 0.0], seed) for seed in range(10)]
+    start = np.mean([r["start"][0] for r, _ in runs])
+    mean = np.mean([r["mean"][0] for r, _ in runs])
+    chosen = np.mean([r["chosen"][0] for r, _ in runs])
+    assert start > 0.9
+    assert mean < start - 0.05  # the drift the rule is for (the check can fail)
+    assert chosen >= start - 0.02
+    assert sum(a for _, a in runs) < len(runs)
 
 
 def test_search_scenes_are_neither_demos_nor_evaluation_scenes():
@@ -237,7 +364,7 @@ def test_search_scenes_are_neither_demos_nor_evaluation_scenes():
 def test_refinement_config_refuses_bad_settings():
     from skillprior.experiments.refinement import RefinementConfig
 
-    assert RefinementConfig().budget == 32
+    assert RefinementConfig().budget == 32 and RefinementConfig().coordinates == "bias"
     with pytest.raises(ValueError, match="population"):
         RefinementConfig(population=1)
     with pytest.raises(ValueError, match="coordinates"):
@@ -246,25 +373,33 @@ def test_refinement_config_refuses_bad_settings():
         RefinementConfig(step=0.0)
 
 
-def test_in_a_real_scene_the_reward_ranks_the_rule_above_a_displaced_goal():
-    """The reward can come out badly: the task's rule succeeds and scores near 1, the same rule
-    with its goal 5 cm off along x fails and scores below 0 (place, a new SAPIEN scene)."""
-    from skillprior.experiments.refinement import execution_reward, reference_details, search_seed
+def test_in_a_real_scene_the_reward_ranks_the_rule_above_displaced_goals():
+    """The reward can come out badly: the task's rule succeeds and scores above 2, the same rule
+    with its goal 5 cm off along x fails and scores below 1, 10 cm off lower still (place, a
+    new SAPIEN scene in PhysX); every band of the check is in the executor's details."""
+    from skillprior.experiments.refinement import (
+        BANDS,
+        band_margins,
+        execution_reward,
+        search_seed,
+    )
     from skillprior.sim.executor import ExecutionConfig, Executor
     from skillprior.skill_plan import SkillPlan, rule_skill
 
     ex = Executor("place", ExecutionConfig(clouds="mesh", png=False))
     scene = ex.prepare(search_seed(0, "place", 0, 0, 0), 0)
-    reference = reference_details(ex, scene)["place"]
-    assert reference  # the teacher's numbers exist
     rule = rule_skill(ex.task, "place")
-    displaced = with_coordinates(rule, [[BIAS, 0, 0]], [float(rule.bias[0, 0]) + 0.05])
     out = {}
-    for name, skill in (("rule", rule), ("displaced", displaced)):
+    for shift in (0.0, 0.05, 0.10):
+        skill = with_coordinates(rule, [[BIAS, 0, 0]], [float(rule.bias[0, 0]) + shift])
         o = ex.execute(scene, {"place": SkillPlan(skill, 2.6)}).outcomes[0]
-        out[name] = (o.success, execution_reward(o.success, o.details, reference))
-    assert out["rule"][0] and out["rule"][1] > 0.5, out
-    assert not out["displaced"][0] and out["displaced"][1] < 0.0, out
+        out[shift] = (o.success, execution_reward("place", o.success, o.details), o.details)
+        if shift == 0.0:
+            assert {b.detail for b in BANDS["place"]} <= set(o.details), o.details
+            assert min(band_margins("place", o.details).values()) >= 0.0, o.details
+    assert out[0.0][0] and out[0.0][1] > 2.0, out
+    assert not out[0.05][0] and out[0.05][1] < 1.0, out
+    assert out[0.10][1] < out[0.05][1], out
 
 
 @pytest.fixture(scope="module")
@@ -304,17 +439,24 @@ def test_app_refinement_last_line(place_file, tmp_path):
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-4000:]
     out = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert out["experiment"] == "refinement" and out["executions"] == 2
-    assert out["evaluation_executions"] == 2  # one scene, before and after
+    # 2 candidates x 1 generation, then the start and the final mean in that scene
+    assert out["experiment"] == "refinement" and out["executions"] == 4
+    accepted = out["accepted"]["place"]
+    # one scene, before and after (and the unchecked mean where it was refused)
+    assert out["evaluation_executions"] == (2 if accepted else 3)
     assert out["physics_steps"] >= 0 and out["seconds_per_execution"] > 0
     for phase in ("before", "after"):
         assert set(out[phase]) == {"overall", "place"} and 0 <= out[phase]["place"] <= 1
     metrics = json.loads((run / "metrics.json").read_text())
     search = metrics["per_skill"]["place"]["search"]
     assert len(search["history"]) == 1 and len(search["history"][0]["rewards"]) == 2
-    assert len(metrics["search_trials"]) == 2 and len(metrics["trials"]) == 2
+    assert search["acceptance"]["start"]["scenes"] == 1
+    assert len(metrics["search_trials"]) == 4 and len(metrics["trials"]) == (2 if accepted else 3)
     learned = load_skill(run / "skills" / "meta" / "place" / "skill.pt")
     refined = load_skill(run / "skills" / "refined" / "place" / "skill.pt")
-    assert np.allclose(get_coordinates(refined, search_coordinates(learned)), search["final"])
+    coords = search_coordinates(learned)
+    coords = coords[coords[:, 0] == BIAS]  # the default: the goal's constants
+    assert np.allclose(get_coordinates(refined, coords),
+                       search["final"] if accepted else search["start"])
     assert torch.equal(refined.selected, learned.selected)
     assert torch.equal(refined.bias[:, 1:], learned.bias[:, 1:])

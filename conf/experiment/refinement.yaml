@@ -1,12 +1,13 @@
 # @package _global_
 # Beyond the paper: self-improvement by policy search. Each skill of task.tasks is learned with
 # the meta prior from all its task's demos (as experiment=execution), then refined in task
-# order by CMA-ES over its selected goal weights and biases (skillprior.refine), rewarded in
-# new SAPIEN scenes by its check (success 1/0 minus the mean distance of the check's numbers to
-# the teacher's in the same scene), and evaluated before / after on the execution experiment's
-# held-out scenes (skillprior.experiments.refinement).
-#   python -m skillprior.experiment experiment=refinement task=place
-#   python -m skillprior.experiment experiment=refinement experiment.refinement.coordinates=bias
+# order by CMA-ES over its goal biases (or its selected goal weights and biases) with
+# skillprior.refine, rewarded in new SAPIEN scenes by its check (2 x success plus the mean signed
+# distance of the check's numbers to their success bands), kept only if it is not worse than
+# the start on the search's own scenes (the acceptance rule), and evaluated before / after on
+# the execution experiment's held-out scenes (skillprior.experiments.refinement).
+#   python -m skillprior.experiment experiment=refinement task=tilt
+#   python -m skillprior.experiment experiment=refinement experiment.refinement.coordinates=selected
 # The last stdout line: {"before": {...}, "after": {...}, "executions": <search executions>,
 # ...}. The run directory gets metrics.json (per skill: the search's history), trials.csv (the
 # evaluation's rows), summary.json and skills/{meta,refined}/<skill>/skill.pt.
@@ -23,13 +24,13 @@ experiment:
   pinv_rtol: 0.01
   refinement:              # skillprior.experiments.refinement.RefinementConfig
     population: 8          # CMA-ES candidates per generation
-    generations: 4         # per skill: 32 search executions
+    generations: 4         # per skill: 32 search + 8 acceptance executions
     scenes_per_generation: 1   # every candidate of a generation runs in the same new scene(s)
     evaluations: 6         # held-out scenes per task, before and after (paired)
     step: 0.01             # m: one sigma moves each goal component by 1 cm at the demos' features
     length_unit: 0.01      # m: the reward's distance unit for lengths
-    angle_unit_deg: 10.0   # its unit for details named *_deg
-    coordinates: selected  # selected: goal weights of the selected features + biases | bias
+    angle_unit_deg: 10.0   # its unit for angles
+    coordinates: bias      # bias: the goal's 3 constants | selected: + the selected features' goal weights
   # execution (skillprior.sim.executor.ExecutionConfig), as experiment=execution
   new_combinations: true
   clouds: kinect

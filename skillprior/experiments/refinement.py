@@ -8,28 +8,47 @@ The paper proposes refining executed skills by policy search. Here, for each tas
    tasks).
 2. **Search.** The task's skills are refined in their order (a main skill is searched with its
    prep skill already refined): CMA-ES (:func:`skillprior.refine.refine`) over the skill's
-   selected goal weights and biases (``coordinates="selected"``; ``"bias"``: the three biases
-   only), ``population`` candidates a generation for ``generations`` generations, step sizes by
+   goal biases (``coordinates="bias"``, the default: the goal offset's three constants) or its
+   selected features' goal weights and the biases (``"selected"``), ``population`` candidates
+   a generation for ``generations`` generations, step sizes by
    :func:`skillprior.refine.goal_step_scales` (one σ moves each goal component by ``step`` =
    1 cm at the demos' features). Every candidate of a generation is executed in the same
    ``scenes_per_generation`` new scenes (common random numbers), drawn from seeds with their
    own spawn key (:func:`search_seed`), never a demo's or an evaluation scene's.
-3. **Evaluate.** Before (the learned skills) and after (the refined ones), on the same
+3. **Accept or refuse** (:func:`accept`, fixed before any run): the start and the search's
+   final mean are executed once more in every search scene; the final mean replaces the start
+   only if it has at least as many successes there and at least the same mean reward, else the
+   skill stays as it was learned. (The search's scenes, not the held-out ones: the evaluation
+   below stays untouched by every choice the search makes.)
+4. **Evaluate.** Before (the learned skills) and after (the refined ones), on the same
    ``evaluations`` held-out scenes: those of the execution experiment
-   (:func:`skillprior.experiments.execution.execution_seed`), paired.
+   (:func:`skillprior.experiments.execution.execution_seed`), paired. Where the rule refused
+   a final mean, the unchecked means are evaluated there too (phase ``"mean"``, the summary's
+   ``mean_unchecked``): what the search without the acceptance rule would have returned.
 
-**Reward** of one skill execution (:func:`execution_reward`, fixed before any run): the
-success (1/0) minus the mean over its check's distance terms. A term compares a number of the
-check's details (:class:`~skillprior.sim.tasks.base.Success`) with the same number for the
-teacher's run in the same scene (its noise-free rule; every scene is one the teacher solves):
-``d / (d + u)`` with ``d = |value − teacher's|``, ``u`` = 1 cm for lengths, 10° for details
-named ``*_deg``; a flag that differs gives ≈ 1. Terms lie in [0, 1), so a success with the
-teacher's numbers scores ≈ 1, a failure far off ≈ −1. Details only one side has (e.g. the
-collision count) are not terms.
+Why these rules (traced on the previous version, which lowered the kinematic replay's success
+from 81.5 % to 66.7 % at its budget): its reward measured the distance of the check's numbers
+to the *teacher's* in the same scene, not to the check's bands (a success away from the
+teacher's numbers scored like a near-miss, flags and counts saturated at once), it searched
+15–24 coordinates with 32 executions, and it returned the final mean unchecked, so a skill
+that already succeeded drifted by the search's noise (one generation moves the mean by about
+σ/√μ_eff ≈ 0.6 σ even when the reward says nothing) out of the checks' 1–2 cm bands.
+
+**Reward** of one skill execution (:func:`execution_reward`, fixed before any run): a success
+bonus of 2 (the margin term's range, so any success outranks any failure) times the success
+(1/0), plus the mean over the check's bands (:data:`BANDS`, the limits the checks state) of the
+distance d to the band's nearest edge, in units of 1 cm for lengths, 10° for angles, 0.1 for
+fractions: ``min(d, 1)`` inside, ``−d / (1 + d)`` outside (bounded, yet never flat outside: a
+clip at −1 left a goal 3 cm off with no gradient on the hand-built test); a flag (the cup rests
+on the can, the tool touched the block) and the collision count are ±1. A failure therefore
+still says how far off it was, and among successes the reward prefers the middle of the bands.
+It uses only what the check reports on the simulated state, nothing of the teacher's.
 
 The count of executions: each candidate in each search scene is one execution of the task's
 skills (the whole task runs, as in the execution experiment); ``executions`` counts those the
-search used, ``evaluation_executions`` those of the before/after evaluation.
+search and the acceptance used (``population × generations × scenes_per_generation + 2 ×
+generations × scenes_per_generation`` per skill), ``evaluation_executions`` those of the
+before/after evaluation.
 
 The Hydra app: ``python -m skillprior.experiment experiment=refinement task=place``
 (``conf/experiment/refinement.yaml``); the last stdout line is ``{"before": {...}, "after":
@@ -61,6 +80,7 @@ from skillprior.experiments.execution import (
 from skillprior.experiments.inputs import task_files as config_task_files
 from skillprior.experiments.training import train_from_skills
 from skillprior.refine import (
+    RefineResult,
     coordinate_names,
     goal_step_scales,
     refine,
@@ -68,7 +88,7 @@ from skillprior.refine import (
 )
 from skillprior.sim.dataset import TaskData
 from skillprior.sim.demonstrator import DemonstratorConfig
-from skillprior.sim.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome, stitch
+from skillprior.sim.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES
 from skillprior.skill import Skill, load_skill
 from skillprior.skill_plan import SkillPlan, plans_from_demos
@@ -88,7 +108,8 @@ class RefinementConfig:
     scenes_per_generation: search scenes every candidate of a generation runs in.
     evaluations: held-out scenes per task for before/after. step (m): the step-size rule's goal
     step. length_unit (m) / angle_unit_deg: the reward's distance units. coordinates:
-    ``selected`` (the selected features' goal weights and the biases) or ``bias``.
+    ``bias`` (the goal's three constants; default) or ``selected`` (the selected features' goal
+    weights and the biases).
     """
 
     population: int = 8
@@ -98,7 +119,7 @@ class RefinementConfig:
     step: float = 0.01
     length_unit: float = 0.01
     angle_unit_deg: float = 10.0
-    coordinates: str = "selected"
+    coordinates: str = "bias"
 
     def __post_init__(self) -> None:
         for name in ("population", "generations", "scenes_per_generation", "evaluations"):
@@ -146,44 +167,121 @@ def cma_seed(seed: int, task: str, skill_index: int) -> int:
 # Reward
 # --------------------------------------------------------------------------------------------
 
+SUCCESS_BONUS = 2.0
+"""The reward's success bonus: the range of the margin term ([−1, 1]), so that every success
+outranks every failure."""
 
-def distance_terms(details: Mapping[str, float], reference: Mapping[str, float],
-                   length_unit: float = 0.01, angle_unit_deg: float = 10.0) -> dict[str, float]:
-    """Per detail both sides have: ``d / (d + u)``, d = |value − reference| (see the module
-    docstring); 1 where exactly one side is not finite, 0 where both are the same."""
+Bound = float | tuple[str, float, float]
+"""A band's edge: a number, or ``(detail, a, b)`` for ``a · details[detail] + b``."""
+
+
+@dataclass(frozen=True)
+class Band:
+    """The success band of one number of a check's details: ``low <= value <= high`` (either
+    may be None: open), in units of ``unit`` ("length", "angle", "fraction", "flag" or
+    "count"; see :func:`band_margins`)."""
+
+    detail: str
+    low: Bound | None = None
+    high: Bound | None = None
+    unit: str = "length"
+
+
+_LEN = "length"
+BANDS: dict[str, tuple[Band, ...]] = {
+    "place": (Band("height_above_top", -0.005, 0.015), Band("centre_offset", None,
+                                                            ("offset_limit", 1.0, 0.0)),
+              Band("rests_on_target", 0.5, None, "flag")),
+    "push_prep": (Band("gap_to_block", -0.003, 0.03), Band("lateral_inside", 0.005),
+                  Band("above_block_bottom", 0.005), Band("below_block_top", 0.005)),
+    "push": (Band("moved_x", 0.02, 0.20), Band("moved_y", -0.01, 0.01),
+             Band("moved_z", -0.005, 0.005), Band("tool_touched_block", 0.5, None, "flag")),
+    "tilt": (Band("face_down_error_deg", None, 15.0, "angle"),
+             Band("lowest_above_table", -0.005, 0.015)),
+    "cut_prep": (Band("blade_above_banana", -0.005, 0.04), Band("over_banana", 0.5, None, "flag")),
+    "cut": (Band("edge_above_table", None, 0.008), Band("over_banana", 0.5, None, "flag")),
+    "pour": (Band("tilt_deg", 110.0, None, "angle"),
+             Band("mouth_offset", None, ("bowl_radius", 1.0, -0.005)),
+             Band("mouth_above_rim", 0.0, 0.06), Band("share_in_bowl", 0.5, None, "fraction")),
+    "wipe_prep": (Band("height_above_surface", -0.008, 0.010),
+                  Band("over_surface", 0.5, None, "flag")),
+    "wipe": (Band("min_height", -0.008), Band("max_height", None, 0.010),
+             Band("inside", 0.5, None, "flag"), Band("travel", ("free_length", 0.5, 0.0)),
+             Band("contact_fraction", 0.9, None, "fraction")),
+}
+"""Skill → the bands of its check's numbers, as the checks in ``skillprior/sim/tasks`` state
+them at the time of writing (their docstrings and ``success`` / ``prep_check``). A number the
+check reports without a band here does not enter the margin term (the success bonus still
+carries every term of the check); a band whose number the check did not report is skipped.
+In PhysX every skill also gets :data:`COLLISION_BAND`."""
+
+COLLISION_BAND = Band("collisions", None, 0.5, "count")
+"""Contacts that count as collisions (the executor's ``details["collisions"]``, absent when
+there are none): none allowed."""
+
+
+def _edge(bound: Bound | None, details: Mapping[str, float]) -> float | None:
+    if bound is None or isinstance(bound, int | float):
+        return None if bound is None else float(bound)
+    name, a, b = bound
+    v = details.get(name)
+    return None if v is None or not math.isfinite(float(v)) else a * float(v) + b
+
+
+def band_margins(skill: str, details: Mapping[str, float], length_unit: float = 0.01,
+                 angle_unit_deg: float = 10.0, bands: Sequence[Band] | None = None
+                 ) -> dict[str, float]:
+    """Per band of ``skill`` (:data:`BANDS`, and :data:`COLLISION_BAND`) whose number is in
+    ``details``: the distance d to the band's nearest edge in units, as ``min(d, 1)`` inside and
+    ``−d / (1 + d)`` outside (in (−1, 0): never flat, so a failure still says how far off it
+    was). Units: ``length_unit`` (m) for lengths, ``angle_unit_deg`` for angles, 0.1 for
+    fractions; a flag or a count is +1 inside and −1 outside. A value that is not finite (e.g.
+    a blade that never came over the banana: +inf) is −1. ``bands``: instead of
+    ``BANDS[skill]`` (e.g. a hand-built problem's)."""
+    if bands is None and skill not in BANDS:
+        raise ValueError(f"no success bands for skill {skill!r}; known: {sorted(BANDS)}")
+    units = {"length": length_unit, "angle": angle_unit_deg, "fraction": 0.1}
     out = {}
-    for key in sorted(set(details) & set(reference)):
-        a, b = float(details[key]), float(reference[key])
-        u = angle_unit_deg if key.endswith("_deg") else length_unit
-        if a == b:
-            out[key] = 0.0
-        elif not (math.isfinite(a) and math.isfinite(b)):
-            out[key] = 1.0
-        else:
-            d = abs(a - b)
-            out[key] = d / (d + u)
+    for band in (*(BANDS[skill] if bands is None else bands), COLLISION_BAND):
+        if band.detail == "collisions":
+            out["collisions"] = -1.0 if float(details.get("collisions", 0.0)) > 0.5 else 1.0
+            continue
+        if band.detail not in details:
+            continue
+        v = float(details[band.detail])
+        low, high = _edge(band.low, details), _edge(band.high, details)
+        if not math.isfinite(v):
+            out[band.detail] = -1.0
+            continue
+        inside = (low is None or v >= low) and (high is None or v <= high)
+        if band.unit in ("flag", "count"):
+            out[band.detail] = 1.0 if inside else -1.0
+            continue
+        edges = [abs(v - e) for e in (low, high) if e is not None]
+        d = (min(edges) if edges else 0.0) / units[band.unit]
+        out[band.detail] = min(d, 1.0) if inside else -d / (1.0 + d)
     return out
 
 
-def execution_reward(success: bool, details: Mapping[str, float],
-                     reference: Mapping[str, float], length_unit: float = 0.01,
-                     angle_unit_deg: float = 10.0) -> float:
-    """Success (1/0) minus the mean of :func:`distance_terms` (0 if there are none)."""
-    terms = distance_terms(details, reference, length_unit, angle_unit_deg)
-    return float(bool(success)) - (float(np.mean(list(terms.values()))) if terms else 0.0)
+def execution_reward(skill: str, success: bool, details: Mapping[str, float],
+                     length_unit: float = 0.01, angle_unit_deg: float = 10.0,
+                     bands: Sequence[Band] | None = None) -> float:
+    """:data:`SUCCESS_BONUS` × success (1/0) + the mean of :func:`band_margins` (0 if none):
+    in [1, 3] for a success, in [−1, 1] for a failure."""
+    m = band_margins(skill, details, length_unit, angle_unit_deg, bands)
+    return SUCCESS_BONUS * float(bool(success)) + (float(np.mean(list(m.values()))) if m else 0.0)
 
 
-def reference_details(executor: Executor, scene: PreparedScene) -> dict[str, dict[str, float]]:
-    """Skill → the details of the task's check on the teacher's runs in ``scene`` (the runs
-    :meth:`Executor.prepare` made and checked)."""
-    task = executor.task
-    geometry = executor.teacher(scene.objects).geometry
-    out = {}
-    for i, skill in enumerate(task.skills):
-        rollout = stitch([scene.reference[s] for s in task.skills[:i + 1]], geometry,
-                         task.table_z)
-        out[skill] = {k: float(v) for k, v in task.judge(skill, rollout).details.items()}
-    return out
+def accept(start: Sequence[tuple[bool, float]], final: Sequence[tuple[bool, float]]) -> bool:
+    """The acceptance rule: the search's final mean replaces the start only if, over the same
+    scenes (pairs (success, reward) per scene, in the same order), it has at least as many
+    successes and at least the same mean reward."""
+    if len(start) != len(final) or not start:
+        raise ValueError(f"accept: expected the same non-zero number of scenes, got "
+                         f"{len(start)} and {len(final)}")
+    s_ok, f_ok = sum(bool(s) for s, _ in start), sum(bool(s) for s, _ in final)
+    return f_ok >= s_ok and float(np.mean([r for _, r in final])) >= float(
+        np.mean([r for _, r in start]))
 
 
 # --------------------------------------------------------------------------------------------
@@ -196,79 +294,136 @@ def _physics_steps(result) -> int:
     return int(getattr(result, "physics_steps", 0) or 0)
 
 
-@dataclass
-class _Scene:
-    scene: PreparedScene
-    reference: dict[str, dict[str, float]]
-
-
-def _outcome_row(o: SkillOutcome, reference: Mapping[str, float], cfg: RefinementConfig
-                 ) -> dict[str, Any]:
+def _outcome_row(o: SkillOutcome, cfg: RefinementConfig) -> dict[str, Any]:
     return {"skill": o.skill, "success": float(o.success), "reason": o.reason,
-            "reward": execution_reward(o.success, o.details, reference, cfg.length_unit,
+            "reward": execution_reward(o.skill, o.success, o.details, cfg.length_unit,
                                        cfg.angle_unit_deg),
             "started_from": o.started_from, "goal_error_cm": o.goal_error_cm,
             "details": o.details}
 
 
+Trials = Callable[[Sequence[Skill], int, str], list[list[tuple[bool, float]]]]
+"""``trials(candidates, generation, phase)`` → per scene of the generation's search scenes, per
+candidate ``(success, reward)``; every call with the same generation uses the same scenes."""
+
+
+@dataclass
+class Search:
+    """One skill's search and its acceptance: the chosen skill (the final mean if accepted,
+    else the start), CMA-ES's result and the (success, reward) pairs of the acceptance."""
+
+    skill: Skill
+    result: RefineResult
+    accepted: bool
+    pairs: dict[str, list[tuple[bool, float]]]
+
+    def as_dict(self) -> dict[str, Any]:
+        return {**self.result.as_dict(), "accepted": bool(self.accepted),
+                "acceptance": {name: {"successes": int(sum(s for s, _ in v)),
+                                      "mean_reward": float(np.mean([r for _, r in v])),
+                                      "scenes": len(v)} for name, v in self.pairs.items()}}
+
+
+def search_and_accept(start: Skill, coords, scales, trials: Trials, cfg: RefinementConfig,
+                      seed: int, progress: Callable[[str], None] | None = None) -> Search:
+    """CMA-ES from ``start`` (``cfg.population`` × ``cfg.generations``, rewards averaged over
+    a generation's scenes), then :func:`accept` on the same scenes (see the module docstring).
+    ``trials``: see :data:`Trials`; phases ``"search"`` and ``"acceptance"``."""
+    generation = [0]
+
+    def reward(candidates: Sequence[Skill]) -> list[float]:
+        g = generation[0]
+        generation[0] += 1
+        per_scene = [[r for _, r in per] for per in trials(candidates, g, "search")]
+        if progress:
+            progress(f"generation {g}: mean reward {np.mean(per_scene):.3f}")
+        return np.mean(per_scene, axis=0).tolist()
+
+    res = refine(start, coords, reward, seed=seed, budget=cfg.budget,
+                 population=cfg.population, scales=scales, batched=True)
+    pairs: dict[str, list[tuple[bool, float]]] = {"start": [], "final": []}
+    for g in range(cfg.generations):
+        for per in trials([start, res.skill], g, "acceptance"):
+            for name, (ok, r) in zip(("start", "final"), per, strict=True):
+                pairs[name].append((bool(ok), float(r)))
+    accepted = accept(pairs["start"], pairs["final"])
+    return Search(res.skill if accepted else start, res, accepted, pairs)
+
+
 def refine_task(executor: Executor, plans: Mapping[str, SkillPlan],
                 features: Mapping[str, np.ndarray], cfg: RefinementConfig, seed: int,
                 progress: Callable[[str], None] | None = None
-                ) -> tuple[dict[str, SkillPlan], list[dict], dict[str, dict]]:
+                ) -> tuple[dict[str, SkillPlan], list[dict], dict[str, dict],
+                           dict[str, SkillPlan]]:
     """Refine the task's skills in order (see the module docstring).
 
     ``plans``: skill → the learned skill's plan; ``features``: skill → the demos' raw
-    features (M, n) for the step-size rule. Returns the refined plans, one row per search
-    execution, and per skill the search's record (:meth:`RefineResult.as_dict`).
+    features (M, n) for the step-size rule. Returns the plans after the search (a skill whose
+    final mean the acceptance rule refused keeps its start), one row per search or acceptance
+    execution, per skill the search's record (:meth:`Search.as_dict` with ``executions``),
+    and the plans of the searches' final means whether accepted or not (for the diagnostic
+    phase ``"mean"`` of the evaluation).
     """
     task = executor.task.name
     skills = executor.task.skills
     current = dict(plans)
     rows: list[dict] = []
     records: dict[str, dict] = {}
+    means: dict[str, SkillPlan] = {}
     for i, skill in enumerate(skills):
         start = current[skill].skill
         coords = search_coordinates(start, bias=True)
         if cfg.coordinates == "bias":
             coords = coords[coords[:, 0] < 0]
         scales = goal_step_scales(start, coords, features[skill], cfg.step)
-        generation = [0]
+        scenes: list[PreparedScene] = []  # the search's scenes, generation-major
 
-        def reward(candidates: Sequence[Skill], i=i, skill=skill, generation=generation
-                   ) -> list[float]:
-            g = generation[0]
-            generation[0] += 1
-            per_scene = []
+        def run(candidates: Sequence[Skill], g: int, phase: str, i=i, skill=skill,
+                scenes=scenes) -> list[list[dict]]:
+            """Per scene of generation g, one row per candidate (all in the same scenes)."""
+            out = []
             for k in range(cfg.scenes_per_generation):
-                scene = executor.prepare(search_seed(seed, task, i, g, k), g)
-                sc = _Scene(scene, reference_details(executor, scene))
-                values = []
+                j = g * cfg.scenes_per_generation + k
+                if j == len(scenes):
+                    scenes.append(executor.prepare(search_seed(seed, task, i, g, k), g))
+                scene = scenes[j]
+                per = []
                 for c, cand in enumerate(candidates):
                     trial = {**current, skill: SkillPlan(cand, current[skill].duration,
                                                          current[skill].orientation)}
-                    result = executor.execute(sc.scene, trial)
-                    o = result.outcomes[i]
-                    row = _outcome_row(o, sc.reference[skill], cfg)
-                    rows.append({"task": task, "phase": "search", "generation": g,
-                                 "candidate": c, "scene": k, "seed": sc.scene.seed,
-                                 "seconds": result.seconds,
-                                 "physics_steps": _physics_steps(result), **row})
-                    values.append(row["reward"])
-                per_scene.append(values)
-            if progress:
-                progress(f"{task}/{skill} generation {g}: mean reward "
-                         f"{np.mean(per_scene):.3f}")
-            return np.mean(per_scene, axis=0).tolist()
+                    result = executor.execute(scene, trial)
+                    row = {"task": task, "phase": phase, "generation": g, "candidate": c,
+                           "scene": k, "seed": scene.seed, "seconds": result.seconds,
+                           "physics_steps": _physics_steps(result),
+                           **_outcome_row(result.outcomes[i], cfg)}
+                    rows.append(row)
+                    per.append(row)
+                out.append(per)
+            return out
 
-        res = refine(start, coords, reward, seed=cma_seed(seed, task, i), budget=cfg.budget,
-                     population=cfg.population, scales=scales, batched=True)
-        current[skill] = SkillPlan(res.skill, current[skill].duration,
+        def trials(candidates, g, phase, run=run):
+            return [[(bool(r["success"]), float(r["reward"])) for r in per]
+                    for per in run(candidates, g, phase)]
+
+        found = search_and_accept(
+            start, coords, scales, trials, cfg, cma_seed(seed, task, i),
+            progress=None if progress is None else (
+                lambda msg, skill=skill: progress(f"{task}/{skill} {msg}")))
+        accepted = found.accepted
+        means[skill] = SkillPlan(found.result.skill, current[skill].duration,
+                                 current[skill].orientation)
+        current[skill] = SkillPlan(found.skill, current[skill].duration,
                                    current[skill].orientation)
-        records[skill] = {**res.as_dict(), "executions": res.evaluations
-                          * cfg.scenes_per_generation}
-        log.info("%s: %d coordinates (%s), %d executions", skill, len(coords),
-                 ", ".join(coordinate_names(start, coords)[:4]), records[skill]["executions"])
-    return current, rows, records
+        n_scenes = cfg.generations * cfg.scenes_per_generation
+        searched = found.result.evaluations * cfg.scenes_per_generation
+        records[skill] = {**found.as_dict(), "search_executions": searched,
+                          "executions": searched + 2 * n_scenes}
+        names = ", ".join(coordinate_names(start, coords)[:4])
+        say = (f"{skill}: {len(coords)} coordinates ({names}), {records[skill]['executions']} "
+               f"executions, final mean {'accepted' if accepted else 'refused'} "
+               f"({records[skill]['acceptance']})")
+        (progress or log.info)(say)
+    return current, rows, records, means
 
 
 def evaluate(executor: Executor, plans: Mapping[str, Mapping[str, SkillPlan]],
@@ -278,7 +433,6 @@ def evaluate(executor: Executor, plans: Mapping[str, Mapping[str, SkillPlan]],
     rows = []
     for i, s in enumerate(seeds):
         scene = executor.prepare(s, i)
-        reference = reference_details(executor, scene)
         for phase, p in plans.items():
             result = executor.execute(scene, p)
             for k, o in enumerate(result.outcomes):  # the execution's steps on its first row
@@ -286,7 +440,7 @@ def evaluate(executor: Executor, plans: Mapping[str, Mapping[str, SkillPlan]],
                              "seed": scene.seed, "objects": scene.describe()["objects"],
                              "seconds": result.seconds,
                              "physics_steps": _physics_steps(result) if k == 0 else 0,
-                             **_outcome_row(o, reference[o.skill], cfg)})
+                             **_outcome_row(o, cfg)})
     return rows
 
 
@@ -385,7 +539,7 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
                   for k in range(refinement.scenes_per_generation)}
         if search & (demo_seeds | set(held_out)) or set(held_out) & demo_seeds:
             raise RuntimeError(f"{t}: a search, evaluation and demo seed coincide")
-        after, search_rows, rec = refine_task(
+        after, search_rows, rec, means = refine_task(
             executor, before, {s: features[s] for s in d.skills}, refinement, seed,
             progress=say)
         rows += search_rows
@@ -394,23 +548,29 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
             path = Path("skills") / "refined" / s / "skill.pt"
             after[s].skill.save(out_dir / path)
             artefacts.append(str(path))
-        rows += evaluate(executor, {"before": before, "after": after}, held_out, refinement)
+        phases = {"before": before, "after": after}
+        if not all(rec[s]["accepted"] for s in d.skills):  # a diagnostic: the unchecked means
+            phases["mean"] = means
+        rows += evaluate(executor, phases, held_out, refinement)
         say(f"{t}: " + ", ".join(
             f"{s} {_rates([r for r in rows if r['phase'] == ph and r['task'] == t], [s])[s]:.2f}"
             f" ({ph})" for s in d.skills for ph in ("before", "after")))
 
     targets = [s for t in task_files for s in data[t].skills]
-    phase = {ph: [r for r in rows if r["phase"] == ph] for ph in ("before", "after", "search")}
+    phase = {ph: [r for r in rows if r["phase"] == ph]
+             for ph in ("before", "after", "mean", "search", "acceptance")}
     executions = sum(rec["executions"] for rec in records.values())
-    n_eval = len({(r["task"], r["execution"]) for r in phase["before"]})
     summary = {
         "before": _rates(phase["before"], targets),
         "after": _rates(phase["after"], targets),
+        "mean_unchecked": _rates(phase["mean"], targets),
         "reward_before": _mean_reward(phase["before"], targets),
         "reward_after": _mean_reward(phase["after"], targets),
         "executions": int(executions),
         "executions_per_skill": {s: int(records[s]["executions"]) for s in targets},
-        "evaluation_executions": int(2 * n_eval),
+        "accepted": {s: bool(records[s]["accepted"]) for s in targets},
+        "evaluation_executions": len({(r["task"], r["phase"], r["execution"]) for r in
+                                      phase["before"] + phase["after"] + phase["mean"]}),
         "physics_steps": int(sum(r.get("physics_steps", 0) for r in rows)),
         "seconds_per_execution": _median_seconds(rows),
         "prior": name,
@@ -420,7 +580,7 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
     }
     trials = [{k: v for k, v in r.items() if k != "details"} | {"prior": name,
                                                                 "repetition": 0}
-              for r in phase["before"] + phase["after"]]
+              for r in phase["before"] + phase["after"] + phase["mean"]]
     return {
         "experiment": NAME,
         "settings": {"tasks": list(task_files), "prior": {name: vars(spec)}, "parts": parts,
@@ -431,10 +591,11 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
         "per_skill": {s: {"before": summary["before"].get(s), "after": summary["after"].get(s),
                           "reward_before": summary["reward_before"][s],
                           "reward_after": summary["reward_after"][s],
-                          "executions": records[s]["executions"], **trained.get(s, {}),
+                          "executions": records[s]["executions"],
+                          "accepted": records[s]["accepted"], **trained.get(s, {}),
                           "search": records[s]} for s in targets},
-        "search_trials": phase["search"],
-        "evaluation_trials": phase["before"] + phase["after"],
+        "search_trials": phase["search"] + phase["acceptance"],
+        "evaluation_trials": phase["before"] + phase["after"] + phase["mean"],
         "trials": trials,
         "artefacts": artefacts,
     }
