@@ -83,3 +83,42 @@ def test_place_rule_rests_on_can_displaced_goal_does_not(place_scene, displace, 
         assert any({e["a"], e["b"]} == {"o1", "o2"} for e in outcome.contacts)
     png = ex.save_strip(result, 0, tmp_path / "strip.png", "place")
     assert png.is_file() and png.stat().st_size > 10_000
+
+
+DURATIONS = {"tilt": 3.2, "cut_prep": 2.7, "cut": 2.2, "wipe_prep": 2.9, "wipe": 3.5}
+"""s: the skills' durations (the demos' means in the main job's task files, rounded)."""
+SABOTAGE_TERMS = {"tilt": {"edge_slide"}, "cut_prep": {"over_cut_region"},
+                  "cut": {"draw_back"}, "wipe_prep": {"near_edge_inside"},
+                  "wipe": {"far_edge_at_end"}}
+"""The check's term that a goal 5 cm further along x breaks (the task docstrings' reasons)."""
+
+
+@pytest.fixture(scope="module", params=["tilt", "cut", "wipe"])
+def control_runs(request):
+    """One new scene of the task in PhysX, executed by the rules and by the rules with the goal
+    displaced by 5 cm along x (the sabotaged control); orientation from the task's schedule."""
+    pytest.importorskip("sapien")
+    from skillprior.experiments.execution import execution_seed
+    from skillprior.sim.executor import ExecutionConfig, Executor
+    from skillprior.skill_plan import SkillPlan, displace_goal, rule_skill
+
+    name = request.param
+    ex = Executor(name, ExecutionConfig(clouds="mesh", png=False, physics=True,
+                                        orientation="task"))
+    scene = ex.prepare(execution_seed(0, name, 0), 0)
+    rule = {s: SkillPlan(rule_skill(ex.task, s), DURATIONS[s]) for s in ex.task.skills}
+    sabotaged = {s: displace_goal(p) for s, p in rule.items()}
+    return ex.execute(scene, rule).outcomes, ex.execute(scene, sabotaged).outcomes
+
+
+def test_rules_succeed_and_the_goal_5cm_along_x_fails_the_new_terms(control_runs):
+    """The rules pass every skill's check in PhysX; the sabotaged control fails every skill, and
+    by the term the 5 cm breaks (a prep failure: the next skill starts from the teacher's)."""
+    rule, sabotaged = control_runs
+    for o in rule:
+        assert o.success, (o.skill, o.reason, o.failed_terms, o.details, o.detail)
+    for o in sabotaged:
+        assert not o.success, (o.skill, o.details)
+        assert o.reason == "check" and SABOTAGE_TERMS[o.skill] <= set(o.failed_terms), (
+            o.skill, o.reason, o.failed_terms, o.details, o.detail)
+    assert [o.started_from for o in sabotaged[1:]] == ["teacher"] * (len(sabotaged) - 1)

@@ -68,6 +68,15 @@ DEFAULT_GOAL_NOISE = 0.003
 NOISE_CLIP = 2.5
 """Goal noise is a normal draw clipped at this many standard deviations (so it is bounded)."""
 
+POSITION_TOLERANCE = 0.02
+"""m: how far a part may end from where the task's purpose puts it, in the success and prep
+checks that compare such positions (tilt's pivot edge, wipe's sponge at the surface's ends). The
+paper (Sec. V-D) counts prep skills that stopped "a couple of centimeters" short of contact as
+failures, so an error of 2 cm or more fails. Fixed from that sentence, not from any run."""
+MIN_STROKE_FRACTION = 0.5
+"""The share of a task's nominal stroke a skill must cover (wipe's travel along the surface,
+cut's draw-back while the blade is in the object): half of it, or the stroke did not happen."""
+
 
 # --------------------------------------------------------------------------------------------
 # Linear expressions in part features

@@ -50,8 +50,18 @@ Rules (task frame; ± 3 mm sd noise per component)::
               z = pos(o2.cut_region.z) − ½ len(o2.cut_region.z) − pos(o1.blade.z)
                   + ½ len(o1.blade.z) + 0.002                                  (± 2 mm sd)
 
+``cut_prep`` is ready (:meth:`CutTask.prep_check`) when the blade's edge is −5 mm to 4 cm
+above the cut region's top (the rule: 1.5 cm) and the blade's centre is over the cut region:
+inside the cut region's box in x and y (the tolerance is that part's own extent: over the
+banana's body elsewhere, or off to the side of the cut region, the cut would not go through the
+cut region).
+
 Success: during ``cut`` the blade's edge gets within 8 mm of the table while the blade is over
-the banana's body (their boxes overlap in x and y).
+the cut region (their boxes overlap in x and y), and the blade slices: from the first sample at
+which its edge is below the cut region's top to the skill's end, the blade draws back (along −x,
+the knife's length) by at least :data:`~skillprior.sim.tasks.base.MIN_STROKE_FRACTION` (half) of
+the task's draw-back, i.e. by at least ¼ of the blade's length along x (a chop straight down, or
+a cut that ends 5 cm further forward than the task's, fails).
 In PhysX the knife and the banana do not collide (rigid bodies cannot be cut), the knife does
 collide with the table, which stops the blade.
 """
@@ -64,6 +74,7 @@ from types import MappingProxyType
 import numpy as np
 
 from skillprior.sim.tasks.base import (
+    MIN_STROKE_FRACTION,
     Goal,
     Layout,
     ObjectChoice,
@@ -104,6 +115,7 @@ CONTACT_DRAW = 0.15  # cut: the part of the draw-back done before the edge touch
 CONTACT_NOISE = 0.002  # the board stops the blade: a smaller error on the way down
 
 _CUT = "cut_region"
+_CUT_LABEL = "middle"  # the catalogue part the cut region unites (affordance_parts below)
 _ALIGN_Y = pos("o2", _CUT, "y") - pos("o1", "blade", "y")
 _EDGE_TO_BOTTOM = pos("o2", _CUT, "z") - 0.5 * size("o2", _CUT, "z") \
     - pos("o1", "blade", "z") + 0.5 * size("o1", "blade", "z")
@@ -137,7 +149,7 @@ class CutTask(Task):
     )
     affordance_parts = MappingProxyType({
         "o1": {"blade": ("blade",)},
-        "o2": {_CUT: ("middle",)},
+        "o2": {_CUT: (_CUT_LABEL,)},
     })
     rules = MappingProxyType({
         "cut_prep": SkillRule(
@@ -200,31 +212,42 @@ class CutTask(Task):
                          wobble=(1.0, 0.3, 0.3))]
 
     def prep_check(self, skill: str, rollout: Rollout) -> Success:
-        """cut_prep: the blade over the banana (boxes overlap in x-y) and −5 mm to 4 cm above
-        its top (the rule: 1.5 cm)."""
+        """cut_prep: the blade's edge −5 mm to 4 cm above the cut region's top (the rule:
+        1.5 cm) and the blade's centre over the cut region (inside its box in x and y)."""
         if skill != "cut_prep":
             return super().prep_check(skill, rollout)
         g, T_knife, T_banana = rollout.geometry, rollout.poses["o1"][-1], rollout.poses["o2"][-1]
         c, e = g["o1"].part_box("blade", T_knife)
-        bc, be = g["o2"].part_box("body", T_banana)
-        clearance = float((c[2] - e[2] / 2) - (bc[2] + be[2] / 2))
-        over = bool(np.all(c[:2] - e[:2] / 2 <= bc[:2] + be[:2] / 2)
-                    and np.all(c[:2] + e[:2] / 2 >= bc[:2] - be[:2] / 2))
-        ok = over and -0.005 <= clearance <= 0.04
-        return Success(ok, {"blade_above_banana": clearance, "over_banana": float(over)})
+        rc, re = g["o2"].part_box(_CUT_LABEL, T_banana)
+        clearance = float((c[2] - e[2] / 2) - (rc[2] + re[2] / 2))
+        off = np.abs(c[:2] - rc[:2]) - re[:2] / 2  # < 0: the blade's centre inside the box
+        return Success.of(
+            {"blade_above_cut_region": -0.005 <= clearance <= 0.04,
+             "over_cut_region": bool(np.all(off <= 0.0))},
+            {"blade_above_cut_region": clearance, "over_cut_region": float(np.all(off <= 0.0)),
+             "centre_outside_x": float(off[0]), "centre_outside_y": float(off[1])})
 
     def success(self, rollout: Rollout) -> Success:
         s, e = rollout.segments["cut"]
         g = rollout.geometry
-        banana_c, banana_e = g["o2"].part_box("body", rollout.poses["o2"][s])
-        b_lo, b_hi = banana_c - banana_e / 2, banana_c + banana_e / 2
-        best, over = np.inf, False
+        rc, re = g["o2"].part_box(_CUT_LABEL, rollout.poses["o2"][s])
+        r_lo, r_hi, r_top = rc - re / 2, rc + re / 2, float(rc[2] + re[2] / 2)
+        best, over, xs, entered = np.inf, False, [], None
         for T in rollout.poses["o1"][s:e + 1]:
             c, ext = g["o1"].part_box("blade", T)
             lo, hi = c - ext / 2, c + ext / 2
+            xs.append(float(c[0]))
+            if entered is None and lo[2] < r_top:
+                entered = len(xs) - 1  # the edge enters the cut region
             height = float(lo[2] - rollout.table_z)
-            overlap = bool(np.all(lo[:2] <= b_hi[:2]) and np.all(hi[:2] >= b_lo[:2]))
+            overlap = bool(np.all(lo[:2] <= r_hi[:2]) and np.all(hi[:2] >= r_lo[:2]))
             if overlap and height < best:
                 best, over = height, True
-        ok = over and best <= 0.008
-        return Success(ok, {"edge_above_table": float(best), "over_banana": float(over)})
+        draw = 0.0 if entered is None else xs[entered] - xs[-1]
+        need = MIN_STROKE_FRACTION * 0.5 * float(g["o1"].part_box("blade",
+                                                                   rollout.poses["o1"][s])[1][0])
+        return Success.of(
+            {"over_cut_region": over, "edge_above_table": best <= 0.008,
+             "draw_back": draw >= need},
+            {"edge_above_table": float(best), "over_cut_region": float(over),
+             "draw_back": float(draw), "draw_back_needed": need})

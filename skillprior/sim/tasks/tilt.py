@@ -39,9 +39,13 @@ Via points: none; the hand moves on the arc about the box's edge on its −y sid
 (from the box's exact box at the start), for 0.45 s + arc length / 0.10 m/s (a taller box, held
 further from the edge, turns for longer; :mod:`skillprior.sim.tasks.motion`).
 
-Success: the former ``side_yneg`` face (the supporting side) points down (within 15°) and the
-box's lowest point is within [−5, +15] mm of the table. In PhysX the box turns by its contact
-with the table, the hand lets go at the end and the box must stay on its side after settling.
+Success: the former ``side_yneg`` face (the supporting side) points down (within 15°), the
+box's lowest point is within [−5, +15] mm of the table, and the box turned about its bottom edge:
+that edge's midpoint on the −y side (from the box's exact box at the skill's start, where it
+stands square) ends less than :data:`~skillprior.sim.tasks.base.POSITION_TOLERANCE` (2 cm)
+from where it started, in x-y (a tilt that also slides or carries the box along the table, the
+paper's "horizontal shifts of the boxes", fails). In PhysX the box turns by its contact with the
+table, the hand lets go at the end and the box must stay on its side after settling.
 """
 
 from __future__ import annotations
@@ -52,6 +56,7 @@ from types import MappingProxyType
 import numpy as np
 
 from skillprior.sim.tasks.base import (
+    POSITION_TOLERANCE,
     WHOLE,
     ZERO,
     Goal,
@@ -156,9 +161,16 @@ class TiltTask(Task):
                          wobble=0.3)]
 
     def success(self, rollout: Rollout) -> Success:
-        T = rollout.poses["o1"][-1]
+        g = rollout.geometry["o1"]
+        T0, T = rollout.poses["o1"][rollout.segments["tilt"][0]], rollout.poses["o1"][-1]
         normal = T[:3, :3] @ np.array([0.0, -1.0, 0.0])  # the former side_yneg face
         angle = math.degrees(math.acos(np.clip(-normal[2], -1.0, 1.0)))
-        lowest = float(rollout.geometry["o1"].bounds(T)[0][2] - rollout.table_z)
-        ok = angle < 15.0 and -0.005 <= lowest <= 0.015
-        return Success(ok, {"face_down_error_deg": angle, "lowest_above_table": lowest})
+        lowest = float(g.bounds(T)[0][2] - rollout.table_z)
+        lo, hi = g.bounds(T0)  # the box stands square at the start
+        edge = vec(0.5 * (lo[0] + hi[0]), lo[1], lo[2])  # the bottom edge's midpoint, -y side
+        local = np.linalg.solve(T0[:3, :3], edge - T0[:3, 3])  # in the box's frame
+        slide = float(np.linalg.norm((T[:3, :3] @ local + T[:3, 3] - edge)[:2]))
+        return Success.of(
+            {"face_down_error_deg": angle < 15.0, "lowest_above_table": -0.005 <= lowest <= 0.015,
+             "edge_slide": slide < POSITION_TOLERANCE},
+            {"face_down_error_deg": angle, "lowest_above_table": lowest, "edge_slide": slide})

@@ -47,8 +47,18 @@ Rules (task frame; ± 3 mm sd noise per component, ± 2 mm in z)::
                y = pos(o2.wiped_surface.y) − pos(o1.wiping_face.y)
                z = pos(o2.wiped_surface.z) − pos(o1.wiping_face.z) − 0.001
 
+``wipe_prep`` is ready (:meth:`WipeTask.prep_check`) when the sponge's bottom is on the surface
+(−8 to +10 mm, the wipe's own band), its centre over it, and it is at the surface's near end:
+its wiping face's near (−x) edge ends less than :data:`~skillprior.sim.tasks.base.
+POSITION_TOLERANCE` (2 cm) from where the task puts it (``MARGIN``, 1 cm, inside the surface's
+near edge), so that the wipe after it can cover the surface.
+
 Success: all through ``wipe`` the sponge's bottom stays within [−8, +10] mm of the surface's top
-and its centre over the surface, and it travels at least half the free length.
+and its centre over the surface, it travels at least
+:data:`~skillprior.sim.tasks.base.MIN_STROKE_FRACTION` (half) of the free length, and the
+stroke covers the surface from end to end: the face's near edge at the wipe's start and its far
+(+x) edge at the end are each less than ``POSITION_TOLERANCE`` (2 cm) from ``MARGIN`` inside
+the surface's near and far edge (a stroke that stops short, or runs off the far end, fails).
 """
 
 from __future__ import annotations
@@ -59,6 +69,8 @@ from types import MappingProxyType
 import numpy as np
 
 from skillprior.sim.tasks.base import (
+    MIN_STROKE_FRACTION,
+    POSITION_TOLERANCE,
     Goal,
     Layout,
     ObjectChoice,
@@ -194,17 +206,22 @@ class WipeTask(Task):
                 Waypoint(goal, move_time(back, goal, PUSH_SPEED), stop=True, wobble=stroke)]
 
     def prep_check(self, skill: str, rollout: Rollout) -> Success:
-        """wipe_prep: the sponge's bottom on the surface (−8 to +10 mm, the wipe's own band)
-        and its centre over it."""
+        """wipe_prep: the sponge's bottom on the surface (−8 to +10 mm, the wipe's own band),
+        its centre over it, and its face's near edge within 2 cm of ``MARGIN`` inside the
+        surface's near edge (see the module docstring)."""
         if skill != "wipe_prep":
             return super().prep_check(skill, rollout)
         g, T_sponge, T_surface = rollout.geometry, rollout.poses["o1"][-1], rollout.poses["o2"][-1]
         tc, te = g["o2"].part_box("top", T_surface)
         height = float(g["o1"].bounds(T_sponge)[0][2] - (tc[2] + te[2] / 2))
-        c, _ = g["o1"].part_box("bottom", T_sponge)
+        c, fe = g["o1"].part_box("bottom", T_sponge)
         inside = bool(np.all(np.abs(c[:2] - tc[:2]) <= te[:2] / 2))
-        ok = inside and -0.008 <= height <= 0.010
-        return Success(ok, {"height_above_surface": height, "over_surface": float(inside)})
+        near = float((c[0] - fe[0] / 2) - (tc[0] - te[0] / 2))  # the face's near edge inside
+        return Success.of(
+            {"height_above_surface": -0.008 <= height <= 0.010, "over_surface": inside,
+             "near_edge_inside": abs(near - MARGIN) < POSITION_TOLERANCE},
+            {"height_above_surface": height, "over_surface": float(inside),
+             "near_edge_inside": near})
 
     def success(self, rollout: Rollout) -> Success:
         s, e = rollout.segments["wipe"]
@@ -212,19 +229,25 @@ class WipeTask(Task):
         top_c, top_e = g["o2"].part_box("top", rollout.poses["o2"][s])
         top_z = top_c[2] + top_e[2] / 2
         lo_xy, hi_xy = top_c[:2] - top_e[:2] / 2, top_c[:2] + top_e[:2] / 2
-        heights, inside, xs = [], True, []
+        heights, inside, faces = [], True, []
         for T in rollout.poses["o1"][s:e + 1]:
-            c, _ = g["o1"].part_box("bottom", T)
+            c, fe = g["o1"].part_box("bottom", T)
             heights.append(float(g["o1"].bounds(T)[0][2] - top_z))
             inside &= bool(np.all(c[:2] >= lo_xy) and np.all(c[:2] <= hi_xy))
-            xs.append(c[0])
-        travel = float(xs[-1] - xs[0])
+            faces.append((float(c[0] - fe[0] / 2), float(c[0]), float(c[0] + fe[0] / 2)))
+        travel = faces[-1][1] - faces[0][1]
         free = float(top_e[0] - g["o1"].model.extents[0])
-        ok = min(heights) >= -0.008 and max(heights) <= 0.010 and inside and travel >= 0.5 * free
+        near = faces[0][0] - float(lo_xy[0])  # the face's near edge inside, at the start
+        far = float(hi_xy[0]) - faces[-1][2]  # its far edge inside the far edge, at the end
+        terms = {"min_height": min(heights) >= -0.008, "max_height": max(heights) <= 0.010,
+                 "inside": inside, "travel": travel >= MIN_STROKE_FRACTION * free,
+                 "near_edge_at_start": abs(near - MARGIN) < POSITION_TOLERANCE,
+                 "far_edge_at_end": abs(far - MARGIN) < POSITION_TOLERANCE}
         details = {"min_height": min(heights), "max_height": max(heights), "travel": travel,
-                   "free_length": free, "inside": float(inside)}
+                   "free_length": free, "inside": float(inside), "near_edge_at_start": near,
+                   "far_edge_at_end": far}
         if rollout.touching is not None:  # in PhysX: the face in contact over the stroke
             contact = float(rollout.touching[frozenset(("o1", "o2"))][s:e + 1].mean())
-            ok = ok and contact >= MIN_CONTACT_FRACTION
+            terms["contact_fraction"] = contact >= MIN_CONTACT_FRACTION
             details["contact_fraction"] = contact
-        return Success(ok, details)
+        return Success.of(terms, details)
