@@ -218,9 +218,14 @@ def test_band_margins_and_reward_closed_form():
     assert band_margins("place", ok)["centre_offset"] == 1.0
     assert execution_reward("place", True, ok) == pytest.approx(SUCCESS_BONUS + 3.5 / 4)
     # a collision, a flag that does not hold, an infinite number, angles in 10 degrees
-    bad = band_margins("cut", {"edge_above_table": float("inf"), "over_banana": 0.0,
+    bad = band_margins("cut", {"edge_above_table": float("inf"), "over_cut_region": 0.0,
                                "collisions": 2.0})
-    assert bad == {"edge_above_table": -1.0, "over_banana": -1.0, "collisions": -1.0}
+    assert bad == {"edge_above_table": -1.0, "over_cut_region": -1.0, "collisions": -1.0}
+    # a term the check names as failed without a band here still counts -1
+    tilt = {"face_down_error_deg": 0.0, "lowest_above_table": 0.005, "edge_slide": 0.0}
+    assert execution_reward("tilt", False, tilt) == pytest.approx(1.0)
+    assert execution_reward("tilt", False, tilt, failed=("new_term",)) == pytest.approx(0.6)
+    assert execution_reward("tilt", False, tilt, failed=("edge_slide",)) == pytest.approx(1.0)
     assert band_margins("tilt", {"face_down_error_deg": 35.0})["face_down_error_deg"] == \
         pytest.approx(-2 / 3)
     # wipe's travel band is relative: at least half the free length; fractions in tenths

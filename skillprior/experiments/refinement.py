@@ -90,6 +90,9 @@ from skillprior.sim.dataset import TaskData
 from skillprior.sim.demonstrator import DemonstratorConfig
 from skillprior.sim.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES
+from skillprior.sim.tasks.base import MIN_STROKE_FRACTION, POSITION_TOLERANCE
+from skillprior.sim.tasks.pour import MIN_POURED_SHARE, MIN_TILT_DEG
+from skillprior.sim.tasks.wipe import MARGIN, MIN_CONTACT_FRACTION
 from skillprior.skill import Skill, load_skill
 from skillprior.skill_plan import SkillPlan, plans_from_demos
 
@@ -187,7 +190,7 @@ class Band:
     unit: str = "length"
 
 
-_LEN = "length"
+_NEAR = (MARGIN - POSITION_TOLERANCE, MARGIN + POSITION_TOLERANCE)  # wipe's edge bands
 BANDS: dict[str, tuple[Band, ...]] = {
     "place": (Band("height_above_top", -0.005, 0.015), Band("centre_offset", None,
                                                             ("offset_limit", 1.0, 0.0)),
@@ -197,23 +200,30 @@ BANDS: dict[str, tuple[Band, ...]] = {
     "push": (Band("moved_x", 0.02, 0.20), Band("moved_y", -0.01, 0.01),
              Band("moved_z", -0.005, 0.005), Band("tool_touched_block", 0.5, None, "flag")),
     "tilt": (Band("face_down_error_deg", None, 15.0, "angle"),
-             Band("lowest_above_table", -0.005, 0.015)),
-    "cut_prep": (Band("blade_above_banana", -0.005, 0.04), Band("over_banana", 0.5, None, "flag")),
-    "cut": (Band("edge_above_table", None, 0.008), Band("over_banana", 0.5, None, "flag")),
-    "pour": (Band("tilt_deg", 110.0, None, "angle"),
+             Band("lowest_above_table", -0.005, 0.015),
+             Band("edge_slide", None, POSITION_TOLERANCE)),
+    "cut_prep": (Band("blade_above_cut_region", -0.005, 0.04),
+                 Band("centre_outside_x", None, 0.0), Band("centre_outside_y", None, 0.0)),
+    "cut": (Band("edge_above_table", None, 0.008), Band("over_cut_region", 0.5, None, "flag"),
+            Band("draw_back", ("draw_back_needed", 1.0, 0.0))),
+    "pour": (Band("tilt_deg", MIN_TILT_DEG, None, "angle"),
              Band("mouth_offset", None, ("bowl_radius", 1.0, -0.005)),
-             Band("mouth_above_rim", 0.0, 0.06), Band("share_in_bowl", 0.5, None, "fraction")),
+             Band("mouth_above_rim", 0.0, 0.06),
+             Band("share_in_bowl", MIN_POURED_SHARE, None, "fraction")),
     "wipe_prep": (Band("height_above_surface", -0.008, 0.010),
-                  Band("over_surface", 0.5, None, "flag")),
+                  Band("over_surface", 0.5, None, "flag"), Band("near_edge_inside", *_NEAR)),
     "wipe": (Band("min_height", -0.008), Band("max_height", None, 0.010),
-             Band("inside", 0.5, None, "flag"), Band("travel", ("free_length", 0.5, 0.0)),
-             Band("contact_fraction", 0.9, None, "fraction")),
+             Band("inside", 0.5, None, "flag"),
+             Band("travel", ("free_length", MIN_STROKE_FRACTION, 0.0)),
+             Band("near_edge_at_start", *_NEAR), Band("far_edge_at_end", *_NEAR),
+             Band("contact_fraction", MIN_CONTACT_FRACTION, None, "fraction")),
 }
 """Skill → the bands of its check's numbers, as the checks in ``skillprior/sim/tasks`` state
-them at the time of writing (their docstrings and ``success`` / ``prep_check``). A number the
-check reports without a band here does not enter the margin term (the success bonus still
-carries every term of the check); a band whose number the check did not report is skipped.
-In PhysX every skill also gets :data:`COLLISION_BAND`."""
+them (their ``success`` / ``prep_check``; the shared constants imported from there). A band
+whose number the check did not report is skipped; a term the check names as failed
+(:attr:`~skillprior.sim.tasks.base.Success.failed`) that has no band here still counts −1 (so a
+check that gains a term is never invisible to the reward). Every skill also gets
+:data:`COLLISION_BAND`."""
 
 COLLISION_BAND = Band("collisions", None, 0.5, "count")
 """Contacts that count as collisions (the executor's ``details["collisions"]``, absent when
@@ -265,10 +275,12 @@ def band_margins(skill: str, details: Mapping[str, float], length_unit: float = 
 
 def execution_reward(skill: str, success: bool, details: Mapping[str, float],
                      length_unit: float = 0.01, angle_unit_deg: float = 10.0,
-                     bands: Sequence[Band] | None = None) -> float:
-    """:data:`SUCCESS_BONUS` × success (1/0) + the mean of :func:`band_margins` (0 if none):
-    in [1, 3] for a success, in [−1, 1] for a failure."""
+                     bands: Sequence[Band] | None = None, failed: Sequence[str] = ()) -> float:
+    """:data:`SUCCESS_BONUS` × success (1/0) + the mean of :func:`band_margins` (0 if none),
+    where each name in ``failed`` (the check's failed terms) without a margin adds a −1: in
+    [1, 3] for a success, in [−1, 1] for a failure."""
     m = band_margins(skill, details, length_unit, angle_unit_deg, bands)
+    m.update({name: -1.0 for name in failed if name not in m})
     return SUCCESS_BONUS * float(bool(success)) + (float(np.mean(list(m.values()))) if m else 0.0)
 
 
@@ -297,7 +309,8 @@ def _physics_steps(result) -> int:
 def _outcome_row(o: SkillOutcome, cfg: RefinementConfig) -> dict[str, Any]:
     return {"skill": o.skill, "success": float(o.success), "reason": o.reason,
             "reward": execution_reward(o.skill, o.success, o.details, cfg.length_unit,
-                                       cfg.angle_unit_deg),
+                                       cfg.angle_unit_deg,
+                                       failed=getattr(o, "failed_terms", ())),
             "started_from": o.started_from, "goal_error_cm": o.goal_error_cm,
             "details": o.details}
 
