@@ -49,9 +49,10 @@ Rules (task frame; ± 3 mm sd noise per component, ± 2 mm in z)::
 
 ``wipe_prep`` is ready (:meth:`WipeTask.prep_check`) when the sponge's bottom is on the surface
 (−8 to +10 mm, the wipe's own band), its centre over it, and it is at the surface's near end:
-its wiping face's near (−x) edge ends less than :data:`~skillprior.sim.tasks.base.
-POSITION_TOLERANCE` (2 cm) from where the task puts it (``MARGIN``, 1 cm, inside the surface's
-near edge), so that the wipe after it can cover the surface.
+its wiping face's near (−x) edge ends less than
+:data:`~skillprior.sim.tasks.base.POSITION_TOLERANCE` (2 cm) from where the task puts it
+(``MARGIN``, 1 cm, inside the surface's near edge), so that the wipe after it can cover the
+surface.
 
 Success: all through ``wipe`` the sponge's bottom stays within [−8, +10] mm of the surface's top
 and its centre over the surface, it travels at least
