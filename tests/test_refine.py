@@ -296,13 +296,13 @@ def _toy_outcome(skill, scene, sign=1.0):
     return ok, sign * execution_reward("toy", ok, details, bands=_toy_bands())
 
 
-def _toy_search(offset, seed, sign=1.0):
+def _toy_search(offset, seed, sign=1.0, validation=0):
     """The experiment's search and acceptance (default settings, bias coordinates) on the toy;
     returns the start's, the final mean's and the chosen skill's held-out success rates and z
     goal errors (m), and whether the mean was accepted."""
     from skillprior.experiments.refinement import RefinementConfig, search_and_accept
 
-    cfg = RefinementConfig()
+    cfg = RefinementConfig(validation=validation)
     start = _toy_skill(offset)
     c = search_coordinates(start)
     c = c[c[:, 0] < 0]
@@ -310,6 +310,8 @@ def _toy_search(offset, seed, sign=1.0):
     scales = goal_step_scales(start, c, demos, cfg.step)
 
     def trials(candidates, g, phase):
+        if phase == "validation":  # fresh scenes, one per index
+            return [[_toy_outcome(s, _toy_scene(3000 + seed, g), sign) for s in candidates]]
         return [[_toy_outcome(s, _toy_scene(1000 + seed, g, k), sign) for s in candidates]
                 for k in range(cfg.scenes_per_generation)]
 
@@ -320,7 +322,8 @@ def _toy_search(offset, seed, sign=1.0):
         out[name] = (float(np.mean([_toy_outcome(s, h)[0] for h in held_out])),
                      abs(float(get_coordinates(s, c)[2] - _B[2])))
     assert found.result.evaluations == cfg.budget
-    assert len(found.pairs["start"]) == cfg.generations * cfg.scenes_per_generation
+    assert len(found.pairs["start"]) == (validation or cfg.generations
+                                         * cfg.scenes_per_generation)
     return out, found.accepted
 
 
@@ -351,6 +354,10 @@ def test_at_the_optimum_the_acceptance_rule_keeps_what_the_search_would_lose():
     assert mean < start - 0.05  # the drift the rule is for (the check can fail)
     assert chosen >= start - 0.02
     assert sum(a for _, a in runs) < len(runs)
+    # on 8 fresh validation scenes instead of the search's own: most of the loss is kept too
+    # (measured: 0.94 against the start's 0.96 and the unchecked mean's 0.85)
+    runs = [_toy_search([0.0, 0.0, 0.0], seed, validation=8) for seed in range(10)]
+    assert np.mean([r["chosen"][0] for r, _ in runs]) >= mean + 0.05
 
 
 def test_search_scenes_are_neither_demos_nor_evaluation_scenes():
@@ -364,6 +371,11 @@ def test_search_scenes_are_neither_demos_nor_evaluation_scenes():
     assert not search & {execution_seed(0, "push", i) for i in range(50)}
     assert not search & {demo_seed(0, "push", k, i) for k in range(3) for i in range(15)}
     assert search_seed(1, "push", 0, 0, 0) != search_seed(0, "push", 0, 0, 0)
+    from skillprior.experiments.refinement import validation_seed
+
+    valid = {validation_seed(0, "push", i, k) for i in range(2) for k in range(8)}
+    assert len(valid) == 16 and not valid & search
+    assert not valid & {execution_seed(0, "push", i) for i in range(50)}
 
 
 def test_refinement_config_refuses_bad_settings():
@@ -376,6 +388,8 @@ def test_refinement_config_refuses_bad_settings():
         RefinementConfig(coordinates="all")
     with pytest.raises(ValueError, match="step"):
         RefinementConfig(step=0.0)
+    with pytest.raises(ValueError, match="validation"):
+        RefinementConfig(validation=-1)
 
 
 def test_in_a_real_scene_the_reward_ranks_the_rule_above_displaced_goals():

@@ -19,7 +19,11 @@ The paper proposes refining executed skills by policy search. Here, for each tas
    final mean are executed once more in every search scene; the final mean replaces the start
    only if it has at least as many successes there and at least the same mean reward, else the
    skill stays as it was learned. (The search's scenes, not the held-out ones: the evaluation
-   below stays untouched by every choice the search makes.)
+   below stays untouched by every choice the search makes.) ``validation = n > 0`` runs the
+   same rule on n fresh scenes instead (:func:`validation_seed`; an option added after the
+   first PhysX runs, where push's mean drifted 4 cm along y, passed 3 → 4 of the 4 search
+   scenes and lost 2 of 6 held-out ones: the search's own scenes are the ones it was fitted
+   to).
 4. **Evaluate.** Before (the learned skills) and after (the refined ones), on the same
    ``evaluations`` held-out scenes: those of the execution experiment
    (:func:`skillprior.experiments.execution.execution_seed`), paired. Where the rule refused
@@ -47,8 +51,8 @@ It uses only what the check reports on the simulated state, nothing of the teach
 The count of executions: each candidate in each search scene is one execution of the task's
 skills (the whole task runs, as in the execution experiment); ``executions`` counts those the
 search and the acceptance used (``population × generations × scenes_per_generation + 2 ×
-generations × scenes_per_generation`` per skill), ``evaluation_executions`` those of the
-before/after evaluation.
+generations × scenes_per_generation`` per skill, or ``+ 2 × validation``),
+``evaluation_executions`` those of the before/after evaluation.
 
 The Hydra app: ``python -m skillprior.experiment experiment=refinement task=place``
 (``conf/experiment/refinement.yaml``); the last stdout line is ``{"before": {...}, "after":
@@ -100,6 +104,7 @@ log = logging.getLogger(__name__)
 
 NAME = "refinement"
 REFINE_KEY = 0x524546  # "REF": the spawn key of the search scenes (execution: "EXE")
+VALIDATION_KEY = 0x56414C  # "VAL": the acceptance's fresh scenes (RefinementConfig.validation)
 COORDINATES = ("selected", "bias")
 
 
@@ -112,7 +117,8 @@ class RefinementConfig:
     evaluations: held-out scenes per task for before/after. step (m): the step-size rule's goal
     step. length_unit (m) / angle_unit_deg: the reward's distance units. coordinates:
     ``bias`` (the goal's three constants; default) or ``selected`` (the selected features' goal
-    weights and the biases).
+    weights and the biases). validation: 0 (default) — the acceptance rule runs on the search's
+    own scenes; n > 0 — on n fresh scenes of their own seed key (:func:`validation_seed`).
     """
 
     population: int = 8
@@ -123,8 +129,13 @@ class RefinementConfig:
     length_unit: float = 0.01
     angle_unit_deg: float = 10.0
     coordinates: str = "bias"
+    validation: int = 0
 
     def __post_init__(self) -> None:
+        if not isinstance(self.validation, int) or isinstance(self.validation, bool) \
+                or self.validation < 0:
+            raise ValueError(f"refinement validation must be an integer >= 0, got "
+                             f"{self.validation!r}")
         for name in ("population", "generations", "scenes_per_generation", "evaluations"):
             v = getattr(self, name)
             low = 2 if name == "population" else 1
@@ -156,6 +167,14 @@ def search_seed(seed: int, task: str, skill_index: int, generation: int, k: int)
     demo's stream)."""
     ss = np.random.SeedSequence(entropy=int(seed), spawn_key=(
         REFINE_KEY, TASK_NAMES.index(task), int(skill_index), int(generation), int(k)))
+    return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
+
+
+def validation_seed(seed: int, task: str, skill_index: int, k: int) -> int:
+    """The layout seed of validation scene ``k`` of the task's skill ``skill_index`` (spawn key
+    VALIDATION_KEY: not a search, an execution's or a demo's stream)."""
+    ss = np.random.SeedSequence(entropy=int(seed), spawn_key=(
+        VALIDATION_KEY, TASK_NAMES.index(task), int(skill_index), int(k)))
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
@@ -316,8 +335,9 @@ def _outcome_row(o: SkillOutcome, cfg: RefinementConfig) -> dict[str, Any]:
 
 
 Trials = Callable[[Sequence[Skill], int, str], list[list[tuple[bool, float]]]]
-"""``trials(candidates, generation, phase)`` → per scene of the generation's search scenes, per
-candidate ``(success, reward)``; every call with the same generation uses the same scenes."""
+"""``trials(candidates, index, phase)`` → per scene, per candidate ``(success, reward)``: for
+phases ``"search"`` and ``"acceptance"`` the scenes of generation ``index`` (every call with the
+same index uses the same scenes), for ``"validation"`` validation scene ``index`` alone."""
 
 
 @dataclass
@@ -340,8 +360,10 @@ class Search:
 def search_and_accept(start: Skill, coords, scales, trials: Trials, cfg: RefinementConfig,
                       seed: int, progress: Callable[[str], None] | None = None) -> Search:
     """CMA-ES from ``start`` (``cfg.population`` × ``cfg.generations``, rewards averaged over
-    a generation's scenes), then :func:`accept` on the same scenes (see the module docstring).
-    ``trials``: see :data:`Trials`; phases ``"search"`` and ``"acceptance"``."""
+    a generation's scenes), then :func:`accept` on the same scenes (see the module docstring),
+    or with ``cfg.validation`` on that many fresh ones. ``trials``: see :data:`Trials`; phases
+    ``"search"``, ``"acceptance"`` (generation g's scenes) and ``"validation"`` (index: the
+    validation scene)."""
     generation = [0]
 
     def reward(candidates: Sequence[Skill]) -> list[float]:
@@ -355,8 +377,10 @@ def search_and_accept(start: Skill, coords, scales, trials: Trials, cfg: Refinem
     res = refine(start, coords, reward, seed=seed, budget=cfg.budget,
                  population=cfg.population, scales=scales, batched=True)
     pairs: dict[str, list[tuple[bool, float]]] = {"start": [], "final": []}
-    for g in range(cfg.generations):
-        for per in trials([start, res.skill], g, "acceptance"):
+    blocks = [(g, "acceptance") for g in range(cfg.generations)] if not cfg.validation else \
+        [(k, "validation") for k in range(cfg.validation)]
+    for g, phase in blocks:
+        for per in trials([start, res.skill], g, phase):
             for name, (ok, r) in zip(("start", "final"), per, strict=True):
                 pairs[name].append((bool(ok), float(r)))
     accepted = accept(pairs["start"], pairs["final"])
@@ -389,17 +413,20 @@ def refine_task(executor: Executor, plans: Mapping[str, SkillPlan],
         if cfg.coordinates == "bias":
             coords = coords[coords[:, 0] < 0]
         scales = goal_step_scales(start, coords, features[skill], cfg.step)
-        scenes: list[PreparedScene] = []  # the search's scenes, generation-major
+        scenes: dict[tuple[str, int, int], PreparedScene] = {}  # the search's, the validation's
 
         def run(candidates: Sequence[Skill], g: int, phase: str, i=i, skill=skill,
                 scenes=scenes) -> list[list[dict]]:
-            """Per scene of generation g, one row per candidate (all in the same scenes)."""
+            """Per scene of generation g (or validation scene g), one row per candidate."""
             out = []
-            for k in range(cfg.scenes_per_generation):
-                j = g * cfg.scenes_per_generation + k
-                if j == len(scenes):
-                    scenes.append(executor.prepare(search_seed(seed, task, i, g, k), g))
-                scene = scenes[j]
+            validation = phase == "validation"
+            for k in range(1 if validation else cfg.scenes_per_generation):
+                key = ("validation" if validation else "search", g, k)
+                if key not in scenes:
+                    layout = validation_seed(seed, task, i, g) if validation else \
+                        search_seed(seed, task, i, g, k)
+                    scenes[key] = executor.prepare(layout, g)
+                scene = scenes[key]
                 per = []
                 for c, cand in enumerate(candidates):
                     trial = {**current, skill: SkillPlan(cand, current[skill].duration,
@@ -427,7 +454,7 @@ def refine_task(executor: Executor, plans: Mapping[str, SkillPlan],
                                  current[skill].orientation)
         current[skill] = SkillPlan(found.skill, current[skill].duration,
                                    current[skill].orientation)
-        n_scenes = cfg.generations * cfg.scenes_per_generation
+        n_scenes = cfg.validation or cfg.generations * cfg.scenes_per_generation
         searched = found.result.evaluations * cfg.scenes_per_generation
         records[skill] = {**found.as_dict(), "search_executions": searched,
                           "executions": searched + 2 * n_scenes}
@@ -550,8 +577,10 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
         search = {search_seed(seed, t, i, g, k) for i in range(len(d.skills))
                   for g in range(refinement.generations)
                   for k in range(refinement.scenes_per_generation)}
+        search |= {validation_seed(seed, t, i, k) for i in range(len(d.skills))
+                   for k in range(refinement.validation)}
         if search & (demo_seeds | set(held_out)) or set(held_out) & demo_seeds:
-            raise RuntimeError(f"{t}: a search, evaluation and demo seed coincide")
+            raise RuntimeError(f"{t}: a search, validation, evaluation and demo seed coincide")
         after, search_rows, rec, means = refine_task(
             executor, before, {s: features[s] for s in d.skills}, refinement, seed,
             progress=say)
@@ -571,7 +600,7 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
 
     targets = [s for t in task_files for s in data[t].skills]
     phase = {ph: [r for r in rows if r["phase"] == ph]
-             for ph in ("before", "after", "mean", "search", "acceptance")}
+             for ph in ("before", "after", "mean", "search", "acceptance", "validation")}
     executions = sum(rec["executions"] for rec in records.values())
     summary = {
         "before": _rates(phase["before"], targets),
@@ -590,6 +619,7 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
         "population": refinement.population,
         "generations": refinement.generations,
         "coordinates": refinement.coordinates,
+        "validation": refinement.validation,
     }
     trials = [{k: v for k, v in r.items() if k != "details"} | {"prior": name,
                                                                 "repetition": 0}
@@ -607,7 +637,7 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
                           "executions": records[s]["executions"],
                           "accepted": records[s]["accepted"], **trained.get(s, {}),
                           "search": records[s]} for s in targets},
-        "search_trials": phase["search"] + phase["acceptance"],
+        "search_trials": phase["search"] + phase["acceptance"] + phase["validation"],
         "evaluation_trials": phase["before"] + phase["after"] + phase["mean"],
         "trials": trials,
         "artefacts": artefacts,
