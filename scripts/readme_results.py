@@ -2,6 +2,11 @@
 
     .venv/bin/python scripts/readme_results.py                      # the newest complete run
     .venv/bin/python scripts/readme_results.py outputs/pipeline/2026-12-14/19-37-50
+    .venv/bin/python scripts/readme_results.py --execution outputs/execution_seeds/default
+
+``--execution DIR`` instead replaces the block between ``<!-- execution-results:begin -->`` and
+``<!-- execution-results:end -->`` by ``DIR/seeds.md`` (``scripts/execution_seeds.py``: the
+execution experiment's table over seeds, failure reasons, wall time per execution).
 
 The block between ``<!-- pipeline-results:begin -->`` and ``<!-- pipeline-results:end -->`` is
 replaced by the run's ``results.md`` (the table ``python -m skillprior.pipeline`` printed), under
@@ -21,6 +26,7 @@ from pathlib import Path
 import yaml
 
 BEGIN, END = "<!-- pipeline-results:begin -->", "<!-- pipeline-results:end -->"
+EXEC_BEGIN, EXEC_END = "<!-- execution-results:begin -->", "<!-- execution-results:end -->"
 STAGES = {"demonstrations_s": "demonstrations", "parts_s": "part extraction and scoring",
           "total_s": "total"}
 
@@ -61,12 +67,21 @@ def render(run: Path) -> str:
     return "\n".join([BEGIN, *lines, table_path.read_text().strip(), END])
 
 
-def replace_block(text: str, block: str) -> str:
+def render_execution(root: Path) -> str:
+    """The README's execution block from ``root/seeds.md`` (``scripts/execution_seeds.py``)."""
+    table = root / "seeds.md"
+    if not table.is_file():
+        raise FileNotFoundError(f"{table} is missing: run scripts/execution_seeds.py --root "
+                                f"{root} (or --collect)")
+    return "\n".join([EXEC_BEGIN, table.read_text().strip(), EXEC_END])
+
+
+def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
     """``text`` with the marked block replaced by ``block`` (which includes the markers)."""
-    if text.count(BEGIN) != 1 or text.count(END) != 1 or text.index(BEGIN) > text.index(END):
-        raise ValueError(f"the README needs exactly one {BEGIN} … {END} block")
-    head, rest = text.split(BEGIN)
-    return head + block + rest.split(END, 1)[1]
+    if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
+        raise ValueError(f"the README needs exactly one {begin} … {end} block")
+    head, rest = text.split(begin)
+    return head + block + rest.split(end, 1)[1]
 
 
 def main(argv=None) -> int:
@@ -74,10 +89,18 @@ def main(argv=None) -> int:
     parser.add_argument("run", nargs="?", type=Path, help="pipeline run directory "
                         "(default: the newest under outputs/pipeline)")
     parser.add_argument("--readme", type=Path, default=Path("README.md"))
+    parser.add_argument("--execution", type=Path, metavar="DIR",
+                        help="put DIR/seeds.md (scripts/execution_seeds.py) in the README's "
+                             "execution block instead")
     args = parser.parse_args(argv)
     try:
-        run = args.run or latest_run(Path("outputs/pipeline"))
-        text = replace_block(args.readme.read_text(), render(run))
+        if args.execution is not None:
+            run = args.execution
+            text = replace_block(args.readme.read_text(), render_execution(run), EXEC_BEGIN,
+                                 EXEC_END)
+        else:
+            run = args.run or latest_run(Path("outputs/pipeline"))
+            text = replace_block(args.readme.read_text(), render(run))
     except (FileNotFoundError, ValueError) as err:
         print(f"readme_results: {err}", file=sys.stderr)
         return 2

@@ -233,6 +233,14 @@ def test_app_last_line_is_json_with_the_priors_and_controls(place_file, tmp_path
         assert set(out[name]["success"]) == {"overall", "place"}
         assert 0.0 <= out[name]["success"]["overall"] <= 1.0
         assert set(out[name]["failures_by_skill"]) == {"place"}
+        # per-skill reasons: one label per failed execution; wall time of its one execution
+        assert set(out[name]["reasons"]) == {"place"}
+        assert sum(out[name]["reasons"]["place"].values()) == \
+            sum(out[name]["failures_by_skill"]["place"].values())
+        wall = out[name]["wall_s_per_execution"]
+        assert wall["n"] == 1 and set(wall["tasks"]) == {"place"}
+        assert 0.0 < wall["median"] == wall["tasks"]["place"] < out["wall_s"]["total"]
+    assert out["wall_s"]["execute"] <= out["wall_s"]["total"]
     assert out["meta"]["success"]["overall"] == out["meta"]["success"]["place"]
     assert "paper_overall" not in out["meta"]  # a ground-truth prior under the name meta
     # the app's number is the library's for the same seed and settings: the skills it saved,
@@ -262,6 +270,9 @@ def test_app_last_line_is_json_with_the_priors_and_controls(place_file, tmp_path
     assert out["experiment"] == "execution" and out["skipped"] is False
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["status"] == "complete" and len(metrics["trials"]) == 3
+    for t in metrics["trials"]:  # a failure label exactly where the skill failed
+        assert (t["failure"] is None) == bool(t["success"]), t
+        assert t["failure"] is None or t["failure"].startswith(t["reason"]), t
     assert (run / "png" / "place_e0_meta.png").is_file()
     assert not list((run / "png").glob("*_sabotaged.png"))  # the controls are not pictured
     assert (run / "skills" / "meta" / "place" / "skill.pt").is_file()
@@ -361,3 +372,51 @@ def test_part_library_groups_the_demos_by_instance(monkeypatch):
     demos[2].objects["o2"].name = "not_the_sets_object"
     with pytest.raises(ValueError, match="shows 'not_the_sets_object' in o2"):
         part_library(SimpleNamespace(demos=demos), task)
+
+
+# -- failure reasons and wall times in the summary --------------------------------------------
+
+
+def test_failure_label_names_what_failed():
+    from skillprior.sim.executor import SkillOutcome, failure_label
+
+    assert failure_label("check", (), ("edge_above_table",)) == "check: edge_above_table"
+    assert failure_label("check") == "check"  # a check that names no term
+    assert failure_label("collision", ["arm-table:r_forearm_link", "arm-table:r_elbow_flex_link",
+                                       "o1-o3"]) == "collision: arm-table, o1-o3"
+    assert failure_label("knocked_off", ["knocked_off:o2"]) == "knocked_off: o2"
+    assert failure_label("ik") == "ik"
+    ok = SkillOutcome("place", True, "ok", {}, "start", None, 3)
+    bad = SkillOutcome("place", False, "check", {}, "start", None, 3,
+                       failed_terms=("rests_on_target",))
+    assert ok.failure is None and bad.failure == "check: rests_on_target"
+
+
+def test_success_of_names_the_failed_terms():
+    from skillprior.sim.tasks.base import Success
+
+    s = Success.of({"height": True, "offset": False, "rests": False}, {"height": 0.01})
+    assert not s and s.failed == ("offset", "rests") and s.details == {"height": 0.01}
+    assert Success.of({"height": True}) and Success.of({"height": True}).failed == ()
+
+
+def test_summary_counts_reasons_per_skill_and_wall_medians():
+    from skillprior.experiments.execution import summarise
+
+    def row(task, skill, ok, failure=None):
+        return {"task": task, "skill": skill, "success": float(ok),
+                "reason": "ok" if ok else failure.split(":")[0], "failure": failure}
+
+    trials = [row("cut", "cut_prep", True), row("cut", "cut", False, "check: edge_above_table"),
+              row("cut", "cut_prep", False, "collision: arm-table"),
+              row("cut", "cut", False, "check: edge_above_table"),
+              row("place", "place", False, "collision: arm-table")]
+    out = summarise(trials, ["cut_prep", "cut", "place"],
+                    [("cut", 4.0), ("cut", 10.0), ("cut", 5.0), ("place", 2.0)])
+    assert out["reasons"] == {"cut_prep": {"collision: arm-table": 1},
+                              "cut": {"check: edge_above_table": 2},
+                              "place": {"collision: arm-table": 1}}
+    assert out["failures_by_skill"]["cut"] == {"check": 2}
+    assert out["wall_s_per_execution"] == {"median": 4.5, "tasks": {"cut": 5.0, "place": 2.0},
+                                           "n": 4}
+    assert out["success"]["overall"] == pytest.approx(0.2)

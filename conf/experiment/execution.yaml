@@ -41,3 +41,4 @@ experiment:
   max_attempts: 30         # scenes drawn per execution until the teacher solves one
   png: true                # the priors' executions: png/<task>_e<i>_<prior>.png (final frame),
                            #   png/<task>_e<i>_<prep>_<prior>.png
+  png_executions: null     # null: pictures of every execution | k: of the first k per task only

@@ -39,9 +39,17 @@ API
 
 The Hydra app: ``python -m skillprior.experiment experiment=execution`` (``conf/experiment/
 execution.yaml``); the last stdout line is ``{<prior or control>: {"success": {"overall",
-<skill>: rate}, "failures", "failures_by_skill", ...}, "physics_steps": int,
+<skill>: rate}, "failures", "failures_by_skill", "reasons": {<skill>: {<label>: count}},
+"wall_s_per_execution": {"median", "tasks": {<task>: median}, "n"}, ...}, "physics_steps": int,
+"wall_s": {"total", "train", "prepare", "prepare_median", "execute", "png"},
 "execution_parts": "oracle" | "extracted", "priors", "controls", "experiment", "run_dir",
-"skipped"}`` (the meta prior's entry has ``paper_overall``, the paper's 77.8 %).
+"skipped"}`` (the meta prior's entry has ``paper_overall``, the paper's 77.8 %). A reason's
+label names what failed (:func:`skillprior.sim.executor.failure_label`: ``"check: <term>"``,
+``"collision: arm-table"``, ...); a wall time per execution is the executor's time for one
+scene's run of a task's skills by one prior or control (the scene's preparation — drawing,
+the Kinect capture, the teacher's reference run — is ``wall_s.prepare``, once per scene for
+all of them). After each task but the last, ``partial.json`` in the run directory holds the
+summary so far (:data:`PARTIAL_FILE`).
 """
 
 from __future__ import annotations
@@ -61,7 +69,7 @@ from skillprior.experiments.core import PriorSpec, prior_specs
 from skillprior.experiments.data import PARTS, SkillData, task_skills
 from skillprior.experiments.inputs import task_files as config_task_files
 from skillprior.experiments.paper import PAPER
-from skillprior.experiments.runs import clean_json
+from skillprior.experiments.runs import clean_json, write_json_atomic
 from skillprior.experiments.training import train_from_skills
 from skillprior.features.object import AXES
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
@@ -83,6 +91,9 @@ log = logging.getLogger(__name__)
 
 NAME = "execution"
 EXECUTION_KEY = 0x455845  # "EXE": the spawn key that separates execution seeds from demo seeds
+PARTIAL_FILE = "partial.json"
+"""Written into the run directory after each task but the last: the summary of the tasks done
+(``{"status": "partial", "tasks_done", "wall_s", "summary"}``), for a run that stops early."""
 CONTROLS = ("ground_truth", "sabotaged")
 """The controls executed beside the priors: the task's rules, and the rules with the goal
 displaced (:func:`control_plans`)."""
@@ -243,13 +254,32 @@ def _rate(rows: Sequence[Mapping]) -> float | None:
     return float(np.mean([r["success"] for r in rows])) if rows else None
 
 
-def summarise(trials: Sequence[Mapping], skills: Sequence[str]) -> dict[str, Any]:
+def _median(values: Sequence[float]) -> float | None:
+    return float(np.median(values)) if len(values) else None
+
+
+def wall_times(seconds: Sequence[tuple[str, float]]) -> dict[str, Any]:
+    """``{"median", "tasks": {<task>: median}, "n"}`` of (task, wall s) pairs: one per
+    execution of a task's skills in one scene (the executor's part: features, roll-out, IK,
+    PhysX, judging; not the scene's preparation)."""
+    tasks = list(dict.fromkeys(t for t, _ in seconds))
+    return {"median": _median([s for _, s in seconds]),
+            "tasks": {t: _median([s for u, s in seconds if u == t]) for t in tasks},
+            "n": len(seconds)}
+
+
+def summarise(trials: Sequence[Mapping], skills: Sequence[str],
+              seconds: Sequence[tuple[str, float]] | None = None) -> dict[str, Any]:
     """``{"success": {"overall", <skill>...}, "tasks": {...}, "n_executions", "failures",
-    "failures_by_skill": {<skill>: {reason: count}}}`` over ``trials`` (one prior's rows)."""
+    "failures_by_skill": {<skill>: {reason: count}}, "reasons": {<skill>: {label: count}}}``
+    over ``trials`` (one prior's rows); ``reasons`` counts each failed execution's
+    ``failure`` label (:func:`skillprior.sim.executor.failure_label`: the reason with what
+    failed, e.g. ``"collision: arm-table"``, ``"check: edge_above_table"``). With ``seconds``
+    (task, wall s per execution) also ``"wall_s_per_execution"`` (:func:`wall_times`)."""
     success = {"overall": _rate(trials)}
     success.update({s: _rate([t for t in trials if t["skill"] == s]) for s in skills})
     tasks = list(dict.fromkeys(t["task"] for t in trials))
-    return {
+    out = {
         "success": success,
         "tasks": {t: _rate([r for r in trials if r["task"] == t]) for t in tasks},
         "n_executions": len(trials),
@@ -258,7 +288,20 @@ def summarise(trials: Sequence[Mapping], skills: Sequence[str]) -> dict[str, Any
         "failures_by_skill": {s: dict(sorted(Counter(t["reason"] for t in trials
                                                      if t["skill"] == s and not t["success"]
                                                      ).items())) for s in skills},
+        "reasons": {s: dict(sorted(Counter(t.get("failure") or t["reason"] for t in trials
+                                           if t["skill"] == s and not t["success"]
+                                           ).items())) for s in skills},
     }
+    if seconds is not None:
+        out["wall_s_per_execution"] = wall_times(seconds)
+    return out
+
+
+def _per_prior(trials: Sequence[Mapping], scenes: Sequence[Mapping], names: Sequence[str],
+               skills: Sequence[str]) -> dict[str, dict]:
+    """:func:`summarise` of each prior's / control's rows, with its wall times per execution."""
+    return {n: summarise([r for r in trials if r["prior"] == n], skills,
+                         [(sc["task"], sc["seconds"][n]) for sc in scenes]) for n in names}
 
 
 def _png_title(task: str, index: int, outcome: SkillOutcome, prior: str, objects) -> str:
@@ -355,19 +398,23 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
             s = execution_seed(seed, t, i)
             if s in demo_seeds:  # never in practice (other spawn keys); checked all the same
                 raise RuntimeError(f"{t}: execution seed {s} is a demo's seed")
+            prep_tic = time.perf_counter()
             scene = executor.prepare(s, i)
             if library is not None:
                 scene = replace(scene, skill_parts=transferred_parts(library, task, scene))
             rejected.update(scene.rejections)
-            scenes.append({"task": t, "execution": i, **scene.describe(), "seconds": {}})
+            scenes.append({"task": t, "execution": i, **scene.describe(), "seconds": {},
+                           "prepare_s": time.perf_counter() - prep_tic, "png_s": 0.0})
             for name in plans:
                 result = executor.execute(scene, plans[name])
                 physics_steps += int(result.physics_steps)
                 scenes[-1]["seconds"][name] = result.seconds
+                png_tic = time.perf_counter()
                 suffix = f"_{name}" if many else ""
                 for k, (o, run) in enumerate(zip(result.outcomes, result.runs, strict=True)):
                     png = None
-                    if config.png and name in specs:  # pictures of the priors' executions
+                    if (config.png and name in specs  # pictures of the priors' executions
+                            and (config.png_executions is None or i < config.png_executions)):
                         last = k == len(result.outcomes) - 1
                         rel = Path("png") / (f"{t}_e{i}{suffix}.png" if last
                                              else f"{t}_e{i}_{o.skill}{suffix}.png")
@@ -380,25 +427,42 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                     trials.append({"prior": name, "control": name in controls, "task": t,
                                    "skill": o.skill, "execution": i,
                                    "repetition": i, "success": float(o.success),
-                                   "reason": o.reason, "started_from": o.started_from,
+                                   "reason": o.reason, "failure": o.failure,
+                                   "started_from": o.started_from,
                                    "goal_error_cm": o.goal_error_cm,
                                    "goal_distance_cm": (None if o.goal_error_cm is None else
                                                         float(np.linalg.norm(o.goal_error_cm))),
                                    "steps": o.steps,
                                    "objects": scene.describe()["objects"],
                                    "object_sets": list(scene.object_sets), "seed": scene.seed,
-                                   "details": o.details, "png": png})
+                                   "details": o.details, "detail": o.detail,
+                                   "physics_steps": o.physics_steps, "png": png})
+                scenes[-1]["png_s"] += time.perf_counter() - png_tic
                 log.info("%s #%d (%s): %s", t, i, name,
                          ", ".join(f"{o.skill} {'ok' if o.success else o.reason}"
                                    for o in result.outcomes))
             bar.update()
+        done = list(task_files)[:list(task_files).index(t) + 1]
+        if len(done) < len(task_files):  # a run that stops keeps what it finished
+            write_json_atomic(out_dir / PARTIAL_FILE, {
+                "status": "partial", "tasks_done": done, "wall_s": time.perf_counter() - tic,
+                "summary": {**_per_prior(trials, scenes, [*specs, *controls],
+                                         [s for u in done for s in data[u].skills]),
+                            "priors": list(specs), "controls": controls}})
     bar.close()
     names = [*specs, *controls]
-    per_prior = {n: summarise([r for r in trials if r["prior"] == n], targets) for n in names}
+    per_prior = _per_prior(trials, scenes, names, targets)
     for n, spec in specs.items():  # the paper's figure beside the meta prior's
         if spec.kind == "meta":
             per_prior[n]["paper_overall"] = PAPER.get("execution_success")
+    total = time.perf_counter() - tic
+    wall = {"total": total, "train": train_s,
+            "prepare": float(sum(sc["prepare_s"] for sc in scenes)),
+            "prepare_median": _median([sc["prepare_s"] for sc in scenes]),
+            "execute": float(sum(v for sc in scenes for v in sc["seconds"].values())),
+            "png": float(sum(sc["png_s"] for sc in scenes))}
     summary = {**per_prior, "physics_steps": physics_steps, "execution_parts": parts,
+               "wall_s": wall,
                "priors": list(specs), "controls": controls,
                "sabotage_offset_m": [float(v) for v in sabotage_offset]}
     return {
@@ -409,7 +473,7 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                      "n_demos": n_demos, "seed": seed,
                      "execution": asdict(config), "skill_dir": None if skill_dir is None
                      else str(skill_dir), "train_seconds": train_s,
-                     "execution_seconds": time.perf_counter() - tic - train_s},
+                     "execution_seconds": total - train_s},
         "summary": summary,
         "per_skill": {n: {s: {"success": per_prior[n]["success"][s],
                               **trained.get(n, {}).get(s, {})} for s in targets}

@@ -109,6 +109,8 @@ class ExecutionConfig:
     (a real table or object would stop the arm or be knocked over); ``report`` — only recorded.
     max_attempts: scenes drawn before giving up on an execution. mesh_points: samples per
     object for ``clouds="mesh"``. png: write the end state of every skill execution.
+    png_executions: only the first k executions of each task get pictures (None: all; the
+    results are the same, the pictures are the run's slowest artefacts: ≈ 0.1 s a frame).
     physics: execute in PhysX (:mod:`skillprior.sim.physical`: the arm tracks the IK joint path
     through PD drives, objects are rigid bodies, every skill is judged on the simulated states
     and contacts); False: the kinematic replay (objects moved by the task's script).
@@ -131,6 +133,7 @@ class ExecutionConfig:
     max_attempts: int = 30
     mesh_points: int = 4000
     png: bool = True
+    png_executions: int | None = None
     physics: bool = True
     physics_hz: float = 500.0
     control_hz: float = 100.0
@@ -142,6 +145,8 @@ class ExecutionConfig:
                                      ("collisions", self.collisions, COLLISIONS)):
             if value not in allowed:
                 raise ValueError(f"execution {name}: expected one of {allowed}, got {value!r}")
+        if self.png_executions is not None and self.png_executions < 0:
+            raise ValueError(f"png_executions must be None or >= 0, got {self.png_executions}")
         if self.executions < 1:
             raise ValueError(f"executions must be >= 1, got {self.executions}")
         if not self.settle >= 1.0:
@@ -277,6 +282,37 @@ class SkillOutcome:
     detail: str = ""  # what failed: the IK's miss, the contacts that count as collisions
     contacts: list[dict] = field(default_factory=list)  # PhysX contact events during the skill
     physics_steps: int = 0
+    hits: list[str] = field(default_factory=list)  # the collisions counted (contact_failures)
+    failed_terms: tuple[str, ...] = ()  # the check's terms that failed (Success.failed)
+
+    @property
+    def failure(self) -> str | None:
+        """Why it failed, with what (:func:`failure_label`); None for a success."""
+        return None if self.success else failure_label(self.reason, self.hits,
+                                                       self.failed_terms)
+
+
+def failure_label(reason: str, hits: Sequence[str] = (), failed: Sequence[str] = ()) -> str:
+    """A failed skill's reason with what failed, for counting per skill:
+
+    * ``"check: <term>, ..."`` — the check's terms that failed (:attr:`Success.failed`; plain
+      ``"check"`` where the check does not name them);
+    * ``"collision: <kind>, ..."`` — the kinds of contact that counted, sorted, without the link
+      names: ``arm-table``, ``arm-ground``, ``arm-o<k>`` (an arm link on a non-target object),
+      ``o<i>-o<j>`` (objects that may not touch), ``table`` (kinematic: an object sunk into the
+      table), ``knocked_off:o<k>`` (beside a collision);
+    * ``"knocked_off: o<k>, ..."`` — only objects knocked off the table;
+    * ``"ik"``, ``"joint_jump"`` — the arm could not follow the path.
+    """
+    if reason == "check":
+        return "check: " + ", ".join(failed) if failed else "check"
+    if reason == "knocked_off":
+        slots = sorted({h.split(":", 1)[1] for h in hits if h.startswith("knocked_off:")})
+        return "knocked_off: " + ", ".join(slots) if slots else "knocked_off"
+    if reason == "collision":
+        kinds = sorted({h if h.startswith("knocked_off:") else h.split(":", 1)[0] for h in hits})
+        return "collision: " + ", ".join(kinds) if kinds else "collision"
+    return reason
 
 
 @dataclass
@@ -588,7 +624,8 @@ class Executor:
             outcomes.append(SkillOutcome(
                 skill, ok, reason, details, origin, [round(float(v), 3) for v in error],
                 steps, detail, [] if physical is None else physical.events,
-                0 if physical is None else physical.physics_steps))
+                0 if physical is None else physical.physics_steps, list(hits),
+                tuple(verdict.failed)))
             if detail:
                 log.info("%s #%d %s: %s %s", self.task.name, scene.index, skill, reason, detail)
             learned_runs.append(run)
