@@ -2,7 +2,9 @@
 
     .venv/bin/python scripts/bench_ssvs.py [--out outputs/bench/ssvs.json] [--repeats 5]
 
-1. Wall time of ``select_features`` (M = 27, N = 5, K+1 = 5, 200 + 1000 sweeps) per kernel, for
+1. Wall time of ``select_features`` (M = 27, N = 5, K+1 = 5, 200 + 1000 sweeps) per kernel
+   (``collapsed``: the lane sweep; ``collapsed_per_problem``: the same kernel's per-problem
+   sweep, measured in the same run for the ratio; ``paper``), for
    one problem with 1 chain, for 540 such problems in one batch (9 skills × 3 components × 10
    repetitions × 2 priors) with 1 and with 4 chains, and for one problem through Pyro's per-sweep
    loop (``MCMC(kernel)``, the kernel API: the same draws); medians over repeats, after a warm-up
@@ -14,8 +16,9 @@
    again with as many sweeps as fit in the collapsed kernel's wall time.
 
 The last line on stdout is the JSON summary (``batch540_1chain_s``, ``batch540_4chain_s``,
-``one_problem_1chain_s`` for the collapsed kernel, ``paper_*`` for the paper's); the whole result
-goes to ``--out`` (written atomically).
+``one_problem_1chain_s`` for the collapsed kernel, ``collapsed_per_problem_*`` and ``paper_*``
+for the others, ``ratio_*_lanes_over_per_problem``, the load average at start and end); the whole
+result goes to ``--out`` (written atomically).
 """
 
 from __future__ import annotations
@@ -90,7 +93,7 @@ def main():
     parser.add_argument("--out", default="outputs/bench/ssvs.json")
     parser.add_argument("--repeats", type=int, default=5)
     parser.add_argument("--accuracy-problems", type=int, default=20)
-    parser.add_argument("--kernels", default="collapsed,paper")
+    parser.add_argument("--kernels", default="collapsed,collapsed_per_problem,paper")
     args = parser.parse_args()
     kernels = args.kernels.split(",")
 
@@ -159,6 +162,12 @@ def main():
             print(f"{name:17s} mean max|error| {a['mean_max_abs_error']:.4f} over "
                   f"{args.accuracy_problems} problems, {a['sweeps']} sweeps, {a['wall_s']:.2f} s")
             summary[f"accuracy_{name}_mean_max_abs_error"] = round(a["mean_max_abs_error"], 5)
+    if {"collapsed", "collapsed_per_problem"} <= set(kernels):  # new / old, from this one run
+        for name in ("one_problem_1chain_s", "batch540_1chain_s", "batch540_4chain_s"):
+            summary[f"ratio_{name[:-2]}_lanes_over_per_problem"] = round(
+                result["timing"]["collapsed"][name]
+                / result["timing"]["collapsed_per_problem"][name], 3)
+    summary["load_average_at_end"] = os.getloadavg()
     result["summary"] = summary
 
     out = Path(args.out)

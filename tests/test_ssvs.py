@@ -36,11 +36,13 @@ def make_problem(seed, m=6, n=5, k1=5, relevant=(0, 2), noise=0.3, batch=()):
 
 
 # --- exactness ------------------------------------------------------------------------------
+@pytest.mark.parametrize("kernel", ["collapsed", "collapsed_per_problem"])
 @pytest.mark.parametrize("seed", [0, 1, 2])
-def test_collapsed_kernel_matches_exact_enumeration(seed):
+def test_collapsed_kernel_matches_exact_enumeration(seed, kernel):
+    """Both sweeps of the collapsed kernel: the lane sweep (default) and the per-problem one."""
     phi, y, prior = make_problem(seed, m=7)
     exact = exact_inclusion_probs(phi, y, prior)
-    res = select_features(phi, y, prior, kernel="collapsed", num_chains=16, num_samples=1500,
+    res = select_features(phi, y, prior, kernel=kernel, num_chains=16, num_samples=1500,
                           seed=seed)
     err = np.abs(res.inclusion_prob.numpy() - exact).max()
     assert err < 0.02, (res.inclusion_prob, exact)
@@ -499,6 +501,7 @@ def _sequential_sum(samples):
 
 
 @pytest.mark.parametrize(("kernel_cls", "kw"), [(CollapsedGibbs, {}),
+                                                (CollapsedGibbs, {"sweep": "per_problem"}),
                                                 (CollapsedGibbs, {"sample_weights": True}),
                                                 (PaperGibbs, {})])
 def test_pyro_mcmc_and_the_compiled_run_give_the_same_draws(kernel_cls, kw):

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import numbers
 from dataclasses import dataclass
+from functools import partial
 
 import pyro.infer
 import torch
@@ -21,7 +22,11 @@ from skillprior.ssvs.preprocess import (
     standardise,
 )
 
-KERNELS = {"collapsed": CollapsedGibbs, "paper": PaperGibbs}
+KERNELS = {"collapsed": CollapsedGibbs,
+           "collapsed_per_problem": partial(CollapsedGibbs, sweep="per_problem"),
+           "paper": PaperGibbs}
+"""Kernel names: ``collapsed`` (the lane sweep), ``collapsed_per_problem`` (the same kernel's
+per-problem Cholesky sweep: other round-off, so other draws), ``paper``."""
 
 
 @dataclass(frozen=True)
@@ -78,7 +83,8 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
         prior: (..., M) prior relevance probabilities, strictly inside (0, 1).
         num_samples, warmup: sweeps kept per chain, and sweeps discarded first.
         num_chains: independent chains, all started at γ = 1 (the paper's initialisation).
-        kernel: ``"collapsed"`` (default, w integrated out) or ``"paper"``.
+        kernel: ``"collapsed"`` (default, w integrated out), ``"collapsed_per_problem"`` (the
+            same kernel through its per-problem sweep, as before the lane sweep) or ``"paper"``.
         seed: seeds the sampler's own ``torch.Generator``; the global RNG is untouched.
         min_feature_std: features varying less than this across the demos count as constant
             (posterior = prior, never selected); see ``preprocess.standardise``.
