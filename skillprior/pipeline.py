@@ -10,6 +10,10 @@
    (:func:`skillprior.perception.evaluate.evaluate`; Fig. 5-like PNGs in ``parts/``).
 3. The experiments (feature selection, goal prediction), each with extracted and oracle parts,
    through the experiment app's own configs (``conf/experiment/``), one run directory each.
+   The job reads each task file once (stage 1) and computes each kind of parts' skills once
+   for both experiments (:func:`skillprior.experiments.data.loaded_once`), and runs SSVS with
+   ``progress=false``: every sweep in one compiled call instead of Pyro's per-sweep loop, the
+   same draws (``overrides=[progress=true]`` brings the progress bars back).
 4. Per experiment run, its aggregate (CSV, Markdown, the paper's bar charts as PNGs) in
    ``<run>/aggregate/``; then one results table next to the paper's numbers (``results.md``,
    which ``scripts/readme_results.py`` copies into the README): each accuracy beside the
@@ -45,7 +49,8 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
     ``conf/sim/`` config; None: the defaults) and valid files the simulator did not make (other
     data, e.g. a real robot's, is never overwritten); generate the rest. A file that is not a
     valid task file is kept as ``<task>.invalid.h5`` before its task is generated."""
-    from skillprior.sim.dataset import DatasetError, read_task, write_task
+    from skillprior.experiments.data import read_task_file
+    from skillprior.sim.dataset import DatasetError, write_task
     from skillprior.sim.generate import generate_task, made_with, sim_settings, simulated
     from skillprior.sim.tasks import TASK_NAMES
 
@@ -57,7 +62,7 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
         data = None
         if path.is_file():
             try:
-                data = read_task(path)
+                data = read_task_file(path)  # read once inside experiments.data.loaded_once
             except DatasetError as err:
                 kept = path.with_name(f"{task}.invalid.h5")
                 log.warning("%s is not a valid task file (%s); kept as %s", path, err, kept)
@@ -145,6 +150,13 @@ def _stages(cfg, run_dir: Path, caught, compose) -> tuple[str, dict]:
     """The main job's stages, each inside a ``caught`` stage (:class:`WarningLog`); returns the
     results table (markdown, also written to ``results.md``) and the summary (``metrics.json``,
     the last stdout line)."""
+    from skillprior.experiments.data import loaded_once
+
+    with loaded_once():  # the task files read, and each kind of parts' skills computed, once
+        return _run_stages(cfg, run_dir, caught, compose)
+
+
+def _run_stages(cfg, run_dir: Path, caught, compose) -> tuple[str, dict]:
     from skillprior.experiments.app import run_experiment
     from skillprior.experiments.results import aggregate
     from skillprior.experiments.runs import write_json_atomic, write_text_atomic
@@ -168,8 +180,10 @@ def _stages(cfg, run_dir: Path, caught, compose) -> tuple[str, dict]:
     results, aggregates = {}, {}
     for experiment in cfg.experiments:
         for part_mode in cfg.parts:
+            # progress=false: SSVS without Pyro's per-sweep loop (the same draws)
             overrides = [f"experiment={experiment}", f"parts={part_mode}",
-                         f"data_dir={cfg.data_dir}", f"seed={cfg.seed}", *list(cfg.overrides)]
+                         f"data_dir={cfg.data_dir}", f"seed={cfg.seed}", "progress=false",
+                         *list(cfg.overrides)]
             exp_cfg = compose(config_name="experiment", overrides=overrides)
             exp_dir = run_dir / f"{experiment}-{part_mode}"
             start = time.perf_counter()

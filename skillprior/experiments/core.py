@@ -16,7 +16,11 @@ The first two go through SSVS. :class:`SSVSBatch` gathers any number of problems
 numbers of features M into ONE :func:`skillprior.ssvs.select_features` call: each problem is
 padded to the largest M with features that are constant (zero) across the demos, which the
 sampler flags as constant and never selects; their rows of Φ are zero, so they change neither
-the likelihood nor any other feature's conditional.
+the likelihood nor any other feature's conditional. Their prior is :data:`PAD_PRIOR`, the
+smallest the priors give (:data:`skillprior.prior.meta.PROB_EPS`): a padded feature then leaves
+γ = 1 in the first sweep and stays at 0 (each sweep still draws its uniform, so every other
+draw is the same), where with ½ it flipped every other sweep and each flip cost the sampler a
+refactorisation that changes nothing (the results do not depend on it, tested bit for bit).
 """
 
 from __future__ import annotations
@@ -32,14 +36,21 @@ import torch
 
 from skillprior.experiments.data import COMPONENTS, SkillData, one_torch_thread
 from skillprior.features import FEATURES_PER_PART, MetaPool, meta_prior_pool
-from skillprior.prior import DEFAULT_RIDGE, IRLSConvergenceWarning, MetaPrior, select_training_set
+from skillprior.prior import (
+    DEFAULT_RIDGE,
+    PROB_EPS,
+    IRLSConvergenceWarning,
+    MetaPrior,
+    select_training_set,
+)
 from skillprior.ssvs import select_features
 from skillprior.ssvs.preprocess import CONSTANT_RTOL, standardise
 
 PRIOR_KINDS = ("meta", "uniform", "ground_truth", "all")
 SAMPLED = ("meta", "uniform")
 TRAINING_SETS = ("paper", "all")
-PAD_PRIOR = 0.5
+PAD_PRIOR = PROB_EPS
+"""The prior of the features a problem is padded with (module docstring)."""
 SSVS_PASSED = ("phi", "w_target", "prior", "seed", "progress")
 """select_features arguments the experiments set themselves (never from the ssvs config)."""
 SSVS_INTS = ("num_samples", "warmup", "num_chains")
@@ -188,6 +199,7 @@ class SSVSBatch:
     priors: list = field(default_factory=list)
     result: object = None
     seconds: float = 0.0  # wall time of the select_features call(s)
+    pad_prior: float = PAD_PRIOR  # the padded features' prior (no effect on any result)
 
     def add(self, phi: np.ndarray, w_target: np.ndarray, prior: np.ndarray) -> int:
         """One problem: phi (M, N), w_target (N, K+1), prior (M,); returns its index."""
@@ -213,7 +225,7 @@ class SSVSBatch:
         m = max(p.shape[0] for p in self.phis)
         n = self.phis[0].shape[1]
         phi = np.zeros((len(self), m, n))
-        prior = np.full((len(self), m), PAD_PRIOR)
+        prior = np.full((len(self), m), self.pad_prior)
         for i, (p, pr) in enumerate(zip(self.phis, self.priors, strict=True)):
             phi[i, : p.shape[0]] = p
             prior[i, : p.shape[0]] = pr

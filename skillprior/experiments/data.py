@@ -35,15 +35,24 @@ no features). Either can be chosen explicitly. A file without head-Kinect record
 one) has only the fused models and true poses: they are used with a warning.
 
 Everything is numpy float64 except the DMP fit (torch, converted).
+
+Loading once (:func:`loaded_once`): inside the block, :func:`read_task_file` reads each task file
+once and :func:`load_skills` computes each file's skills once per (parts, inputs, DMP
+constants); later calls return the same :class:`SkillData` (its arrays made read-only), so the
+main job's four experiment runs on two kinds of parts read the six files once and compute the
+features twice instead of four times. A file is known by its resolved path, inode, size and
+modification time, so a file rewritten inside the block (:func:`skillprior.sim.dataset.write_task`
+replaces it) is read again. Outside the block nothing is kept. A load that is reused does not
+warn again: its warnings came from the first load.
 """
 
 from __future__ import annotations
 
 import os
 from collections import Counter
-from collections.abc import Iterable, Mapping, Sequence
+from collections.abc import Iterable, Iterator, Mapping, Sequence
 from contextlib import contextmanager
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from pathlib import Path
 
 import numpy as np
@@ -229,13 +238,87 @@ def task_skills(data: TaskData, parts: str = "oracle",
     return out
 
 
+@dataclass
+class _Loaded:
+    """What :func:`loaded_once` keeps: file key → TaskData, (file key, parts, inputs,
+    constants) → the file's skills."""
+
+    tasks: dict
+    skills: dict
+
+
+_LOADED: _Loaded | None = None
+
+
+@contextmanager
+def loaded_once() -> Iterator[None]:
+    """Inside the block, task files are read and their skills computed once (module
+    docstring). Nested blocks share the outermost one's store; it is dropped on exit."""
+    global _LOADED
+    if _LOADED is not None:
+        yield
+        return
+    _LOADED = _Loaded({}, {})
+    try:
+        yield
+    finally:
+        _LOADED = None
+
+
+def _file_key(path: Path) -> tuple:
+    st = path.stat()
+    return (str(path.resolve()), st.st_ino, st.st_size, st.st_mtime_ns)
+
+
+def read_task_file(path: str | os.PathLike) -> TaskData:
+    """:func:`skillprior.sim.dataset.read_task`, read once per file inside :func:`loaded_once`."""
+    path = Path(path)
+    if _LOADED is None:
+        return read_task(path)
+    key = _file_key(path)
+    if key not in _LOADED.tasks:
+        _LOADED.tasks[key] = read_task(path)
+    return _LOADED.tasks[key]
+
+
+def _read_only(sd: SkillData) -> SkillData:
+    """``sd`` with its arrays flagged read-only (a reused SkillData is shared by the runs)."""
+    for f in fields(sd):
+        v = getattr(sd, f.name)
+        if isinstance(v, np.ndarray):
+            v.flags.writeable = False
+    return sd
+
+
+def _file_skills(path: Path, name: str | None, parts: str, constants: DMPConstants | None,
+                 inputs: str | None) -> dict[str, SkillData]:
+    """The skills of one file (its task checked to be ``name`` unless None), computed once per
+    settings inside :func:`loaded_once`."""
+    key = None if _LOADED is None else (_file_key(path), parts, inputs, constants)
+    if key is not None and key in _LOADED.skills:
+        task, skills = _LOADED.skills[key]
+    else:
+        data = read_task_file(path)
+        task = data.task
+        if name is not None and task != name:
+            raise ValueError(f"{path}: holds task {task!r}, expected {name!r}")
+        skills = task_skills(data, parts, constants, inputs)
+        if key is not None:
+            skills = {s: _read_only(sd) for s, sd in skills.items()}
+            _LOADED.skills[key] = (task, skills)
+    if name is not None and task != name:
+        raise ValueError(f"{path}: holds task {task!r}, expected {name!r}")
+    return skills
+
+
 def load_skills(files: Mapping[str, str | os.PathLike] | Iterable[str | os.PathLike],
                 parts: str = "oracle", constants: DMPConstants | None = None,
                 inputs: str | None = None) -> dict[str, SkillData]:
     """All skills of the given task files, task by task in the given order.
 
     ``files``: task → path, or paths. Raises ``ValueError`` if two tasks share a skill name or a
-    file's task differs from its key; file errors come from :func:`read_task`.
+    file's task differs from its key; file errors come from :func:`read_task`. Inside
+    :func:`loaded_once` each file's skills are computed once per settings (module docstring).
     """
     items = files.items() if isinstance(files, Mapping) else [(None, f) for f in files]
     out: dict[str, SkillData] = {}
@@ -246,13 +329,11 @@ def load_skills(files: Mapping[str, str | os.PathLike] | Iterable[str | os.PathL
                 f"task file {path} not found (write the task files with "
                 "`python -m skillprior.sim.generate`, or fake ones with "
                 "`python -m skillprior.experiments.fake --out DIR` and set data_dir=DIR)")
-        data = read_task(path)
-        if name is not None and data.task != name:
-            raise ValueError(f"{path}: holds task {data.task!r}, expected {name!r}")
-        for skill, sd in task_skills(data, parts, constants, inputs).items():
+        file_skills = _file_skills(path, name, parts, constants, inputs)
+        for skill, sd in file_skills.items():
             if skill in out:
                 raise ValueError(f"skill {skill!r} appears in two tasks ({out[skill].task!r}, "
-                                 f"{data.task!r})")
+                                 f"{sd.task!r})")
             out[skill] = sd
     return out
 
