@@ -98,6 +98,18 @@ def test_n4_loops_give_the_generic_loops_bits():
         fn(cc, u, coef_l, dd, np.empty((n, kn)))
         down.append(cc)
     np.testing.assert_array_equal(down[0], down[1])
+    ph = rng.normal(size=(7, n, nl))
+    gam = (rng.random((7, nl)) < 0.5).astype(float)
+    gram0 = np.ascontiguousarray(np.einsum("jrl,jcl->rcl", ph, ph))
+    grams = []
+    for fn in (_lanes._lane_gram, _lanes._lane_gram4):
+        a = np.empty((n, n, nl))
+        fn(ph, gram0, gam, HYPER.spike_var, HYPER.slab_var - HYPER.spike_var, a)
+        grams.append(a)
+    np.testing.assert_array_equal(grams[0], grams[1])
+    want = np.einsum("jrl,jl,jcl->rcl", ph, HYPER.spike_var + (HYPER.slab_var - HYPER.spike_var)
+                     * gam, ph)
+    np.testing.assert_allclose(grams[0], want, rtol=1e-12, atol=1e-12)
     kept = np.tile(coef_l == 0.0, k1)  # lanes that did not flip keep C⁻¹ exactly
     np.testing.assert_array_equal(down[0][:, kept], c[:, kept])
     assert not np.array_equal(down[0][:, ~kept], c[:, ~kept])

@@ -72,6 +72,41 @@ def _lane_gram(ph, gram0, gam, spike, span, a):
 
 
 @njit(**_OPTS)
+def _lane_gram4(ph, gram0, gam, spike, span, a):
+    """:func:`_lane_gram` for N = 4, one pass over the lanes per feature, the same operations in
+    the same order (so the same bits)."""
+    m, n, nl = ph.shape
+    for r in range(n):
+        for c in range(n):
+            for l in range(nl):
+                a[r, c, l] = spike * gram0[r, c, l]
+    for j in range(m):
+        for l in range(nl):
+            on = gam[j, l] > 0.5
+            p0, p1, p2, p3 = ph[j, 0, l], ph[j, 1, l], ph[j, 2, l], ph[j, 3, l]
+            s0 = span * p0 if on else 0.0
+            s1 = span * p1 if on else 0.0
+            s2 = span * p2 if on else 0.0
+            s3 = span * p3 if on else 0.0
+            a[0, 0, l] += s0 * p0
+            a[0, 1, l] += s0 * p1
+            a[0, 2, l] += s0 * p2
+            a[0, 3, l] += s0 * p3
+            a[1, 0, l] += s1 * p0
+            a[1, 1, l] += s1 * p1
+            a[1, 2, l] += s1 * p2
+            a[1, 3, l] += s1 * p3
+            a[2, 0, l] += s2 * p0
+            a[2, 1, l] += s2 * p1
+            a[2, 2, l] += s2 * p2
+            a[2, 3, l] += s2 * p3
+            a[3, 0, l] += s3 * p0
+            a[3, 1, l] += s3 * p1
+            a[3, 2, l] += s3 * p2
+            a[3, 3, l] += s3 * p3
+
+
+@njit(**_OPTS)
 def _lane_inverses(a, s2, cinv, lf, ld, acc):
     """cinv (N(N+1)/2, K1·nl) ← (σ_k² I + A)⁻¹, packed (:func:`_packed`), for every shape
     parameter k and lane l (index k·nl + l), through the Cholesky factor L and L⁻¹.
@@ -327,7 +362,10 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
     chol1, dinv1 = np.zeros((n, n, k1)), np.empty((n, k1))
     z1, rss1 = np.empty(n * k1), np.empty(k1)
 
-    _lane_gram(ph, gram0, gam, spike, span, a)
+    if n == 4:
+        _lane_gram4(ph, gram0, gam, spike, span, a)
+    else:
+        _lane_gram(ph, gram0, gam, spike, span, a)
     for s in range(keys.shape[0]):
         _lane_uniforms(st, keys[s], start, unif)
         _lane_inverses(a, s2, cinv, lf, ld, acc)
@@ -357,7 +395,10 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
                 _lane_downdate4(cinv, u, coef_l, dd, wu)
             elif moved:
                 _lane_downdate(cinv, u, coef_l, dd, wu)
-        _lane_gram(ph, gram0, gam, spike, span, a)
+        if n == 4:
+            _lane_gram4(ph, gram0, gam, spike, span, a)
+        else:
+            _lane_gram(ph, gram0, gam, spike, span, a)
         for l in range(nl):  # σ² | γ, w̃: the per-problem step, on the lane's own stream
             one[0] = st[l]
             for k in range(k1):

@@ -15,6 +15,10 @@ recomputed from A (N³/6 each: no drift, no downdating). σ² is refreshed throu
 M_k = σ_k² I + FᵀF (r×r), Woodbury gives ε_k | γ, σ², w̃ ~ N(w̃_k − F M_k⁻¹ Fᵀ w̃_k, σ_k² F M_k⁻¹ Fᵀ),
 then σ_k² | ε_k ~ Inv-Gamma(a + N/2, b + ½‖ε_k‖²).
 
+The collapsed kernel's default sweep is :mod:`skillprior.ssvs._lanes` (problems in SIMD
+blocks, Sherman-Morrison on C_k⁻¹); :func:`collapsed_run` here is its ``sweep="per_problem"``
+option (and its only sweep with ``sample_weights=True``). The σ² step below serves both.
+
 Runs: :func:`collapsed_run` and :func:`paper_run` take S sweep keys and advance every problem
 through S sweeps in one call (one parallel region for the whole run, problems split across the
 threads), summing γ and p(γ_j = 1 | ·) over the sweeps after the warm-up. The Pyro kernels call
