@@ -158,9 +158,10 @@ def test_sweep_option_is_checked():
     assert CollapsedGibbs(ssvs_model, sample_weights=True).sweep == "per_problem"
 
 
-def test_both_sweeps_agree_until_round_off_parts_them():
-    """Same conditionals, same random stream: the two sweeps' first draws are the same chain
-    (their round-off differs by ~1e-16, which changes a γ decision only rarely)."""
+def test_both_sweeps_draw_the_same_first_gamma_updates():
+    """Same conditionals, same uniforms: the two sweeps' first sweep of γ updates agrees (p(γ_j =
+    1 | ·) to round-off, the decisions exactly here). Their σ² steps draw the noise differently
+    (C⁻¹ and Cholesky of I − σ²C⁻¹ here, a pivoted factor of A there), so the chains then part."""
     from skillprior.ssvs.gibbs import ssvs_problem
     from skillprior.ssvs.preprocess import standardise
 
@@ -172,7 +173,35 @@ def test_both_sweeps_agree_until_round_off_parts_them():
         kernel = CollapsedGibbs(ssvs_model, generator=torch.Generator().manual_seed(3),
                                 sweep=sweep)
         sums[sweep] = kernel.run_problem_sweeps(ssvs_problem(p.phi, p.w_target, p.prior, HYPER),
-                                                0, 3)
+                                                0, 1)
     torch.testing.assert_close(sums["lanes"].prob_sum, sums["per_problem"].prob_sum,
                                rtol=1e-9, atol=1e-12)
     assert torch.equal(sums["lanes"].gamma_sum, sums["per_problem"].gamma_sum)
+
+
+@pytest.mark.parametrize("singular", [False, True])
+def test_lane_sigma2_step_has_the_exact_conditional_mean(singular):
+    """σ_k² | γ, σ², w̃ by the lane sweep's step (ε_k through C_k⁻¹ and the Cholesky factor of
+    I − σ_k² C_k⁻¹) against the closed form, as tests/test_ssvs.py checks the per-problem step:
+    ε_k ~ N(σ² C⁻¹ w̃_k, σ² I − σ⁴ C⁻¹), E[σ_k²'] = (b + ½ E‖ε_k‖²) / (a + N/2 − 1). A singular
+    A (one feature, N = 4 > 1) takes the pivoted fallback, with the same mean."""
+    rng = np.random.default_rng(14)
+    n, k1 = 4, 5
+    f = rng.normal(size=(1 if singular else 6, n))
+    yt = rng.normal(size=(k1, n))
+    gamma = np.array([1.0] if singular else [1.0, 0, 1, 0, 0, 0])
+    sigma2 = np.array([0.4, 0.9, 1.6, 0.7, 2.5])
+    a = f.T @ (np.where(gamma > 0.5, HYPER.slab_var, HYPER.spike_var)[:, None] * f)
+    expected = np.empty(k1)
+    for k in range(k1):
+        prec = np.linalg.inv(sigma2[k] * np.eye(n) + a)
+        mean = sigma2[k] * prec @ yt[k]
+        cov = sigma2[k] * np.eye(n) - sigma2[k] ** 2 * prec
+        expected[k] = (HYPER.b + 0.5 * (mean @ mean + np.trace(cov))) / (HYPER.a + n / 2 - 1)
+    count = 40000
+    draws, fallbacks = _lanes.lanes_sigma2_draws(f, yt, gamma, sigma2, HYPER.a + n / 2, HYPER.b,
+                                                 HYPER.spike_var, HYPER.slab_var, 12345, count)
+    assert fallbacks == (count if singular else 0)
+    se = draws.std(0) / np.sqrt(count)
+    assert np.all(np.abs(draws.mean(0) - expected) < 4 * se), (draws.mean(0), expected, se)
+    assert np.all(np.abs(HYPER.b / (HYPER.a + n / 2 - 1) - expected) > 10 * se)  # sabotage

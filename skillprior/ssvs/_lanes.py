@@ -7,8 +7,11 @@ covariances C_k = σ_k² I + A. Here the sweep holds C_k⁻¹ itself (N×N, both
 u_k = C_k⁻¹ φ_j, q_k = φ_j · u_k and r_k = w̃_k · u_k, and a flip of γ_j (A += δ φ_j φ_jᵀ) is the
 rank-one update C_k⁻¹ −= δ u_k u_kᵀ / (1 + δ q_k), with no square root or division per entry. At
 every sweep's start C_k⁻¹ is rebuilt from A (Cholesky, then L⁻ᵀ L⁻¹), so round-off cannot
-accumulate over more than one sweep's M updates. σ² | γ, w̃ is the per-problem kernel's own step
-(``_sweeps._draw_sigma2_collapsed``, called per problem: it is rejection sampling, branchy).
+accumulate over more than one sweep's M updates. σ² | γ, w̃ goes through the noise, as in the
+per-problem kernel, but with the C_k⁻¹ at hand: ε_k ~ N(σ_k² C_k⁻¹ w̃_k, σ_k² (I − σ_k² C_k⁻¹))
+(vectorised; :func:`_lane_noise_rss`), then σ_k² ~ Inv-Gamma(a + N/2, b + ½‖ε_k‖²); the normals
+and the Inv-Gamma draws (rejection samplers, branchy) are drawn per problem, and a problem whose
+A is nearly singular takes ``_sweeps._draw_sigma2_collapsed`` (pivoted) instead.
 
 Layout: a block of ``nl`` problems (lanes) is gathered into arrays whose last axis is the lane,
 and the K1 shape parameters are folded in front of it (index k·nl + l), so that every arithmetic
@@ -22,7 +25,8 @@ it is in, the block's width or the thread that runs it.
 
 Random numbers: problem b's stream in sweep s is the per-problem kernel's (splitmix64 keyed by
 (key_s, b), ``_sweeps._seed``); its first M numbers are the γ updates' uniforms (drawn for the
-whole block at the sweep's start, vectorised), the σ² step continues the same stream.
+whole block at the sweep's start, vectorised), the σ² step continues the same stream (N·K1
+normals, then K1 Inv-Gamma draws).
 
 These draws differ from the per-problem Cholesky kernel's (``_sweeps.collapsed_run``) at
 round-off level, so chains part after a while; both sample the same conditionals exactly.
@@ -35,7 +39,15 @@ import math
 import numpy as np
 from numba import njit, prange
 
-from skillprior.ssvs._sweeps import _GOLDEN, _MIX1, _MIX2, _draw_sigma2_collapsed
+from skillprior.ssvs._sweeps import (
+    _GOLDEN,
+    _MIX1,
+    _MIX2,
+    _draw_sigma2_collapsed,
+    _fill_normal,
+    _inv_gamma,
+    _seed,
+)
 
 LANES = 32
 """Problems per block (the widest block; a batch is split into blocks of equal width ≤ LANES).
@@ -45,6 +57,11 @@ M = 27, N' = 4) stay in the L2 cache."""
 
 _OPTS = {"cache": True, "error_model": "numpy"}
 _INV53 = 1.0 / 9007199254740992.0
+_NOISE_PIVOT_MIN = 1e-8
+"""The σ² step's unpivoted Cholesky of B_k = I − σ_k² C_k⁻¹ (eigenvalues λ/(λ + σ_k²) in (0, 1),
+λ those of A) is used only where every pivot exceeds this (absolute: B is O(1)); a lane with a
+smaller one (A nearly singular) redoes the step by ``_sweeps``' pivoted factor of A, from the
+same point of its stream. Fixed before any timing: round-off in B is ~1e-16 absolute."""
 
 
 # --- per-block arithmetic (every loop over the lanes, or over K1 · lanes) ----------------------
@@ -289,6 +306,50 @@ def _lane_downdate(cinv, u, coef_l, dd, wu):
 
 
 @njit(**_OPTS)
+def _lane_noise_rss(cinv, ytk, s2, z, acc, lb, piv, rss):
+    """rss (K1·nl,) ← ‖ε_k‖² for one draw of the noise ε_k | γ, σ², w̃ ~ N(σ_k² C_k⁻¹ w̃_k,
+    σ_k² B_k), B_k = I − σ_k² C_k⁻¹ (= A C_k⁻¹, the Woodbury form of ``_sweeps``' σ² step), as
+    ε_k = σ_k² C_k⁻¹ w̃_k + σ_k L_k ξ_k with B_k = L_k L_kᵀ (Cholesky, not pivoted) and
+    z (N, K1·nl) = ξ standard normals. piv (N, K1·nl) ← B's Cholesky pivots (before the square
+    root): a lane with one at or below ``_NOISE_PIVOT_MIN`` must redo its step the pivoted way.
+    cinv packed, ytk (N, K1·nl) = w̃; acc (K1·nl,) and lb (N, N, K1·nl) scratch."""
+    n, kn = ytk.shape
+    for i in range(n):
+        for jj in range(i + 1):
+            p = _packed(jj, i, n)
+            eye = 1.0 if i == jj else 0.0
+            for x in range(kn):
+                acc[x] = eye - s2[x] * cinv[p, x]
+            for c in range(jj):
+                for x in range(kn):
+                    acc[x] -= lb[i, c, x] * lb[jj, c, x]
+            if i == jj:
+                for x in range(kn):
+                    v = acc[x]
+                    piv[i, x] = v
+                    lb[i, i, x] = math.sqrt(v if v > _NOISE_PIVOT_MIN else _NOISE_PIVOT_MIN)
+            else:
+                for x in range(kn):
+                    lb[i, jj, x] = acc[x] / lb[jj, jj, x]
+    for x in range(kn):
+        rss[x] = 0.0
+    for i in range(n):
+        for x in range(kn):  # acc ← (C⁻¹ w̃)_i
+            acc[x] = cinv[_packed(0, i, n), x] * ytk[0, x]
+        for c in range(1, n):
+            p = _packed(c, i, n) if c < i else _packed(i, c, n)
+            for x in range(kn):
+                acc[x] += cinv[p, x] * ytk[c, x]
+        for x in range(kn):
+            acc[x] = s2[x] * acc[x]
+        for c in range(i + 1):
+            for x in range(kn):
+                acc[x] += math.sqrt(s2[x]) * lb[i, c, x] * z[c, x]
+        for x in range(kn):
+            rss[x] += acc[x] * acc[x]
+
+
+@njit(**_OPTS)
 def _sigmoid(x):
     if x >= 0.0:
         return 1.0 / (1.0 + math.exp(-x))
@@ -361,6 +422,9 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
     fty1, h1 = np.empty((n, k1)), np.empty((n, k1))
     chol1, dinv1 = np.zeros((n, n, k1)), np.empty((n, k1))
     z1, rss1 = np.empty(n * k1), np.empty(k1)
+    zk, piv, rss = np.empty((n, kn)), np.empty((n, kn)), np.empty(kn)
+    lb = np.zeros((n, n, kn))
+    st_noise = np.empty(nl, dtype=np.uint64)
 
     if n == 4:
         _lane_gram4(ph, gram0, gam, spike, span, a)
@@ -399,7 +463,26 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
             _lane_gram4(ph, gram0, gam, spike, span, a)
         else:
             _lane_gram(ph, gram0, gam, spike, span, a)
-        for l in range(nl):  # σ² | γ, w̃: the per-problem step, on the lane's own stream
+        for l in range(nl):  # ξ for the σ² step, on each lane's own stream
+            one[0] = st[l]
+            _fill_normal(one, z1, n * k1)
+            st_noise[l] = one[0]
+            for i in range(n):
+                for k in range(k1):
+                    zk[i, k * nl + l] = z1[i * k1 + k]
+        _lane_noise_rss(cinv, ytk, s2, zk, acc, lb, piv, rss)
+        for l in range(nl):  # σ² | ε (or, where B is nearly singular, the pivoted step)
+            ok = True
+            for i in range(n):
+                for k in range(k1):
+                    if not piv[i, k * nl + l] > _NOISE_PIVOT_MIN:
+                        ok = False
+            if ok:
+                one[0] = st_noise[l]
+                for k in range(k1):
+                    x = k * nl + l
+                    s2[x] = _inv_gamma(one, a_post, b_rate + 0.5 * rss[x])
+                continue
             one[0] = st[l]
             for k in range(k1):
                 s21[k] = s2[k * nl + l]
@@ -516,3 +599,66 @@ def lanes_log_odds(phi, y, gamma, sigma2, logit_prior, spike, slab, j):
     _lane_ratio_terms(dl, q, rr, np.empty(k1), det, quad)
     diff = -0.5 * (math.log(det[0]) - dl[0] * quad[0])
     return logit_prior[j] + (diff if gamma[j] < 0.5 else -diff)
+
+
+@njit(**_OPTS)
+def lanes_sigma2_draws(phi, y, gamma, sigma2, a_post, b_rate, spike, slab, key, count):
+    """``count`` independent draws (count, K1) of σ² | γ, w̃ by the lane sweep's σ² step for one
+    problem (phi (M, N), y (K1, N)), each from the given sigma2 (for tests); also returns how
+    many took the pivoted fallback."""
+    m, n = phi.shape
+    k1 = y.shape[0]
+    ph = np.empty((m, n, 1))
+    gram0 = np.zeros((n, n, 1))
+    gam = np.empty((m, 1))
+    for jj in range(m):
+        gam[jj, 0] = gamma[jj]
+        for i in range(n):
+            ph[jj, i, 0] = phi[jj, i]
+    for jj in range(m):
+        for r in range(n):
+            for c in range(n):
+                gram0[r, c, 0] += ph[jj, r, 0] * ph[jj, c, 0]
+    a = np.empty((n, n, 1))
+    _lane_gram(ph, gram0, gam, spike, slab - spike, a)
+    cinv = np.empty((n * (n + 1) // 2, k1))
+    _lane_inverses(a, sigma2.copy(), cinv, np.zeros((n, n, k1)), np.empty((n, k1)),
+                   np.empty(k1))
+    ytk = np.empty((n, k1))
+    for i in range(n):
+        for k in range(k1):
+            ytk[i, k] = y[k, i]
+    out = np.empty((count, k1))
+    one = np.empty(1, dtype=np.uint64)
+    z1, zk, piv, rss = np.empty(n * k1), np.empty((n, k1)), np.empty((n, k1)), np.empty(k1)
+    lb, acc = np.zeros((n, n, k1)), np.empty(k1)
+    fallbacks = 0
+    a1 = np.empty((n, n))
+    for r in range(n):
+        for c in range(n):
+            a1[r, c] = a[r, c, 0]
+    for s in range(count):
+        _seed(one, key, s)
+        start = one[0]
+        _fill_normal(one, z1, n * k1)
+        for i in range(n):
+            for k in range(k1):
+                zk[i, k] = z1[i * k1 + k]
+        _lane_noise_rss(cinv, ytk, sigma2, zk, acc, lb, piv, rss)
+        ok = True
+        for i in range(n):
+            for k in range(k1):
+                if not piv[i, k] > _NOISE_PIVOT_MIN:
+                    ok = False
+        if ok:
+            for k in range(k1):
+                out[s, k] = _inv_gamma(one, a_post, b_rate + 0.5 * rss[k])
+            continue
+        fallbacks += 1
+        one[0] = start
+        out[s] = sigma2
+        _draw_sigma2_collapsed(one, np.ascontiguousarray(y.T), a1, out[s], a_post, b_rate,
+                               np.empty((n, n)), np.empty((n, n)), np.empty((n, n)),
+                               np.empty((n, k1)), np.empty((n, k1)), np.zeros((n, n, k1)),
+                               np.empty((n, k1)), np.empty(n * k1), np.empty(k1))
+    return out, fallbacks
