@@ -85,15 +85,17 @@ def test_place_rule_rests_on_can_displaced_goal_does_not(place_scene, displace, 
     assert png.is_file() and png.stat().st_size > 10_000
 
 
-DURATIONS = {"tilt": 3.2, "cut_prep": 2.7, "cut": 2.2, "wipe_prep": 2.9, "wipe": 3.5}
+DURATIONS = {"tilt": 3.2, "cut_prep": 2.7, "cut": 2.2, "wipe_prep": 2.9, "wipe": 3.5,
+             "push_prep": 2.6, "push": 2.2}
 """s: the skills' durations (the demos' means in the main job's task files, rounded)."""
 SABOTAGE_TERMS = {"tilt": {"edge_slide"}, "cut_prep": {"over_cut_region"},
                   "cut": {"draw_back"}, "wipe_prep": {"near_edge_inside"},
-                  "wipe": {"far_edge_at_end"}}
-"""The check's term that a goal 5 cm further along x breaks (the task docstrings' reasons)."""
+                  "wipe": {"far_edge_at_end"}, "push_prep": None, "push": {"push_distance"}}
+"""The check's term that a goal 5 cm further along x breaks (the task docstrings' reasons; None:
+any failure, push_prep's tool runs into the block)."""
 
 
-@pytest.fixture(scope="module", params=["tilt", "cut", "wipe"])
+@pytest.fixture(scope="module", params=["tilt", "cut", "wipe", "push"])
 def control_runs(request):
     """One new scene of the task in PhysX, executed by the rules and by the rules with the goal
     displaced by 5 cm along x (the sabotaged control); orientation from the task's schedule."""
@@ -119,6 +121,7 @@ def test_rules_succeed_and_the_goal_5cm_along_x_fails_the_new_terms(control_runs
         assert o.success, (o.skill, o.reason, o.failed_terms, o.details, o.detail)
     for o in sabotaged:
         assert not o.success, (o.skill, o.details)
-        assert o.reason == "check" and SABOTAGE_TERMS[o.skill] <= set(o.failed_terms), (
+        terms = SABOTAGE_TERMS[o.skill]
+        assert terms is None or (o.reason == "check" and terms <= set(o.failed_terms)), (
             o.skill, o.reason, o.failed_terms, o.details, o.detail)
     assert [o.started_from for o in sabotaged[1:]] == ["teacher"] * (len(sabotaged) - 1)

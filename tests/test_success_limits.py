@@ -106,21 +106,56 @@ def test_place_offset_limit(delta, ok):
     assert verdict.ok is ok, verdict.details
 
 
-# -- push: the block moved 2 to 20 cm forward and not sideways (< 1 cm sideways, < 5 mm up) -----
+# -- push: the block moved along x within 3.75 cm (the push rule's bound: ±3 cm spread + 2.5 ×
+#    3 mm noise) of 0.6 × its length along x less the tip's gap to its near face at the push's
+#    start, and not sideways (< 1 cm in y, < 5 mm in z) ------------------------------------------
 
 
-def _push(dx: float, dy: float = 0.0, dz: float = 0.0):
+PUSH_BOUND = 0.03 + 2.5 * 0.003
+
+
+def _push(dx: float, dy: float = 0.0, dz: float = 0.0, gap: float = 0.01):
+    """The tool's tip ``gap`` behind the block's near face, then the block moved by (dx, dy,
+    dz); returns the verdict and the rule's distance (0.6 L − gap)."""
+    m = _models("push")
     start = np.array([0.6, 0.0, TABLE_Z])
+    b_lo, b_hi = _box(m["o2"])
+    tip = _verts(m["o1"], "tip")
+    front = np.array([tip[:, 0].max(), *((tip.min(0) + tip.max(0)) / 2)[1:]])
+    tool = _pose(np.array([start[0] + b_lo[0] - gap, 0.0, TABLE_Z + 0.03]) - front)
     block = np.stack([_pose(start), _pose(start + np.array([dx, dy, dz]))])
-    return _check("push", {"o2": block})
+    nominal = 0.6 * float(b_hi[0] - b_lo[0]) - gap
+    return _check("push", {"o1": tool, "o2": block}), nominal
 
 
-@pytest.mark.parametrize("dx, dy, dz, ok", [
-    (21 * MM, 0, 0, True), (19 * MM, 0, 0, False), (199 * MM, 0, 0, True),
-    (201 * MM, 0, 0, False), (0.1, 9 * MM, 0, True), (0.1, -11 * MM, 0, False),
-    (0.1, 0, 4 * MM, True), (0.1, 0, 6 * MM, False)])
-def test_push_limits(dx, dy, dz, ok):
-    assert _push(dx, dy, dz).ok is ok, _push(dx, dy, dz).details
+def _push_dx(delta: float, gap: float = 0.01):
+    nominal = _push(0.0, gap=gap)[1]
+    return _push(nominal + delta, gap=gap)[0]
+
+
+@pytest.mark.parametrize("delta, gap, ok", [
+    (PUSH_BOUND - MM, 0.01, True), (PUSH_BOUND + MM, 0.01, False),
+    (-PUSH_BOUND + MM, 0.01, True), (-PUSH_BOUND - MM, 0.01, False),
+    (PUSH_BOUND - MM, 0.03, True), (PUSH_BOUND + MM, 0.03, False)])
+def test_push_distance_limits(delta, gap, ok):
+    verdict = _push_dx(delta, gap)
+    assert verdict.ok is ok, verdict.details
+    assert ("push_distance" in verdict.failed) is not ok
+
+
+@pytest.mark.parametrize("dy, dz, ok", [
+    (9 * MM, 0, True), (-11 * MM, 0, False), (0, 4 * MM, True), (0, 6 * MM, False)])
+def test_push_sideways_limits(dy, dz, ok):
+    nominal = _push(0.0)[1]
+    verdict = _push(nominal, dy, dz)[0]
+    assert verdict.ok is ok, verdict.details
+
+
+def test_push_5cm_longer_fails():
+    """The sabotaged control's push from the teacher's prep state: the tool travels 5 cm
+    further than the rule's 0.6 L, and so does the block."""
+    verdict = _push_dx(0.05)
+    assert verdict.failed == ("push_distance",), verdict.details
 
 
 # -- tilt: the former side_yneg face points down (within 15°), the box's lowest point within
@@ -413,6 +448,9 @@ def test_the_near_misses_are_near():
     assert abs(_place(5 * MM, _place_limit() - MM).details["centre_offset"]
                - _place_limit()) < 1.5 * MM
     assert abs(_place(-6 * MM, 0.0).details["height_above_top"] + 5 * MM) < 1.5 * MM
+    d = _push_dx(PUSH_BOUND + MM, 0.03).details
+    assert abs(d["gap_at_start"] - 0.03) < 1e-9 and abs(d["push_bound"] - PUSH_BOUND) < 1e-12
+    assert abs(d["moved_x"] - d["push_nominal"] - PUSH_BOUND) < 1.5 * MM
     assert abs(_tilt(0.0, 16 * MM).details["lowest_above_table"] - 15 * MM) < 1.5 * MM
     assert abs(_tilt(16.0, 5 * MM).details["face_down_error_deg"] - 15.0) < 1.5
     assert abs(_cut(9 * MM, -5 * MM).details["edge_above_table"] - 8 * MM) < 1.5 * MM

@@ -35,9 +35,13 @@ Rules (task frame; ± 3 mm sd noise per component)::
                z = pos(o2.pushed_side.z) − pos(o1.tip.z)
 
 (The pushed side is a flat face, so its box centre is where the tip meets it.)
-Success: the block moved 2 to 20 cm forward and no sideways (under 1 cm in y, 5 mm in z). In
-PhysX (no script: the block moves only by contact and friction) the tool must also have touched
-it during ``push``.
+Success: the block moved forward as far as the teacher's pushes move it, and not sideways (under
+1 cm in y, 5 mm in z): its displacement along x is within the push rule's own bound
+(:attr:`Goal.bound`: the ±3 cm random distance plus 2.5 sd of the teacher's noise, 3.75 cm) of
+0.6 × the block's length along x less the gap between the tip's front and the block's near face,
+both at the push's start (the tool travels 0.6 L and closes that gap first; a push 5 cm longer
+or shorter than the task's fails). In PhysX (no script: the block moves only by
+contact and friction) the tool must also have touched it during ``push``.
 
 Via points (from the block's exact box at the skill's start, length L and height H along x, z;
 the last way point is the goal; m ~ U(0.8, 1.2) the teacher's margin, drawn per skill)::
@@ -218,10 +222,8 @@ class PushTask(Task):
         says 1 cm), within its face (5 mm margins)."""
         if skill != "push_prep":
             return super().prep_check(skill, rollout)
-        g, T_tool, T_block = rollout.geometry, rollout.poses["o1"][-1], rollout.poses["o2"][-1]
-        tip = g["o1"].part_vertices("tip")
-        front = np.array([tip[:, 0].max(), *(0.5 * (tip.min(0) + tip.max(0)))[1:]])
-        p = T_tool[:3, :3] @ front + T_tool[:3, 3]
+        g, T_block = rollout.geometry, rollout.poses["o2"][-1]
+        p = _tip_front(rollout, -1)
         lo, hi = g["o2"].bounds(T_block)
         gap = float(lo[0] - p[0])
         side = float(abs(p[1] - 0.5 * (lo[1] + hi[1])) - 0.5 * (hi[1] - lo[1]))  # < 0: inside
@@ -231,14 +233,29 @@ class PushTask(Task):
                             "above_block_bottom": low, "below_block_top": high})
 
     def success(self, rollout: Rollout) -> Success:
+        s, e = rollout.segments["push"]
         start, end = rollout.poses["o2"][0], rollout.poses["o2"][-1]
         moved = end[:3, 3] - start[:3, 3]
-        ok = 0.02 <= moved[0] <= 0.20 and abs(moved[1]) < 0.01 and abs(moved[2]) < 0.005
+        lo, hi = rollout.geometry["o2"].bounds(rollout.poses["o2"][s])
+        gap = float(lo[0] - _tip_front(rollout, s)[0])  # the tip behind the near face
+        nominal = PUSH_FRACTION * float(hi[0] - lo[0]) - gap  # how far the rule's push moves it
+        bound = self.rules["push"].x.bound
+        terms = {"push_distance": abs(float(moved[0]) - nominal) <= bound,
+                 "moved_y": abs(moved[1]) < 0.01, "moved_z": abs(moved[2]) < 0.005}
         details = {"moved_x": float(moved[0]), "moved_y": float(moved[1]),
-                   "moved_z": float(moved[2])}
+                   "moved_z": float(moved[2]), "push_nominal": nominal, "push_bound": bound,
+                   "gap_at_start": gap}
         if rollout.touching is not None:  # in PhysX the block moves only if the tool touches it
-            s, e = rollout.segments["push"]
             touched = bool(rollout.touching[frozenset(("o1", "o2"))][s:e + 1].any())
-            ok = ok and touched
+            terms["tool_touched_block"] = touched
             details["tool_touched_block"] = float(touched)
-        return Success(bool(ok), details)
+        return Success.of(terms, details)
+
+
+def _tip_front(rollout: Rollout, i: int) -> np.ndarray:
+    """(3,) the tool tip's front (its most forward point along the tool's x, centred on the tip's
+    box in y and z) in base_link at sample ``i``."""
+    tip = rollout.geometry["o1"].part_vertices("tip")
+    front = np.array([tip[:, 0].max(), *(0.5 * (tip.min(0) + tip.max(0)))[1:]])
+    T = rollout.poses["o1"][i]
+    return T[:3, :3] @ front + T[:3, 3]
