@@ -73,6 +73,7 @@ bottles.
 
 from __future__ import annotations
 
+import itertools
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -222,8 +223,8 @@ def knn_graph(points: np.ndarray, k: int = 8) -> np.ndarray:
     keep = i != j
     i, j = i[keep], j[keep]
     lo, hi = np.minimum(i, j), np.maximum(i, j)
-    edges = np.unique(np.stack([lo, hi], axis=1), axis=0)
-    return edges.astype(np.int64)
+    code = np.unique(lo.astype(np.int64) * n + hi)  # the rows (lo, hi) in lexicographic order
+    return np.stack([code // n, code % n], axis=1).astype(np.int64)
 
 
 def edge_normals(points: np.ndarray, radius: float = 0.015, max_thickness: float = 0.002,
@@ -241,19 +242,13 @@ def edge_normals(points: np.ndarray, radius: float = 0.015, max_thickness: float
         raise ValueError("radius, max_thickness and min_shift must be positive")
     n = pts.shape[0]
     tree = cKDTree(pts)
-    lists = tree.query_ball_point(pts, radius)
-    sizes = np.fromiter((len(nb) for nb in lists), np.int64, n)
+    idx, mask, sizes = _padded(tree.query_ball_point(pts, radius), n)
     out = np.zeros((n, 3))
-    kmax = int(sizes.max())
-    idx = np.zeros((n, kmax), np.int64)
-    mask = np.zeros((n, kmax), bool)
-    for i, nb in enumerate(lists):
-        idx[i, :len(nb)] = nb
-        mask[i, :len(nb)] = True
-    w = mask / np.maximum(sizes, 1)[:, None]  # (P, k) uniform weights over the neighbours
+    maskf = mask.astype(np.float64)  # one cast (a bool operand in a broadcast multiplies slowly)
+    w = maskf / np.maximum(sizes, 1)[:, None]  # (P, k) uniform weights over the neighbours
     nb = pts[idx]  # (P, k, 3)
     centroid = np.einsum("pk,pki->pi", w, nb)
-    d = (nb - centroid[:, None]) * mask[..., None]
+    d = (nb - centroid[:, None]) * maskf[..., None]
     cov = np.einsum("pk,pki,pkj->pij", w, d, d)
     evals, evecs = np.linalg.eigh(cov)  # ascending
     sd = np.sqrt(np.clip(evals, 0.0, None))
@@ -264,17 +259,35 @@ def edge_normals(points: np.ndarray, radius: float = 0.015, max_thickness: float
     along2 = np.einsum("pi,pi->p", offset, evecs[:, :, 1])[:, None] * evecs[:, :, 1]
     inside = np.where(rod[:, None], along1, along1 + along2)
     length = np.linalg.norm(inside, axis=1)
-    for i in np.nonzero(ok & (length > min_shift * radius))[0]:
-        u = inside[i] / length[i]
-        # nothing of the cloud lies beyond an edge: no point of the wider ball within 60 deg of
-        # u, farther than the sampling's own jitter (this rejects the centroid noise of sparse
-        # samples inside a face)
-        far = pts[tree.query_ball_point(pts[i], _EDGE_OUTER * radius)] - pts[i]
-        dist = np.linalg.norm(far, axis=1)
-        if np.any((dist > _EDGE_JITTER * radius) & (far @ u > _EDGE_COS * dist)):
-            continue
-        out[i] = u
+    cand = np.nonzero(ok & (length > min_shift * radius))[0]
+    if cand.size == 0:
+        return out
+    u = inside[cand] / length[cand][:, None]  # (C, 3)
+    # nothing of the cloud lies beyond an edge: no point of the wider ball within 60 deg of u,
+    # farther than the sampling's own jitter (this rejects the centroid noise of sparse samples
+    # inside a face); all candidates' balls in one search, tested pair by pair
+    balls = tree.query_ball_point(pts[cand], _EDGE_OUTER * radius)
+    counts = np.fromiter((len(b) for b in balls), np.int64, cand.size)
+    owner = np.repeat(np.arange(cand.size), counts)
+    far = pts[np.fromiter(itertools.chain.from_iterable(balls), np.int64, int(counts.sum()))] \
+        - pts[cand][owner]
+    dist = np.linalg.norm(far, axis=1)
+    beyond = (dist > _EDGE_JITTER * radius) \
+        & (np.einsum("ni,ni->n", far, u[owner]) > _EDGE_COS * dist)
+    blocked = np.bincount(owner[beyond], minlength=cand.size) > 0
+    out[cand[~blocked]] = u[~blocked]
     return out
+
+
+def _padded(lists, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The neighbour lists of ``query_ball_point`` (n lists) as a padded index array (n, k)
+    int64 (padding 0), its validity mask (n, k) bool and the lists' sizes (n,)."""
+    sizes = np.fromiter((len(nb) for nb in lists), np.int64, n)
+    kmax = int(sizes.max()) if n else 0
+    mask = np.arange(kmax)[None, :] < sizes[:, None]
+    idx = np.zeros((n, kmax), np.int64)
+    idx[mask] = np.fromiter(itertools.chain.from_iterable(lists), np.int64, int(sizes.sum()))
+    return idx, mask, sizes
 
 
 _EDGE_OUTER = 2.0  # the ball that must be empty beyond an edge, in radii

@@ -429,19 +429,23 @@ def _interacting_pair(points_a: np.ndarray, normals_a: np.ndarray, points_b: np.
         return out_a, out_b
     i, j = pairs["i"].astype(np.int64), pairs["j"].astype(np.int64)
     na, nb = np.asarray(normals_a, np.float64), np.asarray(normals_b, np.float64)
+    # a pair opposes when any of its normal combinations' inner products lies below normal_dot
+    # (the smallest of them does); a zero row is no normal and never opposes. Each combination is
+    # tested on the pairs where both its rows are real: all of them for the model normals, those
+    # holding an edge point for an edge normal (few)
     side_a = [na] if edges_a is None else [na, np.asarray(edges_a, np.float64)]
     side_b = [nb] if edges_b is None else [nb, np.asarray(edges_b, np.float64)]
-    dots = np.full(i.size, np.inf)
-    for u in side_a:
-        ui = u[i]
-        none_u = np.abs(ui) @ np.ones(3) == 0
-        for v in side_b:
-            vj = v[j]
-            d = np.einsum("ni,ni->n", ui, vj)
-            # a zero edge row is no normal: it never opposes
-            d[none_u | (np.abs(vj) @ np.ones(3) == 0)] = np.inf
-            np.minimum(dots, d, out=dots)
-    opposing = dots < normal_dot
+    real_a = [np.abs(u) @ np.ones(3) != 0 for u in side_a]  # (Pa,) per normal kind
+    real_b = [np.abs(v) @ np.ones(3) != 0 for v in side_b]
+    opposing = np.zeros(i.size, bool)
+    for u, ru in zip(side_a, real_a, strict=True):
+        for v, rv in zip(side_b, real_b, strict=True):
+            if ru.all() and rv.all():
+                opposing |= np.einsum("ni,ni->n", u[i], v[j]) < normal_dot
+                continue
+            k = np.flatnonzero(ru[i] & rv[j])
+            if k.size:
+                opposing[k] |= np.einsum("ni,ni->n", u[i[k]], v[j[k]]) < normal_dot
     out_a[i[opposing]] = True
     out_b[j[opposing]] = True
     return out_a, out_b

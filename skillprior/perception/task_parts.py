@@ -14,13 +14,25 @@ in a cache directory, keyed by a digest of everything the result depends on:
 The cache directory is ``$SKILLPRIOR_CACHE_DIR/parts`` (default ``~/.cache/skillprior/parts``);
 ``cache=False`` bypasses it. Entries are pickles written atomically (a crashed write leaves no
 entry), and an entry that cannot be read is recomputed and replaced.
+
+The demos are independent, so a task's extraction runs them in ``workers`` processes
+(``workers=None``: ``$SKILLPRIOR_PART_WORKERS``, default the machine's cores, at most 2 and at
+most the number of demos; 1 runs them in this process). The result is the same whatever the
+number (each demo's extraction is deterministic; the workers' warnings are passed on in demo
+order). The processes come from one pool per process (``forkserver``: no fork of a process that
+holds OpenMP or BLAS threads), started at the first use and kept for the next task. As with any
+such pool, a script that extracts parts at its top level needs an ``if __name__ ==
+"__main__":`` guard (the workers import the main module); where the pool fails the demos are
+extracted in this process, with a logged warning.
 """
 
 from __future__ import annotations
 
+import atexit
 import functools
 import hashlib
 import logging
+import multiprocessing
 import os
 import pickle
 import tempfile
@@ -28,6 +40,8 @@ import time
 import warnings
 from collections import Counter
 from collections.abc import Mapping
+from concurrent.futures import ProcessPoolExecutor
+from concurrent.futures.process import BrokenProcessPool
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -46,6 +60,8 @@ from skillprior.perception.parts import (
 log = logging.getLogger(__name__)
 
 CACHE_ENV = "SKILLPRIOR_CACHE_DIR"
+WORKERS_ENV = "SKILLPRIOR_PART_WORKERS"
+MAX_WORKERS = 2  # the machine the pipeline is sized for has two cores
 FORMAT = 1  # bump when TaskParts changes shape
 
 
@@ -96,22 +112,103 @@ def cache_key(data, mode: str, config: PartConfig, environment: bool) -> str:
     return h.hexdigest()
 
 
+def part_workers(workers: int | None = None, n_demos: int | None = None) -> int:
+    """The number of processes a task's extraction uses: ``workers``, or
+    ``$SKILLPRIOR_PART_WORKERS``, or the cores (at most `MAX_WORKERS`); never more than
+    ``n_demos``. Raises ValueError on a count below 1 or a non-integer variable."""
+    if workers is None:
+        raw = os.environ.get(WORKERS_ENV)
+        if raw:
+            try:
+                workers = int(raw)
+            except ValueError:
+                raise ValueError(f"{WORKERS_ENV} must be an integer, got {raw!r}") from None
+        else:
+            workers = min(MAX_WORKERS, os.cpu_count() or 1)
+    if workers < 1:
+        raise ValueError(f"the number of part extraction workers must be at least 1, got "
+                         f"{workers}")
+    return workers if n_demos is None else max(1, min(workers, n_demos))
+
+
+def _extract_demo(objects, time_, config: PartConfig, mode: str, env
+                  ) -> tuple[dict[str, PartSet], float, list[warnings.WarningMessage]]:
+    """One demo's `extract_parts`, its wall seconds and the warnings it raised."""
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        start = time.perf_counter()
+        parts = extract_parts(objects, time_, config=config, mode=mode, environment=env)
+        seconds = time.perf_counter() - start
+    return parts, seconds, [warnings.WarningMessage(w.message, w.category, w.filename,
+                                                    w.lineno) for w in caught]
+
+
+def _arrays(objects: Mapping) -> dict[str, dict[str, np.ndarray]]:
+    """The fields `extract_parts` reads of each object track (what a worker is sent)."""
+    def get(o, f):
+        return o.get(f) if isinstance(o, Mapping) else getattr(o, f, None)
+
+    return {k: {f: get(o, f) for f in ("points", "normals", "pose", "time", "gt_part")
+                if get(o, f) is not None} for k, o in objects.items()}
+
+
+_POOL: tuple[int, ProcessPoolExecutor] | None = None
+
+
+def _pool(workers: int) -> ProcessPoolExecutor:
+    """The process pool of ``workers`` processes (one per process, replaced when the count
+    changes; shut down at exit)."""
+    global _POOL
+    if _POOL is None or _POOL[0] != workers:
+        if _POOL is not None:
+            _POOL[1].shutdown()
+        ctx = multiprocessing.get_context("forkserver")
+        ctx.set_forkserver_preload(["skillprior.perception.parts"])
+        _POOL = (workers, ProcessPoolExecutor(workers, mp_context=ctx))
+    return _POOL[1]
+
+
+@atexit.register
+def _shutdown_pool() -> None:
+    global _POOL
+    if _POOL is not None:
+        _POOL[1].shutdown(cancel_futures=True)
+        _POOL = None
+
+
 def extract_task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
-                       environment: bool = True, progress: bool = False) -> TaskParts:
+                       environment: bool = True, progress: bool = False,
+                       workers: int | None = None) -> TaskParts:
     """Extract every demo's parts (with the file's environment when ``environment``) and match
-    them across the demos; no cache."""
+    them across the demos; no cache. ``workers``: processes over the demos (`part_workers`;
+    the result does not depend on it)."""
     from tqdm import tqdm
 
     config = config or PartConfig()
     env = environment_clouds(data.attrs.get("environment")) if environment else {}
+    n = part_workers(workers, len(data.demos))
+    jobs = [(_arrays(demo.objects), demo.time) for demo in data.demos]
+    results = None
+    if n > 1:
+        try:
+            pool = _pool(n)
+            futures = [pool.submit(_extract_demo, o, t, config, mode, env) for o, t in jobs]
+            results = [f.result() for f in futures]
+        except BrokenProcessPool as err:  # e.g. a script without a __main__ guard
+            _shutdown_pool()
+            log.warning("the part extraction's worker processes failed (%s); extracting the "
+                        "demos of %s in this process", err, data.task)
+    if results is None:
+        results = (_extract_demo(o, t, config, mode, env) for o, t in jobs)
     per_demo, seconds = [], []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")
-        for demo in tqdm(data.demos, desc=f"parts {data.task}", disable=not progress):
-            start = time.perf_counter()
-            per_demo.append(extract_parts(demo.objects, demo.time, config=config, mode=mode,
-                                          environment=env))
-            seconds.append(time.perf_counter() - start)
+        for parts, sec, demo_warnings in tqdm(results, total=len(jobs),
+                                              desc=f"parts {data.task}", disable=not progress):
+            per_demo.append(parts)
+            seconds.append(sec)
+            for w in demo_warnings:
+                warnings.warn_explicit(w.message, w.category, w.filename, w.lineno)
         matched, report = match_parts(per_demo)
     # An object that never interacts (a distractor, usually) is reported once per task, not
     # once per demo (_warn_without_parts); every other warning is passed on.
@@ -131,12 +228,14 @@ def _warn_without_parts(data, report: MatchReport) -> None:
 
 def task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
                environment: bool = True, progress: bool = False, cache: bool = True,
-               directory: str | os.PathLike | None = None) -> TaskParts:
+               directory: str | os.PathLike | None = None,
+               workers: int | None = None) -> TaskParts:
     """:func:`extract_task_parts`, read from the cache (``directory``, default
-    :func:`cache_dir`) when it holds this extraction, computed and stored otherwise."""
+    :func:`cache_dir`) when it holds this extraction, computed and stored otherwise
+    (``workers``: see :func:`extract_task_parts`)."""
     config = config or PartConfig()
     if not cache:
-        return extract_task_parts(data, mode, config, environment, progress)
+        return extract_task_parts(data, mode, config, environment, progress, workers)
     path = Path(directory or cache_dir()) / f"{data.task}-{mode}-" \
         f"{cache_key(data, mode, config, environment)[:32]}.pkl"
     if path.is_file():
@@ -149,7 +248,7 @@ def task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
                 return TaskParts(entry["matched"], entry["report"], entry["seconds"], True)
         except Exception as err:  # a truncated or stale entry: recompute
             log.warning("ignoring the unreadable part cache entry %s (%s)", path, err)
-    result = extract_task_parts(data, mode, config, environment, progress)
+    result = extract_task_parts(data, mode, config, environment, progress, workers)
     entry = {"format": FORMAT, "task": data.task, "matched": result.matched,
              "report": result.report, "seconds": result.seconds}
     tmp = None
