@@ -205,3 +205,21 @@ def test_lane_sigma2_step_has_the_exact_conditional_mean(singular):
     se = draws.std(0) / np.sqrt(count)
     assert np.all(np.abs(draws.mean(0) - expected) < 4 * se), (draws.mean(0), expected, se)
     assert np.all(np.abs(HYPER.b / (HYPER.a + n / 2 - 1) - expected) > 10 * se)  # sabotage
+
+
+def test_ziggurat_normals_are_standard_normal():
+    """1e6 draws of the σ² step's normals: moments, the tail beyond the ziggurat's base strip
+    (R ≈ 3.44, drawn by the separate tail method) and Kolmogorov-Smirnov, at fixed seeds."""
+    from scipy import stats
+
+    count = 1_000_000
+    x = _lanes.zig_normals(2024, count)
+    assert np.array_equal(x, _lanes.zig_normals(2024, count))  # the key decides the stream
+    se = 1 / np.sqrt(count)
+    assert abs(x.mean()) < 5 * se and abs(x.var() - 1) < 5 * np.sqrt(2) * se
+    assert abs(stats.skew(x)) < 5 * np.sqrt(6) * se
+    assert abs(stats.kurtosis(x)) < 5 * np.sqrt(24) * se
+    tail = 2 * stats.norm.sf(_lanes._ZIG_R)
+    assert abs((np.abs(x) > _lanes._ZIG_R).mean() - tail) < 5 * np.sqrt(tail / count)
+    assert stats.kstest(x, "norm").pvalue > 1e-3
+    assert stats.kstest(0.97 * x, "norm").pvalue < 1e-6  # the test can tell a 3 % scale error

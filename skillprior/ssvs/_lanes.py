@@ -10,8 +10,9 @@ every sweep's start C_k⁻¹ is rebuilt from A (Cholesky, then L⁻ᵀ L⁻¹), 
 accumulate over more than one sweep's M updates. σ² | γ, w̃ goes through the noise, as in the
 per-problem kernel, but with the C_k⁻¹ at hand: ε_k ~ N(σ_k² C_k⁻¹ w̃_k, σ_k² (I − σ_k² C_k⁻¹))
 (vectorised; :func:`_lane_noise_rss`), then σ_k² ~ Inv-Gamma(a + N/2, b + ½‖ε_k‖²); the normals
-and the Inv-Gamma draws (rejection samplers, branchy) are drawn per problem, and a problem whose
-A is nearly singular takes ``_sweeps._draw_sigma2_collapsed`` (pivoted) instead.
+(ziggurat, :func:`_zig_normal`) and the Inv-Gamma draws (Marsaglia-Tsang) are rejection samplers
+and run per problem, and a problem whose A is nearly singular takes
+``_sweeps._draw_sigma2_collapsed`` (pivoted, polar normals) instead.
 
 Layout: a block of ``nl`` problems (lanes) is gathered into arrays whose last axis is the lane,
 and the K1 shape parameters are folded in front of it (index k·nl + l), so that every arithmetic
@@ -26,7 +27,7 @@ it is in, the block's width or the thread that runs it.
 Random numbers: problem b's stream in sweep s is the per-problem kernel's (splitmix64 keyed by
 (key_s, b), ``_sweeps._seed``); its first M numbers are the γ updates' uniforms (drawn for the
 whole block at the sweep's start, vectorised), the σ² step continues the same stream (N·K1
-normals, then K1 Inv-Gamma draws).
+ziggurat normals, then K1 Inv-Gamma draws).
 
 These draws differ from the per-problem Cholesky kernel's (``_sweeps.collapsed_run``) at
 round-off level, so chains part after a while; both sample the same conditionals exactly.
@@ -44,9 +45,9 @@ from skillprior.ssvs._sweeps import (
     _MIX1,
     _MIX2,
     _draw_sigma2_collapsed,
-    _fill_normal,
-    _inv_gamma,
+    _next_u64,
     _seed,
+    _uniform,
 )
 
 LANES = 32
@@ -357,6 +358,83 @@ def _sigmoid(x):
     return e / (1.0 + e)
 
 
+# --- normals and Inv-Gamma draws for the σ² step -------------------------------------------------
+def _ziggurat_tables(blocks=128, r=3.442619855899, v=9.91256303526217e-3):
+    """Doornik's (2005) ZIGNOR tables for the standard normal: x (blocks + 1,) the layers'
+    edges (x[0] = V / f(R) the base strip's width, x[1] = R, x[blocks] = 0) and ratio (blocks,)
+    = x[i + 1] / x[i]."""
+    x = np.zeros(blocks + 1)
+    f = math.exp(-0.5 * r * r)
+    x[0], x[1] = v / f, r
+    for i in range(2, blocks):
+        x[i] = math.sqrt(-2.0 * math.log(v / x[i - 1] + f))
+        f = math.exp(-0.5 * x[i] * x[i])
+    return x, x[1:] / x[:-1]
+
+
+_ZIG_X, _ZIG_RATIO = _ziggurat_tables()
+_ZIG_R = float(_ZIG_X[1])
+
+
+@njit(**_OPTS)
+def _zig_normal(state):
+    """One standard normal by the ziggurat (Marsaglia & Tsang 2000, Doornik's 2005 ZIGNOR form:
+    the layer from 7 low bits, the abscissa from the top 53 bits of the same 64-bit draw; the
+    tail beyond R by Marsaglia's 1964 method): exact, and ≈ 1.02 draws per normal."""
+    while True:
+        z = _next_u64(state)
+        i = int(z & np.uint64(127))
+        u = 2.0 * (float(z >> np.uint64(11)) * _INV53) - 1.0
+        if abs(u) < _ZIG_RATIO[i]:
+            return u * _ZIG_X[i]
+        if i == 0:  # the tail |x| > R
+            while True:
+                t = math.log(1.0 - _uniform(state)) / _ZIG_R
+                e = math.log(1.0 - _uniform(state))
+                if -2.0 * e >= t * t:
+                    return t - _ZIG_R if u < 0.0 else _ZIG_R - t
+        x = u * _ZIG_X[i]
+        f0 = math.exp(-0.5 * (_ZIG_X[i] * _ZIG_X[i] - x * x))
+        f1 = math.exp(-0.5 * (_ZIG_X[i + 1] * _ZIG_X[i + 1] - x * x))
+        if f1 + _uniform(state) * (f0 - f1) < 1.0:
+            return x
+
+
+@njit(**_OPTS)
+def _zig_inv_gamma(state, alpha, beta):
+    """Inv-Gamma(alpha, beta), alpha >= 1: ``_sweeps._standard_gamma`` (Marsaglia & Tsang 2000)
+    with the ziggurat's normals."""
+    d = alpha - 1.0 / 3.0
+    c = 1.0 / math.sqrt(9.0 * d)
+    while True:
+        x = _zig_normal(state)
+        v = 1.0 + c * x
+        if v <= 0.0:
+            continue
+        v = v * v * v
+        u = 1.0 - _uniform(state)
+        x2 = x * x
+        if u < 1.0 - 0.0331 * x2 * x2:
+            return beta / (d * v)
+        if math.log(u) < 0.5 * x2 + d - d * v + d * math.log(v):
+            return beta / (d * v)
+
+
+def zig_normals(key: int, count: int) -> np.ndarray:
+    """``count`` ziggurat normals from the stream of (key, 0) (for tests)."""
+    return _zig_fill(int(key), int(count))
+
+
+@njit(**_OPTS)
+def _zig_fill(key, count):
+    state = np.empty(1, dtype=np.uint64)
+    _seed(state, key, 0)
+    out = np.empty(count)
+    for i in range(count):
+        out[i] = _zig_normal(state)
+    return out
+
+
 # --- one block, S sweeps -----------------------------------------------------------------------
 @njit(**_OPTS)
 def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys, n_warmup,
@@ -465,11 +543,10 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
             _lane_gram(ph, gram0, gam, spike, span, a)
         for l in range(nl):  # ξ for the σ² step, on each lane's own stream
             one[0] = st[l]
-            _fill_normal(one, z1, n * k1)
-            st_noise[l] = one[0]
             for i in range(n):
                 for k in range(k1):
-                    zk[i, k * nl + l] = z1[i * k1 + k]
+                    zk[i, k * nl + l] = _zig_normal(one)
+            st_noise[l] = one[0]
         _lane_noise_rss(cinv, ytk, s2, zk, acc, lb, piv, rss)
         for l in range(nl):  # σ² | ε (or, where B is nearly singular, the pivoted step)
             ok = True
@@ -481,7 +558,7 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
                 one[0] = st_noise[l]
                 for k in range(k1):
                     x = k * nl + l
-                    s2[x] = _inv_gamma(one, a_post, b_rate + 0.5 * rss[x])
+                    s2[x] = _zig_inv_gamma(one, a_post, b_rate + 0.5 * rss[x])
                 continue
             one[0] = st[l]
             for k in range(k1):
@@ -630,7 +707,7 @@ def lanes_sigma2_draws(phi, y, gamma, sigma2, a_post, b_rate, spike, slab, key, 
             ytk[i, k] = y[k, i]
     out = np.empty((count, k1))
     one = np.empty(1, dtype=np.uint64)
-    z1, zk, piv, rss = np.empty(n * k1), np.empty((n, k1)), np.empty((n, k1)), np.empty(k1)
+    zk, piv, rss = np.empty((n, k1)), np.empty((n, k1)), np.empty(k1)
     lb, acc = np.zeros((n, n, k1)), np.empty(k1)
     fallbacks = 0
     a1 = np.empty((n, n))
@@ -640,10 +717,9 @@ def lanes_sigma2_draws(phi, y, gamma, sigma2, a_post, b_rate, spike, slab, key, 
     for s in range(count):
         _seed(one, key, s)
         start = one[0]
-        _fill_normal(one, z1, n * k1)
         for i in range(n):
             for k in range(k1):
-                zk[i, k] = z1[i * k1 + k]
+                zk[i, k] = _zig_normal(one)
         _lane_noise_rss(cinv, ytk, sigma2, zk, acc, lb, piv, rss)
         ok = True
         for i in range(n):
@@ -652,7 +728,7 @@ def lanes_sigma2_draws(phi, y, gamma, sigma2, a_post, b_rate, spike, slab, key, 
                     ok = False
         if ok:
             for k in range(k1):
-                out[s, k] = _inv_gamma(one, a_post, b_rate + 0.5 * rss[k])
+                out[s, k] = _zig_inv_gamma(one, a_post, b_rate + 0.5 * rss[k])
             continue
         fallbacks += 1
         one[0] = start
