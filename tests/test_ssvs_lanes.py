@@ -223,3 +223,17 @@ def test_ziggurat_normals_are_standard_normal():
     assert abs((np.abs(x) > _lanes._ZIG_R).mean() - tail) < 5 * np.sqrt(tail / count)
     assert stats.kstest(x, "norm").pvalue > 1e-3
     assert stats.kstest(0.97 * x, "norm").pvalue < 1e-6  # the test can tell a 3 % scale error
+
+
+def test_rows_of_zeros_skip_their_algebra_with_the_same_bits():
+    """Padded (all-zero) rows of Φ: a block where every lane has them skips their quadratics and
+    downdates; the same problems in blocks where another lane's row is not zero compute them.
+    The padded problems' draws are the same, bit for bit, and their padded γ follow the prior."""
+    phi, y, logit = _batch(64, n=4)
+    phi[:32, 6:] = 0.0  # problems 0..31 have M = 6, padded to 9
+    alone = _run(phi[:32], y[:32], logit[:32], sweeps=200, lanes=32)  # one block: all blank
+    mixed = _run(phi, y, logit, sweeps=200, lanes=64)  # one block with problems 32..63
+    for name in alone:
+        np.testing.assert_array_equal(alone[name], mixed[name][:32], err_msg=name)
+    prior = 1 / (1 + np.exp(-logit[:32, 6:]))
+    np.testing.assert_allclose(alone["prob"][:, 6:], prior, rtol=1e-15)

@@ -475,6 +475,15 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
             for c in range(n):
                 for l in range(nl):
                     gram0[r, c, l] += ph[j, r, l] * ph[j, c, l]
+    # Features whose row of Φ is zero in every lane (constant features, and the rows a batch of
+    # problems with different M is padded with): their conditional is the prior, p = σ(logit),
+    # and a flip leaves A and C⁻¹ as they are. Skipping their algebra gives the same bits.
+    blank = np.ones(m, dtype=np.bool_)
+    for j in range(m):
+        for i in range(n):
+            for l in range(nl):
+                if ph[j, i, l] != 0.0:
+                    blank[j] = False
     a = np.empty((n, n, nl))
     cinv = np.empty((n * (n + 1) // 2, kn))
     lf = np.zeros((n, n, kn))
@@ -514,11 +523,16 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
         for j in range(m):
             for l in range(nl):
                 dl[l] = span if gam[j, l] < 0.5 else -span
-            if n == 4:
+            if blank[j]:  # φ_j = 0 in every lane: u = 0, q = r = 0, det = 1, quad = 0
+                for l in range(nl):
+                    det[l] = 1.0
+                    quad[l] = 0.0
+            elif n == 4:
                 _lane_quadratics4(cinv, phk[j], ytk, u, q, rr)
+                _lane_ratio_terms(dl, q, rr, dd, det, quad)
             else:
                 _lane_quadratics(cinv, phk[j], ytk, u, q, rr)
-            _lane_ratio_terms(dl, q, rr, dd, det, quad)
+                _lane_ratio_terms(dl, q, rr, dd, det, quad)
             moved = False
             for l in range(nl):  # log and exp: libm, one lane at a time
                 g_j = gam[j, l]
@@ -533,7 +547,9 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
                     moved = True
                 else:
                     coef_l[l] = 0.0
-            if moved and n == 4:
+            if moved and blank[j]:
+                pass  # C⁻¹ −= c u uᵀ with u = 0
+            elif moved and n == 4:
                 _lane_downdate4(cinv, u, coef_l, dd, wu)
             elif moved:
                 _lane_downdate(cinv, u, coef_l, dd, wu)
