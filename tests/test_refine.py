@@ -390,6 +390,9 @@ def test_refinement_config_refuses_bad_settings():
         RefinementConfig(step=0.0)
     with pytest.raises(ValueError, match="validation"):
         RefinementConfig(validation=-1)
+    assert RefinementConfig().scope == "task"
+    with pytest.raises(ValueError, match="scope"):
+        RefinementConfig(scope="world")
 
 
 def test_in_a_real_scene_the_reward_ranks_the_rule_above_displaced_goals():

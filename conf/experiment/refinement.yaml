@@ -30,6 +30,7 @@ experiment:
     step: 0.01             # m: one sigma moves each goal component by 1 cm at the demos' features
     length_unit: 0.01      # m: the reward's distance unit for lengths
     angle_unit_deg: 10.0   # its unit for angles
+    scope: task            # task: a prep skill is scored with the skills after it | skill: alone
     validation: 0          # 0: accept on the search's own scenes | n: on n fresh scenes
     coordinates: bias      # bias: the goal's 3 constants | selected: + the selected features' goal weights
   # execution (skillprior.sim.executor.ExecutionConfig), as experiment=execution

@@ -24,6 +24,13 @@ The paper proposes refining executed skills by policy search. Here, for each tas
    first PhysX runs, where push's mean drifted 4 cm along y, passed 3 → 4 of the 4 search
    scenes and lost 2 of 6 held-out ones: the search's own scenes are the ones it was fitted
    to).
+   With ``scope="task"`` (the default) a prep skill's search and acceptance score the whole
+   rest of the task: success = its own check and every later skill's (which start from its end
+   state), reward = the mean of their rewards; ``scope="skill"`` scores its own check only.
+   (Decided after the first PhysX push runs: the refined push_prep moved the tool from ~0.4 to
+   ~1.7 cm behind the block, the middle of its own band, and push — refused, so unchanged, in
+   the ``coordinates=selected`` run — then lost 2 of 6 held-out scenes. The issue asks for the
+   task's success as the reward.)
 4. **Evaluate.** Before (the learned skills) and after (the refined ones), on the same
    ``evaluations`` held-out scenes: those of the execution experiment
    (:func:`skillprior.experiments.execution.execution_seed`), paired. Where the rule refused
@@ -106,6 +113,7 @@ NAME = "refinement"
 REFINE_KEY = 0x524546  # "REF": the spawn key of the search scenes (execution: "EXE")
 VALIDATION_KEY = 0x56414C  # "VAL": the acceptance's fresh scenes (RefinementConfig.validation)
 COORDINATES = ("selected", "bias")
+SCOPES = ("task", "skill")
 
 
 @dataclass(frozen=True)
@@ -119,6 +127,8 @@ class RefinementConfig:
     ``bias`` (the goal's three constants; default) or ``selected`` (the selected features' goal
     weights and the biases). validation: 0 (default) — the acceptance rule runs on the search's
     own scenes; n > 0 — on n fresh scenes of their own seed key (:func:`validation_seed`).
+    scope: ``task`` (default) — a skill's search and acceptance see its own outcome and those of
+    the task's skills after it in the same execution; ``skill`` — its own outcome only.
     """
 
     population: int = 8
@@ -130,8 +140,11 @@ class RefinementConfig:
     angle_unit_deg: float = 10.0
     coordinates: str = "bias"
     validation: int = 0
+    scope: str = "task"
 
     def __post_init__(self) -> None:
+        if self.scope not in SCOPES:
+            raise ValueError(f"refinement scope: expected one of {SCOPES}, got {self.scope!r}")
         if not isinstance(self.validation, int) or isinstance(self.validation, bool) \
                 or self.validation < 0:
             raise ValueError(f"refinement validation must be an integer >= 0, got "
@@ -436,13 +449,17 @@ def refine_task(executor: Executor, plans: Mapping[str, SkillPlan],
                            "scene": k, "seed": scene.seed, "seconds": result.seconds,
                            "physics_steps": _physics_steps(result),
                            **_outcome_row(result.outcomes[i], cfg)}
+                    after = [_outcome_row(o, cfg) for o in result.outcomes[i:]]
+                    scoped = after if cfg.scope == "task" else after[:1]
+                    row["scope_success"] = float(all(r["success"] for r in scoped))
+                    row["scope_reward"] = float(np.mean([r["reward"] for r in scoped]))
                     rows.append(row)
                     per.append(row)
                 out.append(per)
             return out
 
         def trials(candidates, g, phase, run=run):
-            return [[(bool(r["success"]), float(r["reward"])) for r in per]
+            return [[(bool(r["scope_success"]), float(r["scope_reward"])) for r in per]
                     for per in run(candidates, g, phase)]
 
         found = search_and_accept(
@@ -620,6 +637,7 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
         "generations": refinement.generations,
         "coordinates": refinement.coordinates,
         "validation": refinement.validation,
+        "scope": refinement.scope,
     }
     trials = [{k: v for k, v in r.items() if k != "details"} | {"prior": name,
                                                                 "repetition": 0}
