@@ -98,11 +98,13 @@ def _entries(summary: Mapping) -> list[str]:
     return [*summary.get("priors", []), *summary.get("controls", [])]
 
 
-def aggregate(seeds: Sequence[Mapping]) -> dict[str, Any]:
-    """Per prior / control and skill, mean ± sd (n − 1) of the success rate over the complete
-    seeds; plus the median wall time per execution per task over them."""
-    done = [s for s in seeds if s["status"] == "complete"]
-    out: dict[str, Any] = {"n_seeds": len(done), "seeds": [s["seed"] for s in done]}
+def aggregate(seeds: Sequence[Mapping], status: str = "complete") -> dict[str, Any]:
+    """Per prior / control and skill, mean ± sd (n − 1) of the success rate over the seeds of
+    ``status`` (complete; ``partial``: the tasks each finished); plus the median wall time
+    per execution per task over them."""
+    done = [s for s in seeds if s["status"] == status]
+    out: dict[str, Any] = {"n_seeds": len(done), "seeds": [s["seed"] for s in done],
+                           "status": status}
     if not done:
         return out
     names = _entries(done[0]["summary"])
@@ -143,12 +145,13 @@ def _pct(m: Mapping | None) -> str:
 def markdown(seeds: Sequence[Mapping], agg: Mapping, root: Path) -> str:
     """The table: one row per prior / control, columns overall and per skill (mean ± sd %),
     then the failures' reasons and the wall time per execution."""
-    done = [s for s in seeds if s["status"] == "complete"]
+    done = [s for s in seeds if s["status"] == agg.get("status", "complete")]
     lines = []
     incomplete = [s for s in seeds if s["status"] != "complete"]
     seeds_txt = ", ".join(str(s["seed"]) for s in done) or "none"
-    head = (f"Execution success (%) over seeds {seeds_txt} (mean ± sd over {len(done)} seeds, "
-            f"3 executions per skill and seed), from `{root}`")
+    what = "" if agg.get("status", "complete") == "complete" else "PARTIAL runs of "
+    head = (f"Execution success (%) over {what}seeds {seeds_txt} (mean ± sd over {len(done)} "
+            f"seeds), from `{root}`")
     if incomplete:
         head += "; INCOMPLETE: " + ", ".join(
             f"seed {s['seed']} {s['status']}"
@@ -159,7 +162,8 @@ def markdown(seeds: Sequence[Mapping], agg: Mapping, root: Path) -> str:
         return "\n".join(lines)
     first = done[0]["summary"]
     names = _entries(first)
-    skills = [k for k in first[names[0]]["success"] if k != "overall"]
+    skills = list(dict.fromkeys(k for s in done for k in s["summary"][names[0]]["success"]
+                                if k != "overall"))
     lines += ["| | overall | " + " | ".join(skills) + " |",
               "|---|---|" + "---|" * len(skills)]
     for n in names:
@@ -176,7 +180,8 @@ def markdown(seeds: Sequence[Mapping], agg: Mapping, root: Path) -> str:
                                                                   key=lambda kv: -kv[1]))
                          or "—")
         lines.append(f"| {n} | " + " | ".join(cells) + " |")
-    tasks = list(first[names[0]].get("wall_s_per_execution", {}).get("tasks", {}))
+    tasks = list(dict.fromkeys(t for s in done for t in (
+        s["summary"][names[0]].get("wall_s_per_execution") or {}).get("tasks", {})))
     if tasks:
         lines += ["", "Wall time per execution of a task's skills (s; median over its "
                   "executions, median over the seeds):", "",
@@ -185,9 +190,10 @@ def markdown(seeds: Sequence[Mapping], agg: Mapping, root: Path) -> str:
             w = agg[n]["wall_s_per_execution_median_of_seeds"]
             lines.append(f"| {n} | " + " | ".join(
                 f"{w[t]:.1f}" if t in w else "—" for t in tasks) + " |")
-    walls = [s["wall_s"] for s in done if s.get("wall_s") is not None]
+    walls = [s["wall_s"] for s in done if s.get("wall_s") is not None]  # partial: so far
     if walls:
-        lines += ["", "Wall time per seed (whole run, s): " + ", ".join(
+        label = "whole run" if not what else "until it stopped"
+        lines += ["", f"Wall time per seed ({label}, s): " + ", ".join(
             f"seed {s['seed']} {s['wall_s']:.0f}" for s in done if s.get("wall_s") is not None)
             + f"; {os.cpu_count()} CPUs."]
     return "\n".join(lines)
@@ -197,6 +203,8 @@ def collect(root: Path, seeds: Sequence[int]) -> dict[str, Any]:
     """Read the seeds' runs, write seeds.json and seeds.md under ``root``; the JSON."""
     states = [read_seed(root, s) for s in seeds]
     agg = aggregate(states)
+    if not agg["n_seeds"]:  # nothing complete: the partial runs' figures, marked as such
+        agg = aggregate(states, "partial")
     result = {"root": str(root), "seeds": states, "aggregate": agg,
               "complete": all(s["status"] == "complete" for s in states)}
     write_json_atomic(root / "seeds.json", result)

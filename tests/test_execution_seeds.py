@@ -83,6 +83,14 @@ def test_mean_and_sd_over_the_complete_seeds_only(root):
     assert "collision: arm-table 4" in table
 
 
+def test_partial_runs_alone_are_shown_as_partial(root):
+    result = seeds_mod.collect(root, [2])
+    assert result["aggregate"]["status"] == "partial" and result["aggregate"]["seeds"] == [2]
+    table = (root / "seeds.md").read_text()
+    assert table.startswith("Execution success (%) over PARTIAL runs of seeds 2")
+    assert "| meta (paper 77.8) | 0.0 |" in table and "until it stopped" in table
+
+
 def test_complete_seeds_are_not_rerun(root, monkeypatch):
     def refuse(*args, **kw):
         raise AssertionError(f"run_seed called for a complete seed: {args}")
