@@ -225,3 +225,31 @@ def test_fuse_views_maps_into_object_frame():
     model = fuse_object_views(views, voxel=0.01)
     np.testing.assert_allclose(model.points[:, 2], 0.02, atol=1e-9)
     np.testing.assert_allclose(model.normals[:, 2], 1.0, atol=1e-6)
+
+
+def test_a_frame_without_colour_is_the_same_picture(box_scene):
+    """render(color=False) reads every picture but the colour: the same points, depth, masks."""
+    scene, frame = box_scene
+    bare = scene.render(color=False)
+    assert bare.color is None and frame.color is not None
+    for name in ("points", "depth", "valid", "segmentation", "T_base_camera", "intrinsics"):
+        assert np.array_equal(getattr(bare, name), getattr(frame, name)), name
+    with pytest.raises(ValueError, match="without its colour"):
+        render.save_scene_png(os.devnull, bare)
+
+
+def test_voxel_sums_are_those_of_add_at_bit_for_bit():
+    """The per-voxel sums (bincount) equal np.add.at's, the reference, exactly."""
+    rng = np.random.default_rng(7)
+    pts = rng.normal(0.0, 0.3, (20_000, 3))
+    normals = rng.normal(size=(20_000, 3))
+    out, out_n = voxel_downsample(pts, 0.02, normals)
+    keys = np.floor(pts / 0.02).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    sums, nsum = np.zeros((len(counts), 3)), np.zeros((len(counts), 3))
+    np.add.at(sums, inverse, pts)
+    np.add.at(nsum, inverse, normals)
+    assert np.array_equal(out, sums / counts[:, None])
+    assert np.array_equal(out_n, nsum / np.linalg.norm(nsum, axis=1, keepdims=True))
+    assert counts.max() > 1  # voxels with several points were summed

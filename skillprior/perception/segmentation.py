@@ -150,8 +150,9 @@ def _voxel_keys(points: np.ndarray, voxel: float) -> tuple[np.ndarray, np.ndarra
     flat = (keys[:, 0] * span[1] + keys[:, 1]) * span[2] + keys[:, 2]  # one int64 per voxel
     _, inverse, counts = np.unique(flat, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
-    sums = np.zeros((len(counts), 3))
-    np.add.at(sums, inverse, points)
+    # per voxel, the points summed in input order (what np.add.at gives, bit for bit)
+    sums = np.stack([np.bincount(inverse, weights=points[:, i], minlength=len(counts))
+                     for i in range(3)], axis=1)
     return sums / counts[:, None], inverse
 
 
@@ -245,10 +246,14 @@ def segment_table_top(points: np.ndarray, valid: np.ndarray,
     on_table = np.abs(height) <= cfg.plane_distance
 
     basis = _plane_basis(n)
-    hull = ConvexHull(vox[on_table] @ basis.T)  # equations: A x + b <= 0 inside
-    inside = np.all((vox @ basis.T) @ hull.equations[:, :2].T + hull.equations[:, 2] <= 1e-9,
-                    axis=1)
-    above = (height > cfg.min_height) & (height <= cfg.max_height) & inside
+    in_plane = vox @ basis.T
+    hull = ConvexHull(in_plane[on_table])  # equations: A x + b <= 0 inside
+    above = (height > cfg.min_height) & (height <= cfg.max_height)
+    # the hull test only where the height fits (the same arithmetic per point, on ~5 % of them)
+    candidates = np.flatnonzero(above)
+    inside = np.all(in_plane[candidates] @ hull.equations[:, :2].T + hull.equations[:, 2]
+                    <= 1e-9, axis=1)
+    above[candidates[~inside]] = False
 
     vox_label = np.full(len(vox), -1, dtype=np.int64)
     sizes, centroids = [], []

@@ -497,7 +497,7 @@ class Demonstrator:
             scene.set_joint_positions({**DEFAULT_JOINTS, **joints})
             for slot, T in poses.items():
                 scene.set_object_pose(slot, T[t])
-            frames.append((t, scene.render()))
+            frames.append((t, scene.render(color=False)))  # the depth camera: no colour
         view = clouds["o1"]["view"]
         centres = {slot: T[:, :3, :3] @ self.models[slot].mesh.centroid + T[:, :3, 3]
                    for slot, T in poses.items()}
@@ -545,7 +545,7 @@ class Demonstrator:
                 T = place_pose(model, T0[0, 3], T0[1, 3], _yaw(T0) + turn, self.task.table_z,
                                flip)
                 scene.set_object_pose(slot, T)
-                frame = scene.render()
+                frame = scene.render(color=False)
                 first = first or {"frame": frame, "pose": T}
                 views.append(scene.object_view(slot, frame))
             scene.set_object_pose(slot, _PARKED)

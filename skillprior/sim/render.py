@@ -129,7 +129,8 @@ class KinectSpec:
 class Frame:
     """One head-camera picture as numpy arrays (H = height, W = width of the image).
 
-    - ``color``: (H, W, 3) uint8 RGB.
+    - ``color``: (H, W, 3) uint8 RGB, or None when the picture was taken without it (the
+      head Kinect's depth pictures: reading the colour costs a third of a frame's read-back).
     - ``points``: (H, W, 3) float64, the surface point seen by each pixel in ``base`` (zeros where
       ``valid`` is false).
     - ``depth``: (H, W) float64 metres along the optical axis (0 where not valid).
@@ -139,7 +140,7 @@ class Frame:
     - ``intrinsics``: (3, 3) K.
     """
 
-    color: np.ndarray
+    color: np.ndarray | None
     points: np.ndarray
     depth: np.ndarray
     valid: np.ndarray
@@ -163,14 +164,15 @@ class Frame:
         return self.points[mask]
 
 
-def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec) -> Frame:
+def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec,
+                      color: bool = True) -> Frame:
     """Read the pictures of a SAPIEN camera that has taken its picture into a :class:`Frame`.
 
-    ``T_base_world`` maps SAPIEN world coordinates to ``base`` (identity in our scene).
+    ``T_base_world`` maps SAPIEN world coordinates to ``base`` (identity in our scene);
+    ``color``: read the colour picture too (else ``Frame.color`` is None).
     """
     position = np.asarray(camera.get_picture("Position"), dtype=np.float64)  # (H, W, 4), GL camera
     seg = np.asarray(camera.get_picture("Segmentation"))  # (H, W, 4) uint32
-    rgba = np.asarray(camera.get_picture("Color"))  # (H, W, 4) float32 in [0, 1]
     T_world_gl = np.asarray(camera.get_model_matrix(), dtype=np.float64)
     T_base_gl = T_base_world @ T_world_gl
     depth = -position[..., 2]
@@ -179,9 +181,12 @@ def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec) -> Fra
     points = position[..., :3] @ T_base_gl[:3, :3].T + T_base_gl[:3, 3]
     points[~valid] = 0.0
     depth = np.where(valid, depth, 0.0)
-    color = np.clip(np.rint(rgba[..., :3] * 255.0), 0, 255).astype(np.uint8)
+    rgb = None
+    if color:
+        rgba = np.asarray(camera.get_picture("Color"))  # (H, W, 4) float32 in [0, 1]
+        rgb = np.clip(np.rint(rgba[..., :3] * 255.0), 0, 255).astype(np.uint8)
     return Frame(
-        color=color,
+        color=rgb,
         points=points,
         depth=depth,
         valid=valid,
@@ -201,6 +206,13 @@ def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     return points @ T[:3, :3].T + T[:3, 3]
 
 
+def _sum_by(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3) the rows of ``values`` (P, 3) summed per ``index`` (P,) in input order: what
+    ``np.add.at`` gives, bit for bit (one float64 sum per column, the same order), faster."""
+    return np.stack([np.bincount(index, weights=values[:, i], minlength=n) for i in range(3)],
+                    axis=1)
+
+
 def voxel_downsample(
     points: np.ndarray, voxel: float, normals: np.ndarray | None = None
 ) -> tuple[np.ndarray, np.ndarray | None]:
@@ -218,13 +230,10 @@ def voxel_downsample(
     keys = np.floor(points / voxel).astype(np.int64)
     _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
     inverse = inverse.reshape(-1)
-    sums = np.zeros((len(counts), 3))
-    np.add.at(sums, inverse, points)
-    out_points = sums / counts[:, None]
+    out_points = _sum_by(inverse, points, len(counts)) / counts[:, None]
     if normals is None:
         return out_points, None
-    nsum = np.zeros((len(counts), 3))
-    np.add.at(nsum, inverse, np.asarray(normals, dtype=np.float64))
+    nsum = _sum_by(inverse, np.asarray(normals, dtype=np.float64), len(counts))
     norm = np.linalg.norm(nsum, axis=1, keepdims=True)
     out_normals = np.divide(nsum, norm, out=np.zeros_like(nsum), where=norm > 1e-12)
     return out_points, out_normals
@@ -364,6 +373,9 @@ def save_scene_png(
     if bounds is not None:
         inside = np.all((pts >= np.asarray(bounds[0])) & (pts <= np.asarray(bounds[1])), axis=1)
         pts, seg = pts[inside], seg[inside]
+    if frame.color is None:
+        raise ValueError("save_scene_png: the frame was taken without its colour picture "
+                         "(render it with color=True)")
     if len(pts) > max_points:
         keep = rng.choice(len(pts), size=max_points, replace=False)
         pts, seg = pts[keep], seg[keep]

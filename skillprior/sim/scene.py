@@ -422,11 +422,12 @@ class TableScene:
         gl_to_cv = np.diag([1.0, -1.0, -1.0, 1.0])
         return np.asarray(self.camera.get_model_matrix(), dtype=np.float64) @ gl_to_cv
 
-    def render(self) -> Frame:
-        """Take a head-Kinect picture of the scene as it is now (see :class:`Frame`)."""
+    def render(self, color: bool = True) -> Frame:
+        """Take a head-Kinect picture of the scene as it is now (see :class:`Frame`);
+        ``color=False``: without the colour picture (``Frame.color`` None; the rest the same)."""
         self.scene.update_render()
         self.camera.take_picture()
-        return frame_from_camera(self.camera, np.eye(4), self.kinect)
+        return frame_from_camera(self.camera, np.eye(4), self.kinect, color=color)
 
     def object_cloud(self, name: str, frame: Frame | None = None) -> np.ndarray:
         """(P, 3) the points of one object seen in ``frame`` (rendered now if ``None``), in base."""
