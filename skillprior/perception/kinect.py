@@ -286,14 +286,15 @@ def noisy_depth(depth: np.ndarray, valid: np.ndarray, intrinsics: np.ndarray,
     off = np.rint(rng.standard_normal((2, H, W)) * sigma_l).astype(np.int64)
     rows = np.clip(np.arange(H)[:, None] + off[0], 0, H - 1)
     cols = np.clip(np.arange(W)[None, :] + off[1], 0, W - 1)
-    z = depth[rows, cols]
-    th = theta[rows, cols]
-    ok = valid[rows, cols]
+    sensed = rows * W + cols  # flat index of the pixel each pixel senses (one gather each)
+    z = depth.ravel().take(sensed)
+    th = theta.ravel().take(sensed)
+    ok = valid.ravel().take(sensed)
     seen = ok.copy()
 
     # dropout
     u = rng.random((2, H, W))
-    ok &= ~(edges[rows, cols] & (u[0] < noise.edge_dropout))
+    ok &= ~(edges.ravel().take(sensed) & (u[0] < noise.edge_dropout))
     ok &= ~(u[1] < noise.grazing_dropout(th))
 
     # axial noise, then the inverse-depth grid, then the range
@@ -321,6 +322,6 @@ def apply_noise(frame: Frame, noise: KinectNoise, rng: np.random.Generator,
     cam = pixel_rays(frame.intrinsics, H, W) * out.depth[..., None]
     points = transform_points(frame.T_base_camera, cam)
     points[~out.valid] = 0.0
-    rows, cols = out.source[..., 0], out.source[..., 1]
+    sensed = out.source[..., 0] * W + out.source[..., 1]
     return replace(frame, points=points, depth=out.depth, valid=out.valid,
-                   segmentation=frame.segmentation[rows, cols])
+                   segmentation=np.asarray(frame.segmentation).ravel().take(sensed))
