@@ -6,7 +6,8 @@
 Runs the main job's demonstrations stage (``skillprior.pipeline.ensure_task_files``, one task
 after another, as ``make run`` does) in a fresh Python process, into an empty data directory
 (``--data``, default a temporary one), and times each task (wall seconds, generation and the
-HDF5 write, the shader compilation of the process's first picture included). ``--src``: run the
+HDF5 write, the shader compilation of the process's first picture included); ``--jobs N``: the
+tasks at once in N processes instead (``write_tasks(jobs=N)``; one total). ``--src``: run the
 code of another source tree (e.g. an export of an earlier commit, ``git archive``) by putting it
 first on ``PYTHONPATH``: a before/after pair measured in one session. ``--compare DIR``: compare
 every dataset of each written file with ``DIR/<task>.h5`` array by array (h5py; values, dtype
@@ -32,8 +33,15 @@ from skillprior.experiments.runs import write_json_atomic
 _CHILD = """
 import json, sys, time
 from skillprior.pipeline import ensure_task_files
-data, seed, n_per_set, tasks = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), sys.argv[4:]
+data, seed, n_per_set, jobs = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
+tasks = sys.argv[5:]
 out = {}
+if jobs > 1:  # all tasks at once, `jobs` processes (skillprior.sim.generate.write_tasks)
+    from skillprior.sim.generate import write_tasks
+    t = time.perf_counter()
+    write_tasks(tasks, seed, out=data, jobs=jobs, n_per_set=n_per_set, progress=False)
+    out["all"] = time.perf_counter() - t
+    tasks = []
 for task in tasks:
     t = time.perf_counter()
     ensure_task_files(data, seed, tasks=[task], sim={"n_per_set": n_per_set}, progress=False)
@@ -82,6 +90,8 @@ def main(argv: list[str] | None = None) -> dict:
     parser.add_argument("--src", default=None, help="source tree to run (default this one)")
     parser.add_argument("--data", default=None, help="data directory (default a temporary one)")
     parser.add_argument("--compare", default=None, help="directory of files to compare with")
+    parser.add_argument("--jobs", type=int, default=1,
+                        help="> 1: the tasks in that many processes (write_tasks(jobs=...))")
     parser.add_argument("--out", default="outputs/bench/demos.json")
     args = parser.parse_args(argv)
     tasks = list(TASK_NAMES) if args.tasks == "all" else args.tasks.split(",")
@@ -96,7 +106,8 @@ def main(argv: list[str] | None = None) -> dict:
     if args.src:
         env["PYTHONPATH"] = os.pathsep.join([str(Path(args.src).resolve()),
                                              env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
-    cmd = [sys.executable, "-c", _CHILD, str(data), str(args.seed), str(args.n_per_set), *tasks]
+    cmd = [sys.executable, "-c", _CHILD, str(data), str(args.seed), str(args.n_per_set),
+           str(args.jobs), *tasks]
     load_start = os.getloadavg()
     tic = time.perf_counter()
     # run outside this tree (its directory would come first on sys.path, before --src)
@@ -112,6 +123,7 @@ def main(argv: list[str] | None = None) -> dict:
         "process_wall_s": round(wall, 2),
         "target_s": 60.0,
         "n_per_set": args.n_per_set,
+        "jobs": args.jobs,
         "seed": args.seed,
         "src": str(Path(args.src).resolve()) if args.src else str(Path.cwd()),
         "data": str(data),

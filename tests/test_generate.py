@@ -231,3 +231,21 @@ def test_cli_rejects_a_bad_seed_naming_it(tmp_path):
                           capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode != 0 and "seed must be an integer >= 0, got -1" in proc.stderr
     assert not (tmp_path / "tilt.h5").exists()
+
+
+@pytest.mark.parametrize("jobs", [0, -1, 1.5, True])
+def test_jobs_must_be_a_positive_integer(jobs, tmp_path):
+    with pytest.raises(ValueError, match="jobs"):
+        write_tasks(["tilt", "place"], seed=0, out=tmp_path, jobs=jobs, progress=False)
+    assert not list(tmp_path.glob("*.h5"))
+
+
+@pytest.mark.slow
+def test_two_jobs_write_the_files_of_one(tilt_seed5, tmp_path):
+    """Tasks in two processes (one thread each) give the sequential run's file, bit for bit."""
+    paths = write_tasks(["tilt", "place"], seed=5, out=tmp_path, jobs=2, n_per_set=1,
+                        object_sets=[0], progress=False)
+    assert [p.name for p in paths] == ["tilt.h5", "place.h5"]
+    _, library = tilt_seed5
+    _assert_same(_contents(library), _contents(tmp_path / "tilt.h5"))
+    assert len(read_task(tmp_path / "place.h5").demos) == 1

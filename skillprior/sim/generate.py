@@ -4,6 +4,7 @@
     python -m skillprior.sim.generate task=all seed=0             # outputs/data/<task>.h5
     python -m skillprior.sim.generate task=cut sim.n_per_set=1 png=true
     python -m skillprior.sim.generate task=all sim=quick           # 2 demos per object set
+    python -m skillprior.sim.generate task=all jobs=2              # two tasks at a time
 
 A Hydra app (``conf/generate.yaml``; run directory under ``outputs/generate/``). ``task`` is the
 project's ``conf/task/`` group (``task=all`` composes the six); without ``out`` each task goes
@@ -199,11 +200,53 @@ def check_writable(path: str | Path, name: str = "out") -> Path:
     return path
 
 
+SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                   "LP_NUM_THREADS": "1"}
+"""The environment of each worker of a parallel run (BLAS, torch and lavapipe threads): one
+thread per process, so that ``jobs`` processes use ``jobs`` cores and do not oversubscribe."""
+
+
+def _generate_and_write(task: str, path: Path, seed: int, kwargs: dict[str, Any]
+                        ) -> tuple[Path, float]:
+    start = time.perf_counter()
+    written = write_task(path, generate_task(task, seed, **kwargs))
+    return written, time.perf_counter() - start
+
+
+def _write_parallel(targets: list[tuple[str, Path]], seed: int, jobs: int,
+                    kwargs: dict[str, Any]) -> list[Path]:
+    """Each task in its own process (spawned, one thread each; :data:`SINGLE_THREADED`), at
+    most ``jobs`` at a time; every task's demos and file are those of a sequential run."""
+    import concurrent.futures
+    import multiprocessing
+
+    saved = {k: os.environ.get(k) for k in SINGLE_THREADED}
+    os.environ.update(SINGLE_THREADED)  # the workers inherit it when they start
+    try:
+        with concurrent.futures.ProcessPoolExecutor(
+                max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
+            futures = [pool.submit(_generate_and_write, name, path, seed, kwargs)
+                       for name, path in targets]
+            written = []
+            for (name, _), future in zip(targets, futures, strict=True):
+                path, seconds = future.result()
+                log.info("wrote %s (%s, %.1f s in its worker)", path, name, seconds)
+                written.append(path)
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v
+    return written
+
+
 def write_tasks(tasks: str | Iterable[str], seed: int = 0, out: str | Path | None = None,
-                **kwargs) -> list[Path]:
+                jobs: int = 1, **kwargs) -> list[Path]:
     """Generate each task (``"all"`` for the six) and write ``<out>`` / ``<out>/<task>.h5``
     (default ``outputs/data/<task>.h5``); ``kwargs`` go to :func:`generate_task`. The seed and
-    every output path are checked before anything is generated."""
+    every output path are checked before anything is generated. ``jobs`` > 1: the tasks in
+    that many processes at once (:func:`_write_parallel`; the same files)."""
     names = list(TASK_NAMES) if tasks == "all" else [tasks] if isinstance(tasks, str) \
         else list(tasks)
     unknown = [t for t in names if t not in TASK_NAMES]
@@ -213,6 +256,10 @@ def write_tasks(tasks: str | Iterable[str], seed: int = 0, out: str | Path | Non
     targets = _targets(names, out)
     for _, path in targets:
         check_writable(path)
+    if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
+        raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
+    if jobs > 1 and len(targets) > 1:
+        return _write_parallel(targets, seed, min(jobs, len(targets)), kwargs)
     written = []
     for name, path in targets:
         data = generate_task(name, seed, **kwargs)
@@ -283,6 +330,11 @@ def main(cfg: DictConfig) -> None:
     seed = check_seed(cfg.seed)
     for _, path in targets:  # every file's directory, before the first demo is generated
         check_writable(path)
+    jobs = int(cfg.get("jobs", 1))
+    if jobs > 1 and len(targets) > 1:
+        for path in _write_parallel(targets, seed, min(jobs, len(targets)), kwargs):
+            print(path)
+        return
     for name, path in targets:
         print(write_tasks(name, seed=seed, out=path, **kwargs)[0])
 
