@@ -203,7 +203,8 @@ class PourTask(Task):
         off = float(np.linalg.norm(mouth[:2] - rim_c[:2]))
         radius = 0.25 * float(rim_e[0] + rim_e[1])
         above = float(mouth[2] - (rim_c[2] + rim_e[2] / 2))
-        ok = tilt > MIN_TILT_DEG and off <= radius - 0.005 and 0.0 <= above <= 0.06
+        terms = {"tilt_deg": tilt > MIN_TILT_DEG, "mouth_offset": off <= radius - 0.005,
+                 "mouth_above_rim": 0.0 <= above <= 0.06}
         details = {"tilt_deg": tilt, "mouth_offset": off, "bowl_radius": radius,
                    "mouth_above_rim": above}
         if rollout.particles is not None:  # in PhysX: where the poured spheres ended
@@ -212,7 +213,7 @@ class PourTask(Task):
             inside = ((np.linalg.norm(p[:, :2] - rim_c[:2], axis=1) <= radius)
                       & (p[:, 2] >= lo[2]) & (p[:, 2] <= rim_c[2] + rim_e[2] / 2 + 0.01))
             share = float(inside.mean())
-            ok = share >= MIN_POURED_SHARE
+            terms = {"share_in_bowl": share >= MIN_POURED_SHARE}
             details.update({"particles_in_bowl": float(inside.sum()),
                             "particles": float(len(p)), "share_in_bowl": share})
-        return Success(ok, details)
+        return Success.of(terms, details)
