@@ -236,6 +236,14 @@ def test_a_frame_without_colour_is_the_same_picture(box_scene):
         assert np.array_equal(getattr(bare, name), getattr(frame, name)), name
     with pytest.raises(ValueError, match="without its colour"):
         render.save_scene_png(os.devnull, bare)
+    # the points of one object only: the same values there, zeros elsewhere
+    box = scene.object_ids["box"]
+    only = scene.render(color=False, points_of=[box])
+    mask = frame.mask(box)
+    assert mask.sum() > 1000
+    assert np.array_equal(only.cloud(box), frame.cloud(box))
+    assert not only.points[~mask].any() and frame.points[~mask].any()
+    assert not scene.render(points_of=()).points.any()
 
 
 def test_voxel_sums_are_those_of_add_at_bit_for_bit():

@@ -497,7 +497,9 @@ class Demonstrator:
             scene.set_joint_positions({**DEFAULT_JOINTS, **joints})
             for slot, T in poses.items():
                 scene.set_object_pose(slot, T[t])
-            frames.append((t, scene.render(color=False)))  # the depth camera: no colour
+            # the perception uses the depth (its points come from the noisy depth): no colour,
+            # no points
+            frames.append((t, scene.render(color=False, points_of=())))
         view = clouds["o1"]["view"]
         centres = {slot: T[:, :3, :3] @ self.models[slot].mesh.centroid + T[:, :3, 3]
                    for slot, T in poses.items()}
@@ -545,7 +547,8 @@ class Demonstrator:
                 T = place_pose(model, T0[0, 3], T0[1, 3], _yaw(T0) + turn, self.task.table_z,
                                flip)
                 scene.set_object_pose(slot, T)
-                frame = scene.render(color=False)
+                # the object's points (and the depth, for the perception's model view)
+                frame = scene.render(color=False, points_of=[scene.object_ids[slot]])
                 first = first or {"frame": frame, "pose": T}
                 views.append(scene.object_view(slot, frame))
             scene.set_object_pose(slot, _PARKED)

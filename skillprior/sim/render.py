@@ -132,7 +132,8 @@ class Frame:
     - ``color``: (H, W, 3) uint8 RGB, or None when the picture was taken without it (the
       head Kinect's depth pictures: reading the colour costs a third of a frame's read-back).
     - ``points``: (H, W, 3) float64, the surface point seen by each pixel in ``base`` (zeros where
-      ``valid`` is false).
+      ``valid`` is false, and outside the entities asked for when the picture was taken for
+      some entities' points only).
     - ``depth``: (H, W) float64 metres along the optical axis (0 where not valid).
     - ``valid``: (H, W) bool, the pixel has a depth return within the sensor's range.
     - ``segmentation``: (H, W) int64, the SAPIEN ``per_scene_id`` of the entity seen (0: none).
@@ -165,21 +166,30 @@ class Frame:
 
 
 def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec,
-                      color: bool = True) -> Frame:
+                      color: bool = True, points_of: Sequence[int] | None = None) -> Frame:
     """Read the pictures of a SAPIEN camera that has taken its picture into a :class:`Frame`.
 
     ``T_base_world`` maps SAPIEN world coordinates to ``base`` (identity in our scene);
-    ``color``: read the colour picture too (else ``Frame.color`` is None).
+    ``color``: read the colour picture too (else ``Frame.color`` is None); ``points_of``: the
+    ``per_scene_id`` s whose pixels get their points (the others stay 0; None: every valid
+    pixel): the points of those pixels are the same bit for bit, mapping a few thousand
+    pixels instead of 307 200 (a picture for its depth or one object's cloud).
     """
     position = np.asarray(camera.get_picture("Position"), dtype=np.float64)  # (H, W, 4), GL camera
     seg = np.asarray(camera.get_picture("Segmentation"))  # (H, W, 4) uint32
+    segmentation = seg[..., 1].astype(np.int64)
     T_world_gl = np.asarray(camera.get_model_matrix(), dtype=np.float64)
     T_base_gl = T_base_world @ T_world_gl
     depth = -position[..., 2]
     hit = position[..., 3] < 1.0  # the fourth channel is the depth-buffer value; 1 = nothing drawn
     valid = hit & (depth >= spec.min_range) & (depth <= spec.max_range)
-    points = position[..., :3] @ T_base_gl[:3, :3].T + T_base_gl[:3, 3]
-    points[~valid] = 0.0
+    if points_of is None:
+        points = position[..., :3] @ T_base_gl[:3, :3].T + T_base_gl[:3, 3]
+        points[~valid] = 0.0
+    else:
+        points = np.zeros((*position.shape[:2], 3))
+        sel = valid & np.isin(segmentation, np.asarray(list(points_of), dtype=np.int64))
+        points[sel] = position[sel][:, :3] @ T_base_gl[:3, :3].T + T_base_gl[:3, 3]
     depth = np.where(valid, depth, 0.0)
     rgb = None
     if color:
@@ -190,7 +200,7 @@ def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec,
         points=points,
         depth=depth,
         valid=valid,
-        segmentation=seg[..., 1].astype(np.int64),
+        segmentation=segmentation,
         T_base_camera=T_base_gl @ _GL_TO_CV,
         intrinsics=np.asarray(camera.get_intrinsic_matrix(), dtype=np.float64),
     )

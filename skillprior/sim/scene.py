@@ -422,12 +422,16 @@ class TableScene:
         gl_to_cv = np.diag([1.0, -1.0, -1.0, 1.0])
         return np.asarray(self.camera.get_model_matrix(), dtype=np.float64) @ gl_to_cv
 
-    def render(self, color: bool = True) -> Frame:
+    def render(self, color: bool = True, points_of: Iterable[int] | None = None) -> Frame:
         """Take a head-Kinect picture of the scene as it is now (see :class:`Frame`);
-        ``color=False``: without the colour picture (``Frame.color`` None; the rest the same)."""
+        ``color=False``: without the colour picture (``Frame.color`` None; the rest the same);
+        ``points_of``: ``per_scene_id`` s (e.g. ``[object_ids[name]]``, or none for a picture
+        used for its depth) whose pixels alone get their points (the same values; 0 elsewhere).
+        """
         self.scene.update_render()
         self.camera.take_picture()
-        return frame_from_camera(self.camera, np.eye(4), self.kinect, color=color)
+        return frame_from_camera(self.camera, np.eye(4), self.kinect, color=color,
+                                 points_of=None if points_of is None else list(points_of))
 
     def object_cloud(self, name: str, frame: Frame | None = None) -> np.ndarray:
         """(P, 3) the points of one object seen in ``frame`` (rendered now if ``None``), in base."""
