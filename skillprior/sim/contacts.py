@@ -66,6 +66,15 @@ class ContactLog:
         self.impulse = float(impulse)
         self.events: dict[tuple[str, str, str], ContactEvent] = {}
         self.calls = 0
+        # body component -> classify(body): the cache holds the component's Python object, so
+        # it stays alive and pybind11 hands back that same object for it (no id is reused)
+        self._classes: dict = {}
+
+    def _classify(self, body) -> tuple[str, str]:
+        out = self._classes.get(body)
+        if out is None:
+            out = self._classes[body] = classify(body)
+        return out
 
     def record(self, contacts, t: float) -> list[ContactEvent]:
         """Log the touching pairs of one ``get_contacts()`` result at time ``t``; the events
@@ -73,13 +82,15 @@ class ContactLog:
         self.calls += 1
         now = {}
         for c in contacts:
-            (ca, na), (cb, nb) = classify(c.bodies[0]), classify(c.bodies[1])
+            b0, b1 = c.bodies
+            (ca, na), (cb, nb) = self._classify(b0), self._classify(b1)
             if "sphere" in (ca, cb) or (ca == cb == "robot"):
                 continue
             imp = 0.0
             sep = np.inf
             for p in c.points:
-                imp += float(np.linalg.norm(p.impulse))
+                v = p.impulse  # |v| as np.linalg.norm computes it (sqrt of the dot), cheaper
+                imp += float(np.sqrt(v.dot(v)))
                 sep = min(sep, float(p.separation))
             if not (imp > self.impulse or sep < 0.0):
                 continue

@@ -203,7 +203,7 @@ class PhysicalWorld:
 
         for s, p in zip(spheres, run.spheres[row], strict=False):
             s.set_pose(sapien.Pose(np.asarray(p, dtype=np.float32)))
-        return scene.render().color
+        return scene.render(points_of=()).color  # a picture to look at: no points mapped
 
 
 def strip_rows(run: PhysicalRun, allowed: Sequence[tuple[str, str]] = ()) -> dict[str, int]:
