@@ -240,6 +240,9 @@ def test_band_margins_and_reward_closed_form():
     best_failure = execution_reward("tilt", False, {"lowest_above_table": 0.005,
                                                     "face_down_error_deg": 0.0})
     assert worst_success > best_failure
+    # push: moved_x within push_bound of push_nominal (two details)
+    push = band_margins("push", {"moved_x": 0.15, "push_nominal": 0.10, "push_bound": 0.04})
+    assert push["moved_x"] == pytest.approx(-0.5)
     with pytest.raises(ValueError, match="no success bands"):
         band_margins("juggle", {})
 

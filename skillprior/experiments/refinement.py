@@ -206,8 +206,9 @@ SUCCESS_BONUS = 2.0
 """The reward's success bonus: the range of the margin term ([−1, 1]), so that every success
 outranks every failure."""
 
-Bound = float | tuple[str, float, float]
-"""A band's edge: a number, or ``(detail, a, b)`` for ``a · details[detail] + b``."""
+Bound = float | tuple
+"""A band's edge: a number, ``(detail, a, b)`` for ``a · details[detail] + b``, or ``(b,
+(detail, a), (detail, a), ...)`` for ``b + Σ a · details[detail]``."""
 
 
 @dataclass(frozen=True)
@@ -229,7 +230,9 @@ BANDS: dict[str, tuple[Band, ...]] = {
               Band("rests_on_target", 0.5, None, "flag")),
     "push_prep": (Band("gap_to_block", -0.003, 0.03), Band("lateral_inside", 0.005),
                   Band("above_block_bottom", 0.005), Band("below_block_top", 0.005)),
-    "push": (Band("moved_x", 0.02, 0.20), Band("moved_y", -0.01, 0.01),
+    "push": (Band("moved_x", (0.0, ("push_nominal", 1.0), ("push_bound", -1.0)),
+                  (0.0, ("push_nominal", 1.0), ("push_bound", 1.0))),
+             Band("moved_y", -0.01, 0.01),
              Band("moved_z", -0.005, 0.005), Band("tool_touched_block", 0.5, None, "flag")),
     "tilt": (Band("face_down_error_deg", None, 15.0, "angle"),
              Band("lowest_above_table", -0.005, 0.015),
@@ -265,9 +268,16 @@ there are none): none allowed."""
 def _edge(bound: Bound | None, details: Mapping[str, float]) -> float | None:
     if bound is None or isinstance(bound, int | float):
         return None if bound is None else float(bound)
-    name, a, b = bound
-    v = details.get(name)
-    return None if v is None or not math.isfinite(float(v)) else a * float(v) + b
+    if isinstance(bound[0], str):
+        name, a, b = bound
+        bound = (b, (name, a))
+    total = float(bound[0])
+    for name, a in bound[1:]:
+        v = details.get(name)
+        if v is None or not math.isfinite(float(v)):
+            return None
+        total += a * float(v)
+    return total
 
 
 def band_margins(skill: str, details: Mapping[str, float], length_unit: float = 0.01,
