@@ -244,13 +244,17 @@ def edge_normals(points: np.ndarray, radius: float = 0.015, max_thickness: float
     tree = cKDTree(pts)
     idx, mask, sizes = _padded(tree.query_ball_point(pts, radius), n)
     out = np.zeros((n, 3))
-    maskf = mask.astype(np.float64)  # one cast (a bool operand in a broadcast multiplies slowly)
-    w = maskf / np.maximum(sizes, 1)[:, None]  # (P, k) uniform weights over the neighbours
-    nb = pts[idx]  # (P, k, 3)
-    centroid = np.einsum("pk,pki->pi", w, nb)
-    d = (nb - centroid[:, None]) * maskf[..., None]
-    cov = np.einsum("pk,pki,pkj->pij", w, d, d)
-    evals, evecs = np.linalg.eigh(cov)  # ascending
+    centroid, evals, evecs = np.empty((n, 3)), np.empty((n, 3)), np.empty((n, 3, 3))
+    # in blocks of points: the (block, k, 3) temporaries stay small (row by row the same numbers)
+    for a in range(0, n, _BLOCK):
+        b = min(n, a + _BLOCK)
+        m = mask[a:b]
+        w = m / np.maximum(sizes[a:b], 1)[:, None]  # (B, k) uniform weights over the neighbours
+        nb = pts[idx[a:b]]  # (B, k, 3)
+        centroid[a:b] = np.einsum("pk,pki->pi", w, nb)
+        d = nb - centroid[a:b, None]
+        d[~m] *= 0.0  # the padding (as a product, like the rows it replaced: signed zeros)
+        evals[a:b], evecs[a:b] = np.linalg.eigh(np.einsum("pk,pki,pkj->pij", w, d, d))
     sd = np.sqrt(np.clip(evals, 0.0, None))
     ok = (sizes >= MIN_POINTS) & (sd[:, 0] <= max_thickness)
     rod = sd[:, 1] <= max_thickness  # a line: only its first axis spans the structure
@@ -290,6 +294,7 @@ def _padded(lists, n: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     return idx, mask, sizes
 
 
+_BLOCK = 512  # points per block of edge_normals' neighbourhood covariances
 _EDGE_OUTER = 2.0  # the ball that must be empty beyond an edge, in radii
 _EDGE_COS = 0.5  # its cone about the edge direction: 60 degrees
 _EDGE_JITTER = 0.4  # points nearer than this (in radii, 6 mm: a voxel) are the edge's own layer

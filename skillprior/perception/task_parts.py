@@ -24,6 +24,15 @@ holds OpenMP or BLAS threads), started at the first use and kept for the next ta
 such pool, a script that extracts parts at its top level needs an ``if __name__ ==
 "__main__":`` guard (the workers import the main module); where the pool fails the demos are
 extracted in this process, with a logged warning.
+
+Speed (``scripts/bench_parts.py``, the six task files of the main job of 2026-12-15, seed 0,
+15 demos each, the pipeline's ``single_view_tracked`` inputs, one BLAS thread; a shared 2-core
+machine, load 2.2-3.5): 84.1 s (74.7 s CPU) before the changes of that day, 70.6 s (68.0 s
+CPU) after, in one process; every part's point labels, masks and estimates array-equal before
+and after on all six tasks. Where the time goes (cProfile, one process): the mixture fits of
+GrabCut's k-means re-fit 58 % (7326 fits, 64640 EM steps, 6816 k-means runs: the arithmetic of
+the re-fit, ``skillprior.perception.mixture``), `edge_normals` 13 % (its ball searches and
+neighbourhood covariances), the interaction tests 8 %, the min-cuts 4 %.
 """
 
 from __future__ import annotations
