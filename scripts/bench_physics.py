@@ -9,7 +9,10 @@ defaults (500 Hz physics, 100 Hz control). Reported: the median over repeats of 
 step (stepping, contact logging and recording; ``PhysicsRunner.trace.wall_s`` / steps), of the
 same for PhysX's own step alone (``trace.step_wall_s``) and of
 wall seconds per 10 s of motion, and the 1-minute load average at the start (the machine may be
-shared). The JSON is written atomically.
+shared). With ``--pour-data`` (a pour task file), also the ground-truth pour (the rules as
+skills, :func:`~skillprior.experiments.execution.control_plans`) executed in PhysX in
+``--pour-executions`` new scenes per ``--pour-seeds`` seed: per pour its wall time, physics
+steps, grains and grains in the bowl, and the median wall time. The JSON is written atomically.
 """
 
 from __future__ import annotations
@@ -83,12 +86,48 @@ def one_run(kin, spheres: int, seconds: float, config: PhysicsConfig) -> dict:
             "contact_events": len(run.contacts.events)}
 
 
+def pour_runs(task_file: str, seeds, executions: int, controls=("ground_truth",)) -> list[dict]:
+    """The controls' pours in PhysX: one row per execution (seed, index, objects, wall s, ...)."""
+    from skillprior.experiments.execution import control_plans, execution_seed, read_task_files
+    from skillprior.sim.executor import ExecutionConfig, Executor
+    from skillprior.sim.tasks import get_task
+
+    data = read_task_files({"pour": task_file})["pour"]
+    task = get_task("pour")
+    plans = control_plans(data, task, list(controls))
+    ex = Executor(task, ExecutionConfig(png=False))
+    rows = []
+    for seed in seeds:
+        for i in range(executions):
+            scene = ex.prepare(execution_seed(seed, "pour", i), i)
+            for control in controls:
+                tic = time.perf_counter()
+                result = ex.execute(scene, plans[control])
+                wall = time.perf_counter() - tic
+                (o,) = result.outcomes
+                rows.append({"seed": seed, "execution": i, "control": control,
+                             "objects": scene.describe()["objects"], "success": o.success,
+                             "reason": o.reason, "grains": o.details.get("particles"),
+                             "grains_in_bowl": o.details.get("particles_in_bowl"),
+                             "mouth_offset": o.details.get("mouth_offset"),
+                             "bowl_radius": o.details.get("bowl_radius"),
+                             "wall_s": wall, "physics_steps": result.physics_steps,
+                             "load_average_1min": os.getloadavg()[0]})
+                print(json.dumps(rows[-1]), flush=True)
+    return rows
+
+
 def main(argv=None) -> dict:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="bench_physics.json")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--seconds", type=float, default=10.0)
     ap.add_argument("--spheres", type=int, default=40)
+    ap.add_argument("--pour-data", default=None, help="a pour task file: time its rule pours")
+    ap.add_argument("--pour-seeds", default="0,1")
+    ap.add_argument("--pour-executions", type=int, default=3)
+    ap.add_argument("--pour-controls", default="ground_truth")
+    ap.add_argument("--skip-arm", action="store_true", help="only the pours")
     args = ap.parse_args(argv)
     load = os.getloadavg()[0]
     kin = arm_kinematics("right", 0.15)
@@ -97,7 +136,7 @@ def main(argv=None) -> dict:
     out = {"physics_hz": config.physics_hz, "control_hz": config.control_hz,
            "seconds_of_motion": args.seconds, "repeats": args.repeats,
            "load_average_1min_at_start": load, "cases": {}}
-    for name, n in cases.items():
+    for name, n in ({} if args.skip_arm else cases).items():
         runs = [one_run(kin, n, args.seconds, config) for _ in range(args.repeats)]
         out["cases"][name] = {
             "median_ms_per_physics_step": statistics.median(r["ms_per_physics_step"]
@@ -107,10 +146,20 @@ def main(argv=None) -> dict:
             "median_wall_s_per_10s_motion": statistics.median(r["wall_s_per_10s"]
                                                               for r in runs),
             "runs": runs}
+    if args.pour_data:
+        rows = pour_runs(args.pour_data, [int(x) for x in args.pour_seeds.split(",")],
+                         args.pour_executions, args.pour_controls.split(","))
+        out["pour"] = {"task_file": args.pour_data, "runs": rows,
+                       "median_wall_s_per_pour": statistics.median(r["wall_s"] for r in rows),
+                       "success": {c: statistics.mean(float(r["success"]) for r in rows
+                                                      if r["control"] == c)
+                                   for c in args.pour_controls.split(",")}}
     write_json_atomic(args.out, out)
     print(json.dumps({k: v for k, v in out.items() if k != "cases"}
                      | {n: {k: round(v, 4) for k, v in c.items() if k != "runs"}
-                        for n, c in out["cases"].items()}))
+                        for n, c in out["cases"].items()}
+                     | ({"pour": {k: v for k, v in out["pour"].items() if k != "runs"}}
+                        if "pour" in out else {})))
     return out
 
 

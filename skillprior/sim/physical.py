@@ -9,7 +9,8 @@ container whose catalogue hulls are solid (the pour's bottle, :attr:`Task.hollow
 - :meth:`PhysicalWorld.start` puts the scene in a state (arm joints, every object's pose), holds
   ``o1`` by a grasp drive where it is in the hand, lets the task's pairs pass through each other
   (:attr:`Task.pass_through`: a knife through a banana, which rigid bodies cannot cut) and fills
-  ``o1`` with :attr:`Task.particles` spheres (held still :data:`PARTICLE_REST_S` s to rest).
+  ``o1`` with :attr:`Task.particles` spheres (held still :data:`PARTICLE_REST_S` s to rest;
+  the particles' and the shell's shapes get :func:`particle_contact_offset`).
 - :meth:`PhysicalWorld.simulate` drives the arm along a skill's joint path (the executor's IK of
   the skill's hand path, at its sample rate; the runner resamples to the control rate) and
   returns the skill's :class:`PhysicalRun`: the *measured* joints, tool poses, object poses, the
@@ -24,6 +25,7 @@ container whose catalogue hulls are solid (the pour's bottle, :attr:`Task.hollow
 
 from __future__ import annotations
 
+import math
 import os
 import tempfile
 from collections.abc import Mapping, Sequence
@@ -44,7 +46,9 @@ PARTICLE_REST_S = 0.3
 OFF_TABLE = 0.02
 """m: an object whose frame (its bottom) ends this far below the table top fell off it."""
 SHELL_THICKNESS = 0.003
-"""m, the wall of a hollow shell (:func:`revolved_shell`)."""
+"""m, the wall of a hollow shell (:func:`revolved_shell`), normal to the wall."""
+MAX_FALL = 0.3
+"""m, the highest a particle falls in a task (a bottle's mouth over the table is < 30 cm)."""
 _SLOT_RGBA = {"o1": (0.85, 0.35, 0.25, 1.0), "o2": (0.25, 0.55, 0.85, 1.0),
               "o3": (0.45, 0.70, 0.35, 1.0)}
 
@@ -90,6 +94,15 @@ def _merge_events(a: list[dict], b: list[dict]) -> list[dict]:
         else:
             out[key] = dict(e)
     return sorted(out.values(), key=lambda e: e["first_t"])
+
+
+def particle_contact_offset(config: PhysicsConfig) -> float:
+    """m, the contact offset of the particles' and the hollow shell's shapes: half of what a
+    particle that fell :data:`MAX_FALL` moves in one physics step, so that a pair's summed
+    offset (particle–particle, particle–shell) covers one step's travel (PhysX's speculative
+    contacts: no tunnelling through the 3 mm wall) — 2.4 mm at 500 Hz, where the scene's
+    default 1 cm per shape paired every particle in a 2 cm neck with every hull around it."""
+    return 0.5 * math.sqrt(2.0 * 9.81 * MAX_FALL) / float(config.physics_hz)
 
 
 def collision_hulls(task, slot: str, model: ObjectModel) -> list:
@@ -139,11 +152,14 @@ class PhysicalWorld:
         if not n:
             return None
         m = self.models["o1"]
+        offset = particle_contact_offset(self.config)
+        if "o1" in getattr(self.task, "hollow", ()):
+            run.set_contact_offset("o1", offset)
         r_in = 0.5 * float(min(m.extents[:2])) - SHELL_THICKNESS - 0.001
         half = r_in / np.sqrt(2.0)
         z0 = float(m.mesh.vertices[:, 2].min()) + SHELL_THICKNESS + 0.001
         run.spawn_spheres(n, (-half, -half, z0), (half, half, z0 + 0.6 * float(m.extents[2])),
-                          frame=run.object_pose("o1"))
+                          frame=run.object_pose("o1"), contact_offset=offset)
         return self._run_of(run.hold(PARTICLE_REST_S))
 
     def state(self) -> tuple[np.ndarray, np.ndarray, dict[str, np.ndarray]]:

@@ -28,9 +28,12 @@ because the demos' grasp poses put the fingers inside the object's hull. After
 :meth:`~PhysicsRunner.release` the object keeps ignoring the robot (the hand that just let go
 still overlaps it) and collides with everything else.
 
-Particles: :meth:`PhysicsRunner.spawn_spheres` puts N spheres (r = 5 mm) on a grid inside a
-box; :func:`revolved_shell` makes a hollow collision shell of a revolved container (a bottle's
-catalogue hulls are solid) so that they can be held in it.
+Particles: :meth:`PhysicsRunner.spawn_spheres` puts N spheres (default r = 5 mm, or a given
+radius and contact offset) on a grid inside a box; :func:`revolved_shell` makes a hollow
+collision shell of a revolved container (a bottle's catalogue hulls are solid; the wall
+:func:`shell_profile` is its thickness normal to the profile) so that they can be held in it;
+:func:`narrowest_passage` is the opening they leave it through (sizing the grains:
+:mod:`skillprior.sim.physical`).
 """
 
 from __future__ import annotations
@@ -348,6 +351,17 @@ class PhysicsRunner:
                 g = shape.get_collision_groups()
                 shape.set_collision_groups([g[0], g[1], g[2] | _PASS_THROUGH_BIT, _ROBOT_GROUP])
 
+    def set_contact_offset(self, name: str, offset: float) -> None:
+        """Set the contact offset (m) of every collision shape of object ``name``. PhysX makes
+        contact points for a shape pair within the sum of their offsets (the scene's default:
+        1 cm each): a small offset on a many-hull shell keeps a particle inside it from pairing
+        with every hull around it; it must still exceed what a body moves in one physics step
+        (speculative contacts), or fast bodies pass through thin walls."""
+        if not offset > 0:
+            raise ValueError(f"contact offset must be > 0 m, got {offset}")
+        for shape in self._body(name).collision_shapes:
+            shape.set_contact_offset(float(offset))
+
     def grasp(self, name: str) -> None:
         """Hold object ``name`` where it is relative to the tool frame (module docstring)."""
         if self.held is not None:
@@ -379,17 +393,22 @@ class PhysicsRunner:
     # -- particles -----------------------------------------------------------------------------
 
     def spawn_spheres(self, n: int, low: Sequence[float], high: Sequence[float],
-                      frame: np.ndarray | None = None, ignore_robot: bool = True
+                      frame: np.ndarray | None = None, ignore_robot: bool = True,
+                      radius: float | None = None, contact_offset: float | None = None
                       ) -> np.ndarray:
         """``n`` spheres on a grid inside the box [low, high] (3,) given in ``frame`` (4, 4;
         default: base), at least one radius from its faces; (n, 3) their base positions.
         ``ignore_robot``: the spheres pass through the robot's links (the demos' grasps put the
         closed fingers inside the held container, where the particles are); they still collide
         with each other and every object (collision words 0 and 1, see ``_ROBOT_KIND``).
+        ``radius``: m (default ``config.sphere_radius``); ``contact_offset``: m, the spheres'
+        shapes' contact offset (default: the scene's, 1 cm; see :meth:`set_contact_offset`).
 
         ValueError if the box cannot hold ``n`` spheres 2 r + 1 mm apart."""
         sapien, c = self._sapien, self.config
-        r = c.sphere_radius
+        r = c.sphere_radius if radius is None else float(radius)
+        if not r > 0:
+            raise ValueError(f"sphere radius must be > 0 m, got {r}")
         lo, hi = np.asarray(low, float) + r, np.asarray(high, float) - r
         pitch = 2 * r + 0.001
         counts = np.floor(np.maximum(hi - lo, 0) / pitch).astype(int) + 1
@@ -410,12 +429,19 @@ class PhysicsRunner:
                 base_color=[0.15, 0.45, 0.95, 1.0]))
             builder.set_initial_pose(sapien.Pose(p.astype(np.float32)))
             sphere = builder.build(name=f"sphere_{len(self.spheres)}")
-            if ignore_robot:
-                for shape in sphere.find_component_by_type(
-                        sapien.physx.PhysxRigidDynamicComponent).collision_shapes:
+            for shape in sphere.find_component_by_type(
+                    sapien.physx.PhysxRigidDynamicComponent).collision_shapes:
+                if ignore_robot:
                     g = shape.get_collision_groups()
                     shape.set_collision_groups([_PARTICLE_KIND, _DEFAULT_KIND | _PARTICLE_KIND,
                                                 g[2], g[3]])
+                if contact_offset is not None:
+                    shape.set_contact_offset(float(contact_offset))
+            # PhysX's default sleep threshold (5e-3 m²/s² of kinetic energy per mass: 10 cm/s)
+            # froze grains on a tilting bottle's wall; a particle sleeps only below the speed
+            # :meth:`at_rest` calls at rest
+            sphere.find_component_by_type(sapien.physx.PhysxRigidDynamicComponent
+                                          ).set_sleep_threshold(0.5 * c.sleep_speed ** 2)
             self.spheres.append(sphere)
         return world
 
@@ -455,16 +481,17 @@ def in_cylinder(points: np.ndarray, T: np.ndarray, radius: float, z_low: float, 
         local[:, 2] <= z_high)
 
 
-def revolved_shell(mesh: trimesh.Trimesh, thickness: float = 0.003, sectors: int = 16,
-                   min_radius: float = 0.004) -> list[trimesh.Trimesh]:
-    """Convex pieces of a hollow shell of a container revolved about its z axis (a bottle).
+def shell_profile(mesh: trimesh.Trimesh, thickness: float = 0.003, min_radius: float = 0.004
+                  ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """The wall of a hollow shell of a container revolved about its z axis (a bottle).
 
     The outer radius profile r(z) is read from the mesh (the largest distance from the axis of
-    the vertices at each height); each band between consecutive heights × each of ``sectors``
-    angular sectors becomes one convex piece of wall ``thickness`` thick; a floor disc closes
-    the bottom; the top (the mouth) stays open. Heights where r < ``min_radius`` (the top
-    cap's centre) are dropped. Object frame, (hulls) as ``SceneObject.collision`` takes them.
-    """
+    the vertices at each height; heights where r < ``min_radius``, the top cap's centre, are
+    dropped). Each band between consecutive heights is a wall ``thickness`` thick measured
+    *normal to the band*: its inner edge is the outer one moved by ``thickness`` along the
+    band's inward normal (a radial 3 mm on a shoulder sloping at 15° would leave 0.8 mm of wall
+    for a particle to be pushed through). Returns ``heights`` (K,), ``outer`` (K,) radii and
+    ``inner`` (K - 1, 2, 2): each band's inner edge, (radius, z) at its lower and upper ring."""
     v = np.asarray(mesh.vertices, dtype=np.float64)
     z = np.round(v[:, 2], 5)
     r = np.hypot(v[:, 0], v[:, 1])
@@ -474,6 +501,37 @@ def revolved_shell(mesh: trimesh.Trimesh, thickness: float = 0.003, sectors: int
     heights, radius = heights[keep], radius[keep]
     if len(heights) < 2:
         raise ValueError(f"{mesh}: fewer than two rings with radius >= {min_radius} m")
+    dr, dz = np.diff(radius), np.diff(heights)
+    length = np.maximum(np.hypot(dr, dz), 1e-12)
+    nr, nz = -dz / length, dr / length  # the inward normal of a band going up the profile
+    inner = np.empty((len(dr), 2, 2))
+    for end, (rr, zz) in enumerate(((radius[:-1], heights[:-1]), (radius[1:], heights[1:]))):
+        inner[:, end, 0] = np.maximum(rr + thickness * nr, 0.5 * rr)
+        inner[:, end, 1] = zz + thickness * nz
+    return heights, radius, inner
+
+
+def narrowest_passage(mesh: trimesh.Trimesh, thickness: float = 0.003, sectors: int = 16
+                      ) -> float:
+    """m, the diameter of the narrowest opening a particle leaving :func:`revolved_shell`'s
+    shell passes, from its widest ring up to the mouth (for a bottle: the mouth's inner
+    diameter): the smallest inner radius above the widest ring, at the flat of a sector's
+    chord (× cos(π / sectors)), doubled."""
+    _, outer, inner = shell_profile(mesh, thickness)
+    widest = min(int(np.argmax(outer)), len(inner) - 1)
+    return 2.0 * float(inner[widest:, :, 0].min()) * math.cos(math.pi / sectors)
+
+
+def revolved_shell(mesh: trimesh.Trimesh, thickness: float = 0.003, sectors: int = 16,
+                   min_radius: float = 0.004) -> list[trimesh.Trimesh]:
+    """Convex pieces of a hollow shell of a container revolved about its z axis (a bottle).
+
+    The wall is :func:`shell_profile`'s (``thickness`` normal to each band); each band × each
+    of ``sectors`` angular sectors becomes one convex piece; a floor disc ``thickness`` thick
+    closes the bottom; the top (the mouth) stays open. Object frame, (hulls) as
+    ``SceneObject.collision`` takes them.
+    """
+    heights, radius, inner = shell_profile(mesh, thickness, min_radius)
     pieces = []
     th = np.linspace(0, 2 * np.pi, sectors + 1)
     for i in range(len(heights) - 1):
@@ -483,9 +541,8 @@ def revolved_shell(mesh: trimesh.Trimesh, thickness: float = 0.003, sectors: int
         for a, b in itertools.pairwise(th):
             angles = np.array([a, (a + b) / 2, b])
             pts = []
-            for zz, rr in ((z0, r0), (z1, r1)):
-                for rad in (rr, max(rr - thickness, 0.5 * rr)):
-                    pts += [(rad * np.cos(t), rad * np.sin(t), zz) for t in angles]
+            for (rad, zz) in ((r0, z0), (r1, z1), *inner[i]):
+                pts += [(rad * np.cos(t), rad * np.sin(t), zz) for t in angles]
             pieces.append(trimesh.convex.convex_hull(np.array(pts)))
     base = [(radius[0] * np.cos(t), radius[0] * np.sin(t), zz)
             for t in th[:-1] for zz in (heights[0], heights[0] + thickness)]
