@@ -27,12 +27,15 @@ extracted in this process, with a logged warning.
 
 Speed (``scripts/bench_parts.py``, the six task files of the main job of 2026-12-15, seed 0,
 15 demos each, the pipeline's ``single_view_tracked`` inputs, one BLAS thread; a shared 2-core
-machine, load 2.2-3.5): 84.1 s (74.7 s CPU) before the changes of that day, 70.6 s (68.0 s
+machine, load 2.0-3.5): 84.1 s (74.7 s CPU) before the changes of that day, 70.6 s (68.0 s
 CPU) after, in one process; every part's point labels, masks and estimates array-equal before
-and after on all six tasks. Where the time goes (cProfile, one process): the mixture fits of
-GrabCut's k-means re-fit 58 % (7326 fits, 64640 EM steps, 6816 k-means runs: the arithmetic of
-the re-fit, ``skillprior.perception.mixture``), `edge_normals` 13 % (its ball searches and
-neighbourhood covariances), the interaction tests 8 %, the min-cuts 4 %.
+and after on all six tasks. Holding both cores: 32.8 s with two workers against 64.9 s in one
+process, run right after it (cut 4.8 / 8.1 s, place 2.0 / 3.8, pour 5.5 / 11.6, push 3.8 /
+7.4, tilt 4.0 / 7.5, wipe 12.8 / 26.5; the same mean part IoUs). Where the time goes
+(cProfile, one process): the mixture fits of GrabCut's k-means re-fit 58 % (7326 fits, 64640
+EM steps, 6816 k-means runs: the arithmetic of the re-fit, ``skillprior.perception.mixture``),
+`edge_normals` 13 % (its ball searches and neighbourhood covariances), the interaction tests
+8 %, the min-cuts 4 %.
 """
 
 from __future__ import annotations
