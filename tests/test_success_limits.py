@@ -151,6 +151,17 @@ def test_push_sideways_limits(dy, dz, ok):
     assert verdict.ok is ok, verdict.details
 
 
+@pytest.mark.parametrize("dx, gap, ok", [
+    (21 * MM, 0.10, True), (19 * MM, 0.10, False), (199 * MM, -0.08, True),
+    (201 * MM, -0.08, False)])
+def test_push_moved_x_limits(dx, gap, ok):
+    """The block moved 2 to 20 cm (gaps chosen so that the rule's distance is near each limit:
+    a tool that never reached the block, 10 cm behind it, cannot pass by moving nothing)."""
+    verdict = _push(dx, gap=gap)[0]
+    assert verdict.ok is ok, verdict.details
+    assert ("moved_x" in verdict.failed) is not ok
+
+
 def test_push_5cm_longer_fails():
     """The sabotaged control's push from the teacher's prep state: the tool travels 5 cm
     further than the rule's 0.6 L, and so does the block."""

@@ -35,12 +35,12 @@ Rules (task frame; ± 3 mm sd noise per component)::
                z = pos(o2.pushed_side.z) − pos(o1.tip.z)
 
 (The pushed side is a flat face, so its box centre is where the tip meets it.)
-Success: the block moved forward as far as the teacher's pushes move it, and not sideways (under
-1 cm in y, 5 mm in z): its displacement along x is within the push rule's own bound
-(:attr:`Goal.bound`: the ±3 cm random distance plus 2.5 sd of the teacher's noise, 3.75 cm) of
-0.6 × the block's length along x less the gap between the tip's front and the block's near face,
-both at the push's start (the tool travels 0.6 L and closes that gap first; a push 5 cm longer
-or shorter than the task's fails). In PhysX (no script: the block moves only by
+Success: the block moved 2 to 20 cm forward, as far as the teacher's pushes move it, and not
+sideways (under 1 cm in y, 5 mm in z): its displacement along x is also within the push rule's
+own bound (:attr:`Goal.bound`: the ±3 cm random distance plus 2.5 sd of the teacher's noise,
+3.75 cm) of 0.6 × the block's length along x less the gap between the tip's front and the
+block's near face, both at the push's start (the tool travels 0.6 L and closes that gap first;
+a push 5 cm longer or shorter than the task's fails). In PhysX (no script: the block moves only by
 contact and friction) the tool must also have touched it during ``push``.
 
 Via points (from the block's exact box at the skill's start, length L and height H along x, z;
@@ -240,7 +240,8 @@ class PushTask(Task):
         gap = float(lo[0] - _tip_front(rollout, s)[0])  # the tip behind the near face
         nominal = PUSH_FRACTION * float(hi[0] - lo[0]) - gap  # how far the rule's push moves it
         bound = self.rules["push"].x.bound
-        terms = {"push_distance": abs(float(moved[0]) - nominal) <= bound,
+        terms = {"moved_x": 0.02 <= moved[0] <= 0.20,
+                 "push_distance": abs(float(moved[0]) - nominal) <= bound,
                  "moved_y": abs(moved[1]) < 0.01, "moved_z": abs(moved[2]) < 0.005}
         details = {"moved_x": float(moved[0]), "moved_y": float(moved[1]),
                    "moved_z": float(moved[2]), "push_nominal": nominal, "push_bound": bound,
