@@ -657,11 +657,10 @@ def lanes_run(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, k
 
 
 @njit(**_OPTS)
-def lanes_log_odds(phi, y, gamma, sigma2, logit_prior, spike, slab, j):
-    """log p(γ_j = 1 | γ_−j, σ², w̃) − log p(γ_j = 0 | ·) for one problem (phi (M, N), y (K1, N)),
-    through the lane kernel's inverse and rank-one formula (for tests)."""
+def _single_lane_gram(phi, gamma, spike, slab):
+    """One problem (phi (M, N), gamma (M,)) as a block of width 1: its lane Φ (M, N, 1) and the
+    marginal matrix A (N, N, 1) of the lane kernel (for the one-problem test entry points)."""
     m, n = phi.shape
-    k1 = y.shape[0]
     ph = np.empty((m, n, 1))
     gram0 = np.zeros((n, n, 1))
     gam = np.empty((m, 1))
@@ -675,6 +674,16 @@ def lanes_log_odds(phi, y, gamma, sigma2, logit_prior, spike, slab, j):
                 gram0[r, c, 0] += ph[jj, r, 0] * ph[jj, c, 0]
     a = np.empty((n, n, 1))
     _lane_gram(ph, gram0, gam, spike, slab - spike, a)
+    return ph, a
+
+
+@njit(**_OPTS)
+def lanes_log_odds(phi, y, gamma, sigma2, logit_prior, spike, slab, j):
+    """log p(γ_j = 1 | γ_−j, σ², w̃) − log p(γ_j = 0 | ·) for one problem (phi (M, N), y (K1, N)),
+    through the lane kernel's inverse and rank-one formula (for tests)."""
+    n = phi.shape[1]
+    k1 = y.shape[0]
+    _, a = _single_lane_gram(phi, gamma, spike, slab)
     s2 = sigma2.copy()
     cinv, lf, ld = np.empty((n * (n + 1) // 2, k1)), np.zeros((n, n, k1)), np.empty((n, k1))
     _lane_inverses(a, s2, cinv, lf, ld, np.empty(k1))
@@ -699,21 +708,9 @@ def lanes_sigma2_draws(phi, y, gamma, sigma2, a_post, b_rate, spike, slab, key, 
     """``count`` independent draws (count, K1) of σ² | γ, w̃ by the lane sweep's σ² step for one
     problem (phi (M, N), y (K1, N)), each from the given sigma2 (for tests); also returns how
     many took the pivoted fallback."""
-    m, n = phi.shape
+    n = phi.shape[1]
     k1 = y.shape[0]
-    ph = np.empty((m, n, 1))
-    gram0 = np.zeros((n, n, 1))
-    gam = np.empty((m, 1))
-    for jj in range(m):
-        gam[jj, 0] = gamma[jj]
-        for i in range(n):
-            ph[jj, i, 0] = phi[jj, i]
-    for jj in range(m):
-        for r in range(n):
-            for c in range(n):
-                gram0[r, c, 0] += ph[jj, r, 0] * ph[jj, c, 0]
-    a = np.empty((n, n, 1))
-    _lane_gram(ph, gram0, gam, spike, slab - spike, a)
+    _, a = _single_lane_gram(phi, gamma, spike, slab)
     cinv = np.empty((n * (n + 1) // 2, k1))
     _lane_inverses(a, sigma2.copy(), cinv, np.zeros((n, n, k1)), np.empty((n, k1)),
                    np.empty(k1))
