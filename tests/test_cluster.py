@@ -90,13 +90,14 @@ def test_the_scheduler_runs_a_batch_job(slurm, tmp_path):
     assert acct.stdout.splitlines()[1].startswith(f"{job_id}|COMPLETED|")
 
 
-def _sweep_cmd(slurm: dict, data_dir: Path, *extra: str) -> list[str]:
+def _sweep_cmd(slurm: dict, data_dir: Path, *extra: str, num_samples: int = 60) -> list[str]:
+    """The two-job feature-selection sweep on SLURM (``num_samples`` SSVS sweeps per problem)."""
     return [sys.executable, "-m", "skillprior.experiment", "-m", "hydra/launcher=submitit_slurm",
             f"hydra.launcher.partition={slurm['SLURM_LOCAL_PARTITION']}",
             "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=1",
             "hydra.launcher.timeout_min=15",
             "experiment=feature_selection", "experiment.skills=[place,pour]",
-            "experiment.repetitions=1", "ssvs.num_samples=60", "ssvs.warmup=15",
+            "experiment.repetitions=1", f"ssvs.num_samples={num_samples}", "ssvs.warmup=15",
             "ssvs.num_chains=1", "progress=false", f"data_dir={data_dir}", "seed=0,1", *extra]
 
 
@@ -148,7 +149,9 @@ def test_a_cancelled_slurm_job_fails_the_sweep_and_a_relaunch_redoes_only_it(slu
     """scancel one job of the array mid-run: the sweep ends with an error (it does not wait
     forever: the sacct stand-in reports the job CANCELLED), and the same command again (same
     sweep_id) skips the finished job and reruns the cancelled one."""
-    cmd = _sweep_cmd(slurm, data_dir, "sweep_id=cancelled")
+    # enough sweeps that a job is still sampling when it is cancelled (60 sweeps of the lane
+    # sweep end within milliseconds of the job's start: the job finished before scancel landed)
+    cmd = _sweep_cmd(slurm, data_dir, "sweep_id=cancelled", num_samples=300_000)
     sweep = tmp_path / "outputs" / "multirun" / "feature_selection" / "cancelled"
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=slurm, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)

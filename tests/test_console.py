@@ -136,7 +136,9 @@ def test_the_pipeline_drives_its_stages_through_the_warning_log():
                 for c in ast.walk(node) if isinstance(c, ast.Call)
                 and isinstance(c.func, ast.Name | ast.Attribute)}
 
-    stages = ast.parse(inspect.getsource(pipeline._stages))
+    outer = ast.parse(inspect.getsource(pipeline._stages))
+    assert {"loaded_once", "_run_stages"} <= names(outer)
+    stages = ast.parse(inspect.getsource(pipeline._run_stages))
     assert {"ensure_task_files", "evaluate", "run_experiment"} <= names(stages)
     staged = set()
     for node in ast.walk(stages):
