@@ -469,21 +469,26 @@ _KINECT_FLOAT = ("camera_pose", "table_plane", "cloud_points")
 _KINECT_INT = ("frame_index", "cloud_frame", "cloud_object")
 
 
-def _coerce_perceived(o: Any, key: str, P: _Problems) -> PerceivedObject | None:
-    if not isinstance(o, PerceivedObject):
-        P.add(key, f"is {type(o).__name__}, expected PerceivedObject")
+def _coerced_arrays(obj: Any, cls: type, floats: tuple[str, ...], ints: tuple[str, ...],
+                    key: str, P: _Problems) -> dict[str, np.ndarray] | None:
+    """``obj``'s float and int array fields, coerced (problems added to ``P``), or None (and a
+    problem) when ``obj`` is not a ``cls``."""
+    if not isinstance(obj, cls):
+        P.add(key, f"is {type(obj).__name__}, expected {cls.__name__}")
         return None
-    kw = {f: _float_array(getattr(o, f), f"{key}/{f}", P) for f in _PERCEIVED_FLOAT}
-    kw |= {f: _int_array(getattr(o, f), f"{key}/{f}", P) for f in _PERCEIVED_INT}
-    return PerceivedObject(**kw)
+    kw = {f: _float_array(getattr(obj, f), f"{key}/{f}", P) for f in floats}
+    return kw | {f: _int_array(getattr(obj, f), f"{key}/{f}", P) for f in ints}
+
+
+def _coerce_perceived(o: Any, key: str, P: _Problems) -> PerceivedObject | None:
+    kw = _coerced_arrays(o, PerceivedObject, _PERCEIVED_FLOAT, _PERCEIVED_INT, key, P)
+    return None if kw is None else PerceivedObject(**kw)
 
 
 def _coerce_kinect(k: Any, key: str, P: _Problems) -> KinectFrames | None:
-    if not isinstance(k, KinectFrames):
-        P.add(key, f"is {type(k).__name__}, expected KinectFrames")
+    kw = _coerced_arrays(k, KinectFrames, _KINECT_FLOAT, _KINECT_INT, key, P)
+    if kw is None:
         return None
-    kw = {f: _float_array(getattr(k, f), f"{key}/{f}", P) for f in _KINECT_FLOAT}
-    kw |= {f: _int_array(getattr(k, f), f"{key}/{f}", P) for f in _KINECT_INT}
     settings = k.settings if k.settings is not None else {}
     if not isinstance(settings, dict):
         P.add(f"{key} attribute 'settings'", f"is {type(settings).__name__}, expected a dict")
