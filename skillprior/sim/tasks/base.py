@@ -564,6 +564,110 @@ class Success:
         return self.ok
 
 
+BAND_UNITS = ("length", "angle", "fraction", "flag", "count")
+"""What a :class:`Band`'s number measures (the refinement's reward scales each differently)."""
+
+
+@dataclass(frozen=True)
+class Ref:
+    """A band edge the check computes per rollout: ``scale · details[detail] + offset`` (e.g.
+    the bowl's radius less 5 mm)."""
+
+    detail: str
+    scale: float = 1.0
+    offset: float = 0.0
+
+    def value(self, details: Mapping[str, float]) -> float:
+        """The edge for one check's ``details``; KeyError naming the missing detail."""
+        if self.detail not in details:
+            raise KeyError(f"band edge: the details have no {self.detail!r} "
+                           f"(they have {sorted(details)})")
+        return self.scale * float(details[self.detail]) + self.offset
+
+
+Bound = float | Ref
+"""A band edge: a number, or a :class:`Ref` to the check's details."""
+
+
+@dataclass(frozen=True)
+class Band:
+    """One term of a success or prep check: where the number ``details[detail]`` must lie.
+
+    ``term``: the term's name (the key in :meth:`Success.of`'s terms; ``detail`` defaults to
+    it). Either an interval, ``low <= value <= high`` (either edge None: open), or, with
+    ``centre`` and ``tol``, ``|value − centre| <= tol``; ``strict``: ``<`` instead of ``<=``.
+    ``unit``: one of :data:`BAND_UNITS`; a flag is a 0/1 number with ``low = 0.5``. The tasks
+    declare their checks' bands (:attr:`Task.bands`) and their checks judge with them
+    (:func:`band_terms`), so a limit is written once.
+    """
+
+    term: str
+    low: Bound | None = None
+    high: Bound | None = None
+    unit: str = "length"
+    strict: bool = False
+    quantity: str | None = None
+    centre: Bound | None = None
+    tol: Bound | None = None
+
+    def __post_init__(self) -> None:
+        if self.unit not in BAND_UNITS:
+            raise ValueError(f"band {self.term!r}: unit must be one of {BAND_UNITS}, got "
+                             f"{self.unit!r}")
+        if (self.centre is None) != (self.tol is None):
+            raise ValueError(f"band {self.term!r}: centre and tol go together")
+        if self.centre is not None and (self.low is not None or self.high is not None):
+            raise ValueError(f"band {self.term!r}: either low/high or centre/tol, not both")
+        if self.centre is None and self.low is None and self.high is None:
+            raise ValueError(f"band {self.term!r}: no edge (give low, high or centre/tol)")
+
+    @property
+    def detail(self) -> str:
+        """The name of the number in the check's details."""
+        return self.quantity or self.term
+
+    def edges(self, details: Mapping[str, float]) -> tuple[float | None, float | None]:
+        """(low, high) for one check's ``details`` (None: open; a centre/tol band gives
+        ``centre ∓ tol``); KeyError if an edge's detail is missing."""
+        if self.centre is not None:
+            c, t = _bound(self.centre, details), _bound(self.tol, details)
+            return c - t, c + t
+        return (None if self.low is None else _bound(self.low, details),
+                None if self.high is None else _bound(self.high, details))
+
+    def holds(self, details: Mapping[str, float]) -> bool:
+        """Whether ``details[detail]`` lies in the band (the check's term)."""
+        if self.detail not in details:
+            raise KeyError(f"band {self.term!r}: the details have no {self.detail!r} "
+                           f"(they have {sorted(details)})")
+        v = float(details[self.detail])
+        if self.centre is not None:
+            d, t = abs(v - _bound(self.centre, details)), _bound(self.tol, details)
+            return bool(d < t if self.strict else d <= t)
+        low, high = self.edges(details)
+        if self.strict:
+            return bool((low is None or v > low) and (high is None or v < high))
+        return bool((low is None or v >= low) and (high is None or v <= high))
+
+
+def _bound(bound: Bound, details: Mapping[str, float]) -> float:
+    return bound.value(details) if isinstance(bound, Ref) else float(bound)
+
+
+def band_terms(bands: Sequence[Band], details: Mapping[str, float],
+               only: Sequence[str] | None = None) -> dict[str, bool]:
+    """term → :meth:`Band.holds`, in the bands' order, for the bands whose number is in
+    ``details`` (or, with ``only``, for exactly those terms, in that order: KeyError for a term
+    that has no band)."""
+    if only is None:
+        return {b.term: b.holds(details) for b in bands if b.detail in details}
+    by_term = {b.term: b for b in bands}
+    missing = [t for t in only if t not in by_term]
+    if missing:
+        raise KeyError(f"no band for term(s) {missing}; bands: {list(by_term)}")
+    return {t: by_term[t].holds(details) for t in only}
+
+
 class LayoutRejected(RuntimeError):
     """A sampled layout could not be used (no free spot found)."""
 
@@ -633,6 +737,10 @@ class Task:
     """In PhysX: small spheres spawned inside o1 at the start (what is poured)."""
     hollow: ClassVar[tuple[str, ...]] = ()
     """In PhysX: slots given a hollow shell instead of their solid hulls (a bottle)."""
+    bands: ClassVar[Mapping[str, tuple[Band, ...]]] = MappingProxyType({})
+    """skill → the bands of its check's terms (:meth:`success` for the last skill,
+    :meth:`prep_check` for a prep skill), which the check judges with: its limits, stated once
+    (read through :meth:`check_bands`)."""
     table_z: float = 0.65
 
     def __init__(self, table_z: float = 0.65) -> None:
@@ -688,6 +796,8 @@ class Task:
             raise ValueError(f"{self.name}: {len(self.object_sets)} object sets, expected 3")
         if set(self.rules) != set(self.skills):
             raise ValueError(f"{self.name}: rules for {sorted(self.rules)}, skills {self.skills}")
+        if self.bands and set(self.bands) != set(self.skills):
+            raise ValueError(f"{self.name}: bands for {sorted(self.bands)}, skills {self.skills}")
         parts = self.task_part_names
         for slot, mapping in self.affordance_parts.items():
             seen: dict[str, str] = {}
@@ -739,6 +849,13 @@ class Task:
         out["o1"] = hand @ ctx.grasp
         return out
 
+    def replay_objects(self, ctx: SkillContext, hand: np.ndarray) -> dict[str, np.ndarray]:
+        """Object poses (slot → (N, 4, 4)) in the executor's kinematic replay of a skill
+        (``execution.physics=false``), where no table pushes back. Default:
+        :meth:`move_objects` (the demonstrator records those); a task whose skill turns the
+        held object against the table overrides it (tilt)."""
+        return self.move_objects(ctx, hand)
+
     def success(self, rollout: Rollout) -> Success:
         raise NotImplementedError
 
@@ -748,6 +865,14 @@ class Task:
         Overridden by the tasks that have a prep skill; raises ValueError for any other."""
         raise ValueError(f"{self.name}: {skill!r} is not a prep skill of this task (skills "
                          f"{self.skills}; the last one is judged by success)")
+
+    def check_bands(self, skill: str) -> tuple[Band, ...]:
+        """The bands of ``skill``'s check (:attr:`bands`): the limits its terms state."""
+        if skill not in self.skills:
+            raise ValueError(f"{self.name}: unknown skill {skill!r}; skills: {self.skills}")
+        if skill not in self.bands:
+            raise ValueError(f"{self.name}: no bands declared for {skill!r}")
+        return tuple(self.bands[skill])
 
     def judge(self, skill: str, rollout: Rollout) -> Success:
         """The check of ``skill``: :meth:`success` for the task's last skill, else

@@ -72,16 +72,19 @@ import numpy as np
 from skillprior.sim.tasks.base import (
     MIN_STROKE_FRACTION,
     POSITION_TOLERANCE,
+    Band,
     Goal,
     Layout,
     ObjectChoice,
     ObjectSet,
+    Ref,
     Rollout,
     SkillContext,
     SkillRule,
     Success,
     Task,
     Waypoint,
+    band_terms,
     footprint_radius,
     place_pose,
     pos,
@@ -117,6 +120,23 @@ _SPONGE_X = 0.5 * size("o1", _FACE, "x") - pos("o1", _FACE, "x")
 MIN_CONTACT_FRACTION = 0.9
 """In PhysX: the share of the wipe's control steps in which the sponge must touch the surface
 (a lift-off of up to a tenth of the stroke is tolerated)."""
+
+HEIGHT_BAND = (-0.008, 0.010)
+"""m: the sponge's bottom below / above the surface's top (wipe_prep at its end, wipe over the
+stroke)."""
+_AT_EDGE = {"centre": MARGIN, "tol": POSITION_TOLERANCE, "strict": True}
+BANDS = MappingProxyType({
+    "wipe_prep": (Band("height_above_surface", *HEIGHT_BAND),
+                  Band("over_surface", 0.5, unit="flag"),
+                  Band("near_edge_inside", **_AT_EDGE)),
+    "wipe": (Band("min_height", HEIGHT_BAND[0]), Band("max_height", high=HEIGHT_BAND[1]),
+             Band("inside", 0.5, unit="flag"),
+             Band("travel", Ref("free_length", MIN_STROKE_FRACTION)),
+             Band("near_edge_at_start", **_AT_EDGE), Band("far_edge_at_end", **_AT_EDGE),
+             Band("contact_fraction", MIN_CONTACT_FRACTION, unit="fraction")),
+})
+"""The checks' bands (:attr:`Task.bands`): what :meth:`WipeTask.prep_check` and
+:meth:`WipeTask.success` judge with."""
 
 class WipeTask(Task):
     name = "wipe"
@@ -161,6 +181,7 @@ class WipeTask(Task):
     })
     contacts = MappingProxyType({"wipe_prep": frozenset({("o1", "o2")}),
                                  "wipe": frozenset({("o1", "o2")})})
+    bands = BANDS
 
     def sample_layout(self, geometry, rng):
         sponge, surface, other = (geometry[s].model for s in ("o1", "o2", "o3"))
@@ -218,11 +239,9 @@ class WipeTask(Task):
         c, fe = g["o1"].part_box("bottom", T_sponge)
         inside = bool(np.all(np.abs(c[:2] - tc[:2]) <= te[:2] / 2))
         near = float((c[0] - fe[0] / 2) - (tc[0] - te[0] / 2))  # the face's near edge inside
-        return Success.of(
-            {"height_above_surface": -0.008 <= height <= 0.010, "over_surface": inside,
-             "near_edge_inside": abs(near - MARGIN) < POSITION_TOLERANCE},
-            {"height_above_surface": height, "over_surface": float(inside),
-             "near_edge_inside": near})
+        details = {"height_above_surface": height, "over_surface": float(inside),
+                   "near_edge_inside": near}
+        return Success.of(band_terms(self.bands["wipe_prep"], details), details)
 
     def success(self, rollout: Rollout) -> Success:
         s, e = rollout.segments["wipe"]
@@ -240,15 +259,10 @@ class WipeTask(Task):
         free = float(top_e[0] - g["o1"].model.extents[0])
         near = faces[0][0] - float(lo_xy[0])  # the face's near edge inside, at the start
         far = float(hi_xy[0]) - faces[-1][2]  # its far edge inside the far edge, at the end
-        terms = {"min_height": min(heights) >= -0.008, "max_height": max(heights) <= 0.010,
-                 "inside": inside, "travel": travel >= MIN_STROKE_FRACTION * free,
-                 "near_edge_at_start": abs(near - MARGIN) < POSITION_TOLERANCE,
-                 "far_edge_at_end": abs(far - MARGIN) < POSITION_TOLERANCE}
         details = {"min_height": min(heights), "max_height": max(heights), "travel": travel,
                    "free_length": free, "inside": float(inside), "near_edge_at_start": near,
                    "far_edge_at_end": far}
         if rollout.touching is not None:  # in PhysX: the face in contact over the stroke
-            contact = float(rollout.touching[frozenset(("o1", "o2"))][s:e + 1].mean())
-            terms["contact_fraction"] = contact >= MIN_CONTACT_FRACTION
-            details["contact_fraction"] = contact
-        return Success.of(terms, details)
+            details["contact_fraction"] = float(
+                rollout.touching[frozenset(("o1", "o2"))][s:e + 1].mean())
+        return Success.of(band_terms(self.bands["wipe"], details), details)
