@@ -6,7 +6,8 @@
   :func:`plans_from_demos` builds them from a task file's demos.
 * :func:`rule_skill` — a skill whose goal offset is the task's noise-free rule (the harness's
   reference, the ground-truth control); :func:`displace_goal` — a plan whose goal is moved by
-  a fixed offset in the task frame (:data:`SABOTAGE_OFFSET` for the sabotaged control).
+  a fixed offset in the task frame (:data:`SABOTAGE_OFFSET` for the sabotaged control;
+  :func:`sabotage_directions` for its sweep over the six axis directions).
 * :func:`scene_features` — the object features (M,) of a scene at one instant, in the training
   order (:func:`feature_names_of`).
 """
@@ -29,8 +30,28 @@ from skillprior.skill import Skill
 
 COMPONENTS = AXES
 """The components a skill to execute must have, in order (the hand's x, y, z)."""
-SABOTAGE_OFFSET = (0.05, 0.0, 0.0)
+SABOTAGE_DISTANCE = 0.05
+"""m: the sabotaged control's goal displacement (issue 10's 5 cm)."""
+SABOTAGE_OFFSET = (SABOTAGE_DISTANCE, 0.0, 0.0)
 """m: the sabotaged control's goal displacement, 5 cm along the task frame's x."""
+DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")
+"""The sweep's directions: the task frame's six axis directions (base_link's axes)."""
+
+
+def sabotage_directions(distance: float = SABOTAGE_DISTANCE
+                        ) -> dict[str, tuple[float, float, float]]:
+    """The sabotaged control's direction sweep: :data:`DIRECTIONS` → the goal displacement (3,)
+    m, ``distance`` along that axis direction of the task frame (``"+x"`` is
+    :data:`SABOTAGE_OFFSET` for the default distance)."""
+    distance = float(distance)
+    if not (np.isfinite(distance) and distance > 0.0):
+        raise ValueError(f"sabotage distance: expected a finite length > 0 (m), got {distance}")
+    out = {}
+    for d in DIRECTIONS:
+        offset = [0.0, 0.0, 0.0]
+        offset[COMPONENTS.index(d[1])] = distance if d[0] == "+" else -distance
+        out[d] = tuple(offset)
+    return out
 
 
 class OrientationPath:

@@ -23,6 +23,9 @@ experiment:
   skill_dir: null          # execute saved skills (<skill_dir>/<skill>/skill.pt) instead of training
   controls: [ground_truth, sabotaged]  # executed beside the priors ([]: none)
   sabotage_offset: [0.05, 0.0, 0.0]    # m, the sabotaged control's goal displacement (task frame)
+  sabotage_directions: false  # true: also the rules with the goal displaced 5 cm along each of the
+                               #   task frame's +-x, +-y, +-z (skillprior.experiments.sabotage):
+                               #   summary's sabotage_directions, sabotage_directions.md
   pool_tasks: ${pool_tasks}  # the meta prior's pool (own task left out): conf/experiment.yaml's
   pool_dir: ${pool_dir}      # null: data_dir
   # the skill's regression on the selected features (as conf/train.yaml)

@@ -14,7 +14,10 @@ says how scenes are drawn, skills followed and judged), ``executions`` times per
   task's noise-free rules as skills (they should succeed nearly always: a failure is the
   executor's or the check's); ``sabotaged`` — the same skills with the goal displaced by 5 cm
   along the task frame's x (:data:`skillprior.skill_plan.SABOTAGE_OFFSET`; they should fail:
-  a check that passes them cannot tell a good skill from a bad one).
+  a check that passes them cannot tell a good skill from a bad one). With
+  ``sabotage_directions`` also the direction sweep (:mod:`skillprior.experiments.sabotage`):
+  the rules with the goal displaced 5 cm along each of the task frame's ±x, ±y, ±z
+  (``sabotage_directions`` in the summary, ``sabotage_directions.md`` in the run directory).
 
 Parts at execution (``execution_parts`` in the result). ``parts="oracle"``: the scene's parts
 are the ground truth (the Kinect cloud labelled by the nearest mesh part, as in the demos).
@@ -69,7 +72,8 @@ from skillprior.experiments.core import PriorSpec, prior_specs
 from skillprior.experiments.data import PARTS, SkillData, task_skills
 from skillprior.experiments.inputs import task_files as config_task_files
 from skillprior.experiments.paper import PAPER
-from skillprior.experiments.runs import clean_json, write_json_atomic
+from skillprior.experiments.runs import clean_json, write_json_atomic, write_text_atomic
+from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
 from skillprior.experiments.training import train_from_skills
 from skillprior.features.object import AXES
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
@@ -321,6 +325,7 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                   skill_dir: str | os.PathLike | None = None,
                   controls: Sequence[str] = CONTROLS,
                   sabotage_offset: Sequence[float] = SABOTAGE_OFFSET,
+                  sabotage_directions: bool = False,
                   progress: bool = False) -> dict[str, Any]:
     """Learn the skills of ``task_files`` with each prior (the pool: ``pool_files``' other
     tasks), execute each ``config.executions`` times in new scenes, return the results.
@@ -331,7 +336,12 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     rules with the goal displaced by ``sabotage_offset``) are executed in the same scenes
     (paired). ``parts="extracted"``: the learned skills see the scene's parts transferred from
     the demos (:func:`transferred_parts`); the controls always see the ground truth (the rules
-    are written in it).
+    are written in it). ``sabotage_directions``: also the rules with the goal displaced 5 cm
+    along each of the task frame's ±x, ±y, ±z in the same scenes
+    (:mod:`skillprior.experiments.sabotage`; the direction equal to ``sabotage_offset`` is the
+    ``sabotaged`` control's trials): the summary gets ``sabotage_directions`` (per direction
+    and skill the failure rate and reasons) and ``out_dir`` the markdown table
+    ``sabotage_directions.md``; without it the result is as before.
 
     Writes the skills (``skills/<prior>/<skill>/skill.pt``) and, with ``config.png``, a PNG per
     skill of the priors' executions (the head camera's first, contact and last frame; a
@@ -354,6 +364,11 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     if clash:
         raise ValueError(f"priors {clash} share their names with controls; rename them or leave "
                          "the controls out (experiment.controls)")
+    sweep, executed_as = (sweep_controls(controls, sabotage_offset) if sabotage_directions
+                          else ({}, {}))
+    clash = sorted(set(specs) & set(sweep))
+    if clash:
+        raise ValueError(f"priors {clash} share their names with the sabotage sweep's controls")
     sampled = any(s.sampled for s in specs.values()) and skill_dir is None
     tic = time.perf_counter()
     data = read_task_files(task_files, pool_files if sampled else None)
@@ -391,6 +406,10 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
         task = get_task(t)
         plans = {n: plans_from_demos(d, {s: learned[n][s] for s in d.skills}) for n in specs}
         plans.update(control_plans(d, task, controls, sabotage_offset))
+        if sweep:  # the direction sweep: the rules, displaced along each axis direction
+            rule = control_plans(d, task, ["ground_truth"])["ground_truth"]
+            plans.update({n: {s: displace_goal(p, off) for s, p in rule.items()}
+                          for n, off in sweep.items()})
         library = part_library(d, task) if parts == "extracted" else None
         executor = Executor(task, config, demonstrator)
         demo_seeds = {int(x.seed) for x in d.demos}
@@ -424,7 +443,7 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                             executor.save_png(scene, run.end, out_dir / rel, title)
                         png = str(rel)
                         artefacts.append(png)
-                    trials.append({"prior": name, "control": name in controls, "task": t,
+                    trials.append({"prior": name, "control": name not in specs, "task": t,
                                    "skill": o.skill, "execution": i,
                                    "repetition": i, "success": float(o.success),
                                    "reason": o.reason, "failure": o.failure,
@@ -448,7 +467,10 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                 "status": "partial", "tasks_done": done, "wall_s": time.perf_counter() - tic,
                 "summary": {**_per_prior(trials, scenes, [*specs, *controls],
                                          [s for u in done for s in data[u].skills]),
-                            "priors": list(specs), "controls": controls}})
+                            "priors": list(specs), "controls": controls,
+                            **({"sabotage_directions": sweep_summary(
+                                trials, [s for u in done for s in data[u].skills], executed_as)}
+                               if executed_as else {})}})
     bar.close()
     names = [*specs, *controls]
     per_prior = _per_prior(trials, scenes, names, targets)
@@ -465,11 +487,19 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                "wall_s": wall,
                "priors": list(specs), "controls": controls,
                "sabotage_offset_m": [float(v) for v in sabotage_offset]}
+    if executed_as:
+        summary["sabotage_directions"] = sweep_summary(trials, targets, executed_as)
+        table = sweep_table(summary["sabotage_directions"], targets,
+                            [r for r in trials if r["prior"] == "ground_truth"]
+                            if "ground_truth" in controls else None)
+        write_text_atomic(out_dir / TABLE_FILE, table)
+        artefacts.append(TABLE_FILE)
     return {
         "experiment": NAME,
         "settings": {"tasks": list(task_files), "priors": {n: vars(s) for n, s in specs.items()},
                      "parts": parts, "execution_parts": parts, "controls": controls,
                      "sabotage_offset_m": [float(v) for v in sabotage_offset],
+                     "sabotage_directions": bool(sabotage_directions),
                      "n_demos": n_demos, "seed": seed,
                      "execution": asdict(config), "skill_dir": None if skill_dir is None
                      else str(skill_dir), "train_seconds": train_s,
@@ -486,10 +516,21 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     }
 
 
+def _flag(exp: Mapping, key: str) -> bool:
+    """``exp[key]`` as a bool (absent or null: False); anything but a bool raises."""
+    value = exp.get(key)
+    if value is None:
+        return False
+    if not isinstance(value, bool):
+        raise ValueError(f"experiment.{key}: expected true or false, got {value!r}")
+    return value
+
+
 def run_from_config(config: Mapping, run_dir: str | os.PathLike) -> dict[str, Any]:
     """:func:`run_execution` from a composed ``conf/experiment.yaml`` with
     ``experiment=execution`` (plain containers, as ``app.job_config`` gives)."""
     exp = dict(config["experiment"])
+    sweep = _flag(exp, "sabotage_directions")
     pool_dir = Path(exp.get("pool_dir") or config["data_dir"])
     pool = {t: str(pool_dir / f"{t}.h5") for t in exp.get("pool_tasks") or []}
     priors = dict(config.get("priors") or {})
@@ -507,4 +548,5 @@ def run_from_config(config: Mapping, run_dir: str | os.PathLike) -> dict[str, An
         controls=CONTROLS if exp.get("controls") is None else list(exp["controls"]),
         sabotage_offset=(SABOTAGE_OFFSET if exp.get("sabotage_offset") is None
                          else [float(v) for v in exp["sabotage_offset"]]),
+        sabotage_directions=sweep,
         progress=bool(config.get("progress", False)))
