@@ -19,7 +19,7 @@ Skills"): scenes, following by IK, stitching, judging.
   the plan's orientation path over normalised time, or the task's own schedule
   (``orientation="task"``). The PR2's arm follows by IK (:func:`skillprior.robot.track_ik`, from
   the current joints, no restarts); the grasped object moves with the hand and pushed objects
-  move as the task's :meth:`Task.move_objects` says.
+  move as the task's :meth:`Task.replay_objects` says (in PhysX they are simulated).
 * **Judging.** A skill is judged by :meth:`Task.judge` on the execution's rollout (the task's
   success check after its last skill, its :meth:`Task.prep_check` after a prep skill). Any IK
   failure (a target out of reach, or a joint jump > ``max_joint_step``) fails the skill
@@ -515,7 +515,7 @@ class Executor:
                       f"{t + 1}")
             problem, q = "joint_jump", q[:t + 1]
         hand = self.kin.matrix(torch.as_tensor(q)).numpy()
-        poses = self.task.move_objects(ctx, hand)
+        poses = self.task.replay_objects(ctx, hand)
         return SkillRun(ctx.skill, q, hand, poses, problem, detail, len(targets))
 
     def _judge(self, skill: str, runs: Sequence[SkillRun], geometry

@@ -46,6 +46,17 @@ stands square) ends less than :data:`~skillprior.sim.tasks.base.POSITION_TOLERAN
 from where it started, in x-y (a tilt that also slides or carries the box along the table, the
 paper's "horizontal shifts of the boxes", fails). In PhysX the box turns by its contact with the
 table, the hand lets go at the end and the box must stay on its side after settling.
+
+The kinematic replay (``execution.physics=false``, :meth:`TiltTask.replay_objects`): the table
+holds the box up. An executed skill's hand need not follow the teacher's arc (the rules'
+ground truth moves it along a straight DMP path while it turns), so the box, rigid in the hand,
+would swing its lower edge up to 5 cm into the table top. In PhysX it does not (ground truth,
+3 scenes: the grasp held within 1.4° and 0.1 mm, the box's lowest point never 0.05 mm below
+the table: the PD-driven arm gives way to the table's push); the replay models that push as a
+vertical lift of the box by its depth below the table, sample by sample (the hand's path and
+the box's turn unchanged). The demonstrator records
+:meth:`~skillprior.sim.tasks.base.Task.move_objects`
+(the rigid hand-held box) as before.
 """
 
 from __future__ import annotations
@@ -160,6 +171,13 @@ class TiltTask(Task):
         return [Waypoint(goal, REACTION + arc / PUSH_SPEED, rot=end_rot, stop=True, pivot=pivot,
                          wobble=0.3)]
 
+    def replay_objects(self, ctx: SkillContext, hand: np.ndarray) -> dict[str, np.ndarray]:
+        """:meth:`move_objects` with the box raised out of the table (see the module
+        docstring: the kinematic replay)."""
+        out = self.move_objects(ctx, hand)
+        out["o1"] = rest_on_table(out["o1"], ctx.geometry["o1"], ctx.table_z)
+        return out
+
     def success(self, rollout: Rollout) -> Success:
         g = rollout.geometry["o1"]
         T0, T = rollout.poses["o1"][rollout.segments["tilt"][0]], rollout.poses["o1"][-1]
@@ -174,3 +192,14 @@ class TiltTask(Task):
             {"face_down_error_deg": angle < 15.0, "lowest_above_table": -0.005 <= lowest <= 0.015,
              "edge_slide": slide < POSITION_TOLERANCE},
             {"face_down_error_deg": angle, "lowest_above_table": lowest, "edge_slide": slide})
+
+
+def rest_on_table(T: np.ndarray, geometry, table_z: float) -> np.ndarray:
+    """Poses T (N, 4, 4) of an object with ``geometry`` (its hull), each one whose lowest point
+    lies below ``table_z`` raised along z until it touches the table (a copy; others as given)."""
+    T = np.array(T, dtype=np.float64, copy=True)
+    if T.ndim != 3 or T.shape[1:] != (4, 4):
+        raise ValueError(f"rest_on_table: expected poses (N, 4, 4), got shape {T.shape}")
+    lo, _ = geometry.bounds_along(T)
+    T[:, 2, 3] += np.maximum(0.0, table_z - lo[:, 2])
+    return T
