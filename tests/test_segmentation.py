@@ -15,6 +15,7 @@ import trimesh
 from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.segmentation import (
     SegmentationConfig,
+    clusters_within,
     fit_plane_ransac,
     name_clusters,
     segment_table_top,
@@ -104,6 +105,29 @@ def test_synthetic_cloud_gives_the_known_clusters():
     # excluding b's points removes its cluster
     seg = segment_table_top(points, valid, exclude=truth == 3, rng=np.random.default_rng(0))
     assert seg.n_clusters == 1
+
+
+def test_an_object_alone_in_two_segments_keeps_both():
+    """A handle and a thin shaft 2 cm apart (more than DBSCAN's 1.2 cm) make two clusters; the
+    nearest-centre naming keeps one, clusters_within every one near the object, nearest first,
+    and not a second object 30 cm away."""
+    rng = np.random.default_rng(5)
+    table = np.column_stack([rng.uniform(0.45, 1.25, 40_000), rng.uniform(-0.6, 0.6, 40_000),
+                             0.65 + rng.normal(0, 0.002, 40_000)])
+    handle = _sample_box(rng, (0.60, -0.02, 0.65), (0.70, 0.02, 0.69), 3000)
+    shaft = _sample_box(rng, (0.72, -0.005, 0.66), (0.80, 0.005, 0.675), 600)
+    other = _sample_box(rng, (0.95, 0.25, 0.65), (1.01, 0.31, 0.71), 2000)
+    points = np.concatenate([table, handle, shaft, other])
+    seg = segment_table_top(points, np.ones(len(points), bool), rng=np.random.default_rng(0))
+    assert seg.n_clusters == 3
+    centre = np.concatenate([handle, shaft]).mean(axis=0)
+    which = seg.labels[len(table):len(table) + len(handle)][0], \
+        seg.labels[len(table) + len(handle):len(table) + len(handle) + len(shaft)][0]
+    assert list(name_clusters(seg, {"o1": centre}, 0.1).values()) == [which[0]]
+    assert clusters_within(seg, centre, 0.1) == [which[0], which[1]]
+    assert clusters_within(seg, centre, 0.01) == []
+    with pytest.raises(ValueError, match="max_distance"):
+        clusters_within(seg, centre, float("nan"))
 
 
 def test_ransac_finds_the_plane_among_outliers():

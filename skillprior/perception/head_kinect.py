@@ -21,7 +21,11 @@ the held object's from its own picture on the table; the segment is extruded dow
 fitted table plane and mapped into the object's frame by the object's true pose in that
 picture (this only names the model's frame: everything downstream uses model and pose
 together). Which segment is which object is decided at the model's picture by the nearest true
-object centre (the user naming the objects) and from then on by the segments alone.
+object centre (the user naming the objects) and from then on by the segments alone. The held
+object stands alone in its picture, so its model unites every segment whose centroid lies
+within ``naming_distance`` of its centre (`skillprior.perception.segmentation.clusters_within`):
+a thin part can fall into a DBSCAN cluster of its own (a screwdriver's shaft, 63-94 of ~1150
+points, in 3 of push's 15 demos, whose models then lacked the tip).
 
 Tracking (:mod:`skillprior.perception.tracking`): the held object moves with the hand's
 forward kinematics from its grasp, the paper's assumption; the grasp is the one the robot made
@@ -64,6 +68,7 @@ from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.segmentation import (
     SegmentationConfig,
     TableTopSegmentation,
+    clusters_within,
     name_clusters,
     segment_table_top,
     segmentation_iou,
@@ -159,11 +164,15 @@ def _xyzwxyz(T: np.ndarray) -> np.ndarray:
     return np.concatenate([flat[:, :3, 3], q], axis=1).reshape(*T.shape[:-2], 7)
 
 
-def _model(view: _View, cluster: int, T_base_object: np.ndarray, cfg: PerceptionConfig,
-           slot: str) -> tuple[SingleViewModel, np.ndarray, np.ndarray]:
-    if cluster < 0:
+def _model(view: _View, clusters: int | Sequence[int], T_base_object: np.ndarray,
+           cfg: PerceptionConfig, slot: str) -> tuple[SingleViewModel, np.ndarray, np.ndarray]:
+    """The single-view model of ``slot`` from the union of ``clusters`` (one index or several;
+    −1 / none: PerceptionError)."""
+    clusters = [clusters] if isinstance(clusters, (int, np.integer)) else list(clusters)
+    clusters = [int(c) for c in clusters if int(c) >= 0]
+    if not clusters:
         raise PerceptionError(f"{slot}: no segment of it in its model's picture")
-    points = view.seg.cluster_points(view.frame.points, cluster)
+    points = np.concatenate([view.seg.cluster_points(view.frame.points, c) for c in clusters])
     try:
         sv = extrude(points, view.frame.camera_origin, view.seg.plane, cfg.extrusion)
     except ValueError as err:
@@ -222,11 +231,14 @@ def perceive_demo(
     T_held_pic = np.asarray(T_held_pic, dtype=np.float64)
     held_centre = transform_points(T_held_pic, transform_points(
         np.linalg.inv(true_poses[held][0]), centres[held][0]))
-    named_pic = name_clusters(held_view.seg, {held: held_centre}, cfg.naming_distance)
+    # the held object stands alone in its picture: every segment within the naming distance
+    # of its centre is it (a screwdriver's thin shaft fell into a DBSCAN cluster of its own in
+    # 3 of push's 15 demos, and the nearest segment alone made a model without the tip)
+    named_pic = clusters_within(held_view.seg, held_centre, cfg.naming_distance)
     named0 = name_clusters(views[0].seg, {s: centres[s][0] for s in slots},
                            cfg.naming_distance)
     models: dict[str, tuple[SingleViewModel, np.ndarray, np.ndarray]] = {
-        held: _model(held_view, named_pic[held], T_held_pic, cfg, held)}
+        held: _model(held_view, named_pic, T_held_pic, cfg, held)}
     unsegmented = []
     for s in slots:
         if s == held:

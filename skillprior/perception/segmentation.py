@@ -48,6 +48,7 @@ __all__ = [
     "SegmentationConfig",
     "SegmentationScore",
     "TableTopSegmentation",
+    "clusters_within",
     "fit_plane_ransac",
     "name_clusters",
     "segment_table_top",
@@ -333,3 +334,19 @@ def name_clusters(segmentation: TableTopSegmentation, expected: Mapping[str, np.
         if dist[r, c] <= max_distance:
             out[names[r]] = int(c)
     return out
+
+
+def clusters_within(segmentation: TableTopSegmentation, centre: np.ndarray,
+                    max_distance: float) -> list[int]:
+    """Every cluster whose centroid lies within ``max_distance`` of ``centre`` ((3,) in
+    ``base_link``), nearest first; for a picture of one object alone on the table, where every
+    segment near it is that object (a thin part, e.g. a screwdriver's shaft, can fall into a
+    DBSCAN cluster of its own)."""
+    if not max_distance >= 0:
+        raise ValueError(f"max_distance must be >= 0, got {max_distance!r}")
+    c = np.asarray(centre, dtype=np.float64).reshape(3)
+    if segmentation.n_clusters == 0:
+        return []
+    dist = np.linalg.norm(segmentation.centroids - c[None, :], axis=1)
+    order = np.argsort(dist, kind="stable")
+    return [int(k) for k in order if dist[k] <= max_distance]
