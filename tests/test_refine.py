@@ -240,9 +240,10 @@ def test_band_margins_and_reward_closed_form():
     best_failure = execution_reward("tilt", False, {"lowest_above_table": 0.005,
                                                     "face_down_error_deg": 0.0})
     assert worst_success > best_failure
-    # push: moved_x within push_bound of push_nominal (two details)
+    # push: moved_x within push_bound of push_nominal (term push_distance, two details), and
+    # in its 2-20 cm range (term moved_x)
     push = band_margins("push", {"moved_x": 0.15, "push_nominal": 0.10, "push_bound": 0.04})
-    assert push["moved_x"] == pytest.approx(-0.5)
+    assert push["push_distance"] == pytest.approx(-0.5) and push["moved_x"] == 1.0
     with pytest.raises(ValueError, match="no success bands"):
         band_margins("juggle", {})
 

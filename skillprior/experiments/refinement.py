@@ -76,6 +76,7 @@ import time
 from collections.abc import Callable, Mapping, Sequence
 from dataclasses import asdict, dataclass
 from pathlib import Path
+from types import MappingProxyType
 from typing import Any
 
 import numpy as np
@@ -100,10 +101,8 @@ from skillprior.refine import (
 from skillprior.sim.dataset import TaskData
 from skillprior.sim.demonstrator import DemonstratorConfig
 from skillprior.sim.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
-from skillprior.sim.tasks import TASK_NAMES
-from skillprior.sim.tasks.base import MIN_STROKE_FRACTION, POSITION_TOLERANCE
-from skillprior.sim.tasks.pour import MIN_POURED_SHARE, MIN_TILT_DEG
-from skillprior.sim.tasks.wipe import MARGIN, MIN_CONTACT_FRACTION
+from skillprior.sim.tasks import TASK_NAMES, get_task
+from skillprior.sim.tasks.base import Band
 from skillprior.skill import Skill, load_skill
 from skillprior.skill_plan import SkillPlan, plans_from_demos
 
@@ -206,78 +205,36 @@ SUCCESS_BONUS = 2.0
 """The reward's success bonus: the range of the margin term ([−1, 1]), so that every success
 outranks every failure."""
 
-Bound = float | tuple
-"""A band's edge: a number, ``(detail, a, b)`` for ``a · details[detail] + b``, or ``(b,
-(detail, a), (detail, a), ...)`` for ``b + Σ a · details[detail]``."""
+def _task_bands() -> dict[str, tuple[Band, ...]]:
+    out: dict[str, tuple[Band, ...]] = {}
+    for name in TASK_NAMES:
+        task = get_task(name)
+        out.update({skill: task.check_bands(skill) for skill in task.skills})
+    return out
 
 
-@dataclass(frozen=True)
-class Band:
-    """The success band of one number of a check's details: ``low <= value <= high`` (either
-    may be None: open), in units of ``unit`` ("length", "angle", "fraction", "flag" or
-    "count"; see :func:`band_margins`)."""
-
-    detail: str
-    low: Bound | None = None
-    high: Bound | None = None
-    unit: str = "length"
-
-
-_NEAR = (MARGIN - POSITION_TOLERANCE, MARGIN + POSITION_TOLERANCE)  # wipe's edge bands
-BANDS: dict[str, tuple[Band, ...]] = {
-    "place": (Band("height_above_top", -0.005, 0.015), Band("centre_offset", None,
-                                                            ("offset_limit", 1.0, 0.0)),
-              Band("rests_on_target", 0.5, None, "flag")),
-    "push_prep": (Band("gap_to_block", -0.003, 0.03), Band("lateral_inside", 0.005),
-                  Band("above_block_bottom", 0.005), Band("below_block_top", 0.005)),
-    "push": (Band("moved_x", (0.0, ("push_nominal", 1.0), ("push_bound", -1.0)),
-                  (0.0, ("push_nominal", 1.0), ("push_bound", 1.0))),
-             Band("moved_y", -0.01, 0.01),
-             Band("moved_z", -0.005, 0.005), Band("tool_touched_block", 0.5, None, "flag")),
-    "tilt": (Band("face_down_error_deg", None, 15.0, "angle"),
-             Band("lowest_above_table", -0.005, 0.015),
-             Band("edge_slide", None, POSITION_TOLERANCE)),
-    "cut_prep": (Band("blade_above_cut_region", -0.005, 0.04),
-                 Band("centre_outside_x", None, 0.0), Band("centre_outside_y", None, 0.0)),
-    "cut": (Band("edge_above_table", None, 0.008), Band("over_cut_region", 0.5, None, "flag"),
-            Band("draw_back", ("draw_back_needed", 1.0, 0.0))),
-    "pour": (Band("tilt_deg", MIN_TILT_DEG, None, "angle"),
-             Band("mouth_offset", None, ("bowl_radius", 1.0, -0.005)),
-             Band("mouth_above_rim", 0.0, 0.06),
-             Band("share_in_bowl", MIN_POURED_SHARE, None, "fraction")),
-    "wipe_prep": (Band("height_above_surface", -0.008, 0.010),
-                  Band("over_surface", 0.5, None, "flag"), Band("near_edge_inside", *_NEAR)),
-    "wipe": (Band("min_height", -0.008), Band("max_height", None, 0.010),
-             Band("inside", 0.5, None, "flag"),
-             Band("travel", ("free_length", MIN_STROKE_FRACTION, 0.0)),
-             Band("near_edge_at_start", *_NEAR), Band("far_edge_at_end", *_NEAR),
-             Band("contact_fraction", MIN_CONTACT_FRACTION, None, "fraction")),
-}
-"""Skill → the bands of its check's numbers, as the checks in ``skillprior/sim/tasks`` state
-them (their ``success`` / ``prep_check``; the shared constants imported from there). A band
-whose number the check did not report is skipped; a term the check names as failed
-(:attr:`~skillprior.sim.tasks.base.Success.failed`) that has no band here still counts −1 (so a
-check that gains a term is never invisible to the reward). Every skill also gets
+BANDS: Mapping[str, tuple[Band, ...]] = MappingProxyType(_task_bands())
+"""Skill → the bands of its check's terms, read from its task
+(:meth:`~skillprior.sim.tasks.base.Task.check_bands`: the bands the task's ``success`` /
+``prep_check`` judge with, so the reward and the check share one statement of each limit). A
+band whose number the check did not report is skipped; a term the check names as failed
+(:attr:`~skillprior.sim.tasks.base.Success.failed`) that has no band still counts −1 (cut_prep's
+``over_cut_region``, judged by its two centre bands). Every skill also gets
 :data:`COLLISION_BAND`."""
 
-COLLISION_BAND = Band("collisions", None, 0.5, "count")
+COLLISION_BAND = Band("collisions", high=0.5, unit="count")
 """Contacts that count as collisions (the executor's ``details["collisions"]``, absent when
 there are none): none allowed."""
 
 
-def _edge(bound: Bound | None, details: Mapping[str, float]) -> float | None:
-    if bound is None or isinstance(bound, int | float):
-        return None if bound is None else float(bound)
-    if isinstance(bound[0], str):
-        name, a, b = bound
-        bound = (b, (name, a))
-    total = float(bound[0])
-    for name, a in bound[1:]:
-        v = details.get(name)
-        if v is None or not math.isfinite(float(v)):
-            return None
-        total += a * float(v)
-    return total
+def _edges(band: Band, details: Mapping[str, float]) -> tuple[float | None, float | None]:
+    """The band's edges for ``details``; an edge whose detail the check did not report, or
+    reported as not finite, is open (None)."""
+    try:
+        edges = band.edges(details)
+    except KeyError:
+        return None, None
+    return tuple(None if e is None or not math.isfinite(e) else e for e in edges)
 
 
 def band_margins(skill: str, details: Mapping[str, float], length_unit: float = 0.01,
@@ -301,17 +258,17 @@ def band_margins(skill: str, details: Mapping[str, float], length_unit: float = 
         if band.detail not in details:
             continue
         v = float(details[band.detail])
-        low, high = _edge(band.low, details), _edge(band.high, details)
+        low, high = _edges(band, details)
         if not math.isfinite(v):
-            out[band.detail] = -1.0
+            out[band.term] = -1.0
             continue
         inside = (low is None or v >= low) and (high is None or v <= high)
         if band.unit in ("flag", "count"):
-            out[band.detail] = 1.0 if inside else -1.0
+            out[band.term] = 1.0 if inside else -1.0
             continue
         edges = [abs(v - e) for e in (low, high) if e is not None]
         d = (min(edges) if edges else 0.0) / units[band.unit]
-        out[band.detail] = min(d, 1.0) if inside else -d / (1.0 + d)
+        out[band.term] = min(d, 1.0) if inside else -d / (1.0 + d)
     return out
 
 

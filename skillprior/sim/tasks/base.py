@@ -796,7 +796,7 @@ class Task:
             raise ValueError(f"{self.name}: {len(self.object_sets)} object sets, expected 3")
         if set(self.rules) != set(self.skills):
             raise ValueError(f"{self.name}: rules for {sorted(self.rules)}, skills {self.skills}")
-        if self.bands and set(self.bands) != set(self.skills):
+        if set(self.bands) != set(self.skills):
             raise ValueError(f"{self.name}: bands for {sorted(self.bands)}, skills {self.skills}")
         parts = self.task_part_names
         for slot, mapping in self.affordance_parts.items():

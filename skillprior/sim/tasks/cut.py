@@ -75,16 +75,19 @@ import numpy as np
 
 from skillprior.sim.tasks.base import (
     MIN_STROKE_FRACTION,
+    Band,
     Goal,
     Layout,
     ObjectChoice,
     ObjectSet,
+    Ref,
     Rollout,
     SkillContext,
     SkillRule,
     Success,
     Task,
     Waypoint,
+    band_terms,
     footprint_radius,
     place_pose,
     pos,
@@ -119,6 +122,15 @@ _CUT_LABEL = "middle"  # the catalogue part the cut region unites (affordance_pa
 _ALIGN_Y = pos("o2", _CUT, "y") - pos("o1", "blade", "y")
 _EDGE_TO_BOTTOM = pos("o2", _CUT, "z") - 0.5 * size("o2", _CUT, "z") \
     - pos("o1", "blade", "z") + 0.5 * size("o1", "blade", "z")
+
+BANDS = MappingProxyType({
+    "cut_prep": (Band("blade_above_cut_region", -0.005, 0.04),
+                 Band("centre_outside_x", high=0.0), Band("centre_outside_y", high=0.0)),
+    "cut": (Band("over_cut_region", 0.5, unit="flag"), Band("edge_above_table", high=0.008),
+            Band("draw_back", Ref("draw_back_needed"))),
+})
+"""The checks' bands (:attr:`Task.bands`): what :meth:`CutTask.prep_check` and
+:meth:`CutTask.success` judge with (cut_prep's term ``over_cut_region``: both centre bands)."""
 
 
 class CutTask(Task):
@@ -167,6 +179,7 @@ class CutTask(Task):
     })
     contacts = MappingProxyType({"cut": frozenset({("o1", "o2")})})
     pass_through = frozenset({("o1", "o2")})  # in PhysX: rigid bodies cannot be cut
+    bands = BANDS
 
     def sample_layout(self, geometry, rng):
         banana, other = geometry["o2"].model, geometry["o3"].model
@@ -221,10 +234,13 @@ class CutTask(Task):
         rc, re = g["o2"].part_box(_CUT_LABEL, T_banana)
         clearance = float((c[2] - e[2] / 2) - (rc[2] + re[2] / 2))
         off = np.abs(c[:2] - rc[:2]) - re[:2] / 2  # < 0: the blade's centre inside the box
+        held = band_terms(self.bands["cut_prep"], {
+            "blade_above_cut_region": clearance, "centre_outside_x": float(off[0]),
+            "centre_outside_y": float(off[1])})
+        over = held["centre_outside_x"] and held["centre_outside_y"]
         return Success.of(
-            {"blade_above_cut_region": -0.005 <= clearance <= 0.04,
-             "over_cut_region": bool(np.all(off <= 0.0))},
-            {"blade_above_cut_region": clearance, "over_cut_region": float(np.all(off <= 0.0)),
+            {"blade_above_cut_region": held["blade_above_cut_region"], "over_cut_region": over},
+            {"blade_above_cut_region": clearance, "over_cut_region": float(over),
              "centre_outside_x": float(off[0]), "centre_outside_y": float(off[1])})
 
     def success(self, rollout: Rollout) -> Success:
@@ -246,8 +262,6 @@ class CutTask(Task):
         draw = 0.0 if entered is None else xs[entered] - xs[-1]
         need = MIN_STROKE_FRACTION * 0.5 * float(g["o1"].part_box("blade",
                                                                    rollout.poses["o1"][s])[1][0])
-        return Success.of(
-            {"over_cut_region": over, "edge_above_table": best <= 0.008,
-             "draw_back": draw >= need},
-            {"edge_above_table": float(best), "over_cut_region": float(over),
-             "draw_back": float(draw), "draw_back_needed": need})
+        details = {"edge_above_table": float(best), "over_cut_region": float(over),
+                   "draw_back": float(draw), "draw_back_needed": need}
+        return Success.of(band_terms(self.bands["cut"], details), details)

@@ -53,16 +53,19 @@ from types import MappingProxyType
 import numpy as np
 
 from skillprior.sim.tasks.base import (
+    Band,
     Goal,
     Layout,
     ObjectChoice,
     ObjectSet,
+    Ref,
     Rollout,
     SkillContext,
     SkillRule,
     Success,
     Task,
     Waypoint,
+    band_terms,
     footprint_radius,
     place_pose,
     pos,
@@ -81,6 +84,15 @@ from skillprior.sim.tasks.motion import (
 
 HAND_START = (0.55, -0.22, 0.93)
 CARRY_CLEARANCE = 0.05  # the cup's bottom over the can's top while carried over it (nominal)
+
+BANDS = MappingProxyType({
+    "place": (Band("height_above_top", -0.005, 0.015), Band("centre_offset",
+                                                            high=Ref("offset_limit")),
+              Band("rests_on_target", 0.5, unit="flag")),
+})
+"""The check's bands (:attr:`Task.bands`): what :meth:`PlaceTask.success` judges with (the cup's
+lowest point −5 to +15 mm from the can's top, its bottom's centre within ``offset_limit`` of the
+top's; in PhysX it rests on the can)."""
 
 
 class PlaceTask(Task):
@@ -118,6 +130,7 @@ class PlaceTask(Task):
         )
     })
     contacts = MappingProxyType({"place": frozenset({("o1", "o2")})})
+    bands = BANDS
     release_at_end = True
 
     def sample_layout(self, geometry, rng):
@@ -166,10 +179,7 @@ class PlaceTask(Task):
         height = float(lowest - (top_c[2] + top_e[2] / 2))
         offset = float(np.linalg.norm(bottom_c[:2] - top_c[:2]))
         limit = 0.5 * float(min(top_e[:2]))
-        ok = -0.005 <= height <= 0.015 and offset <= limit
         details = {"height_above_top": height, "centre_offset": offset, "offset_limit": limit}
         if rollout.touching is not None:  # in PhysX: released and settled, it rests on the can
-            rests = bool(rollout.touching[frozenset(("o1", "o2"))][-1])
-            ok = ok and rests
-            details["rests_on_target"] = float(rests)
-        return Success(ok, details)
+            details["rests_on_target"] = float(bool(rollout.touching[frozenset(("o1", "o2"))][-1]))
+        return Success(all(band_terms(self.bands["place"], details).values()), details)

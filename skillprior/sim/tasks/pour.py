@@ -70,16 +70,19 @@ from types import MappingProxyType
 import numpy as np
 
 from skillprior.sim.tasks.base import (
+    Band,
     Goal,
     Layout,
     ObjectChoice,
     ObjectSet,
+    Ref,
     Rollout,
     SkillContext,
     SkillRule,
     Success,
     Task,
     Waypoint,
+    band_terms,
     footprint_radius,
     place_pose,
     pos,
@@ -105,6 +108,15 @@ MIN_POURED_SHARE = 0.5
 """In PhysX: the share of the bottle's spheres that must end in the bowl."""
 TILT_CLEARANCE = 0.03  # the upright bottle's lowest point over the rim where the tilt starts
 _R = rot("x", ANGLE)
+
+BANDS = MappingProxyType({
+    "pour": (Band("tilt_deg", MIN_TILT_DEG, unit="angle", strict=True),
+             Band("mouth_offset", high=Ref("bowl_radius", offset=-0.005)),
+             Band("mouth_above_rim", 0.0, 0.06),
+             Band("share_in_bowl", MIN_POURED_SHARE, unit="fraction")),
+})
+"""The check's bands (:attr:`Task.bands`): what :meth:`PourTask.success` judges with (the first
+three kinematically, ``share_in_bowl`` alone in PhysX)."""
 
 _TARGET = {
     "x": pos("o2", "opening", "x"),
@@ -162,6 +174,7 @@ class PourTask(Task):
 
     particles = 30
     hollow = ("o1",)
+    bands = BANDS
 
     def sample_layout(self, geometry, rng):
         bottle, bowl, other = (geometry[s].model for s in ("o1", "o2", "o3"))
@@ -203,17 +216,16 @@ class PourTask(Task):
         off = float(np.linalg.norm(mouth[:2] - rim_c[:2]))
         radius = 0.25 * float(rim_e[0] + rim_e[1])
         above = float(mouth[2] - (rim_c[2] + rim_e[2] / 2))
-        terms = {"tilt_deg": tilt > MIN_TILT_DEG, "mouth_offset": off <= radius - 0.005,
-                 "mouth_above_rim": 0.0 <= above <= 0.06}
         details = {"tilt_deg": tilt, "mouth_offset": off, "bowl_radius": radius,
                    "mouth_above_rim": above}
+        terms = band_terms(self.bands["pour"], details,
+                           only=("tilt_deg", "mouth_offset", "mouth_above_rim"))
         if rollout.particles is not None:  # in PhysX: where the poured spheres ended
             p = rollout.particles
             lo = g["o2"].bounds(T_bowl)[0]
             inside = ((np.linalg.norm(p[:, :2] - rim_c[:2], axis=1) <= radius)
                       & (p[:, 2] >= lo[2]) & (p[:, 2] <= rim_c[2] + rim_e[2] / 2 + 0.01))
-            share = float(inside.mean())
-            terms = {"share_in_bowl": share >= MIN_POURED_SHARE}
             details.update({"particles_in_bowl": float(inside.sum()),
-                            "particles": float(len(p)), "share_in_bowl": share})
+                            "particles": float(len(p)), "share_in_bowl": float(inside.mean())})
+            terms = band_terms(self.bands["pour"], details, only=("share_in_bowl",))
         return Success.of(terms, details)

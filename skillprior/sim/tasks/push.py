@@ -67,16 +67,19 @@ import numpy as np
 
 from skillprior.sim.tasks.base import (
     WHOLE,
+    Band,
     Goal,
     Layout,
     ObjectChoice,
     ObjectSet,
+    Ref,
     Rollout,
     SkillContext,
     SkillRule,
     Success,
     Task,
     Waypoint,
+    band_terms,
     footprint_radius,
     place_pose,
     pos,
@@ -101,6 +104,19 @@ GAP = 0.01
 APPROACH_FRACTION = 0.2  # push_prep: the tip comes down this many block lengths behind
 TOP_CLEARANCE = 0.015  # ... and this much above the block's top (nominal)
 CAREFUL_FRACTION = 0.2  # push: the first fifth of the block's length is pushed slowly
+
+BANDS = MappingProxyType({
+    "push_prep": (Band("gap_to_block", -0.003, 0.03), Band("lateral_inside", 0.005),
+                  Band("above_block_bottom", 0.005), Band("below_block_top", 0.005)),
+    "push": (Band("moved_x", 0.02, 0.20),
+             Band("push_distance", quantity="moved_x", centre=Ref("push_nominal"),
+                  tol=Ref("push_bound")),
+             Band("moved_y", -0.01, 0.01, strict=True),
+             Band("moved_z", -0.005, 0.005, strict=True),
+             Band("tool_touched_block", 0.5, unit="flag")),
+})
+"""The checks' bands (:attr:`Task.bands`): what :meth:`PushTask.prep_check` and
+:meth:`PushTask.success` judge with."""
 
 _TIP_FRONT_X = pos("o2", "pushed_side", "x") - pos("o1", "tip", "x") \
     - 0.5 * size("o1", "tip", "x")
@@ -146,6 +162,7 @@ class PushTask(Task):
         ),
     })
     contacts = MappingProxyType({"push": frozenset({("o1", "o2")})})
+    bands = BANDS
 
     def sample_layout(self, geometry, rng):
         block, other = geometry["o2"].model, geometry["o3"].model
@@ -228,9 +245,9 @@ class PushTask(Task):
         gap = float(lo[0] - p[0])
         side = float(abs(p[1] - 0.5 * (lo[1] + hi[1])) - 0.5 * (hi[1] - lo[1]))  # < 0: inside
         low, high = float(p[2] - lo[2]), float(hi[2] - p[2])
-        ok = -0.003 <= gap <= 0.03 and side <= -0.005 and low >= 0.005 and high >= 0.005
-        return Success(ok, {"gap_to_block": gap, "lateral_inside": -side,
-                            "above_block_bottom": low, "below_block_top": high})
+        details = {"gap_to_block": gap, "lateral_inside": -side, "above_block_bottom": low,
+                   "below_block_top": high}
+        return Success(all(band_terms(self.bands["push_prep"], details).values()), details)
 
     def success(self, rollout: Rollout) -> Success:
         s, e = rollout.segments["push"]
@@ -240,17 +257,13 @@ class PushTask(Task):
         gap = float(lo[0] - _tip_front(rollout, s)[0])  # the tip behind the near face
         nominal = PUSH_FRACTION * float(hi[0] - lo[0]) - gap  # how far the rule's push moves it
         bound = self.rules["push"].x.bound
-        terms = {"moved_x": 0.02 <= moved[0] <= 0.20,
-                 "push_distance": abs(float(moved[0]) - nominal) <= bound,
-                 "moved_y": abs(moved[1]) < 0.01, "moved_z": abs(moved[2]) < 0.005}
         details = {"moved_x": float(moved[0]), "moved_y": float(moved[1]),
                    "moved_z": float(moved[2]), "push_nominal": nominal, "push_bound": bound,
                    "gap_at_start": gap}
         if rollout.touching is not None:  # in PhysX the block moves only if the tool touches it
-            touched = bool(rollout.touching[frozenset(("o1", "o2"))][s:e + 1].any())
-            terms["tool_touched_block"] = touched
-            details["tool_touched_block"] = float(touched)
-        return Success.of(terms, details)
+            details["tool_touched_block"] = float(
+                bool(rollout.touching[frozenset(("o1", "o2"))][s:e + 1].any()))
+        return Success.of(band_terms(self.bands["push"], details), details)
 
 
 def _tip_front(rollout: Rollout, i: int) -> np.ndarray:

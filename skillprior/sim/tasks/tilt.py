@@ -70,6 +70,7 @@ from skillprior.sim.tasks.base import (
     POSITION_TOLERANCE,
     WHOLE,
     ZERO,
+    Band,
     Goal,
     Layout,
     ObjectChoice,
@@ -80,6 +81,7 @@ from skillprior.sim.tasks.base import (
     Success,
     Task,
     Waypoint,
+    band_terms,
     footprint_radius,
     place_pose,
     pos,
@@ -104,6 +106,13 @@ for the sugar box), i.e. on the table; turned 30° towards −y it ends pointing
 three boxes stays within the right arm's reach)."""
 CONTACT_NOISE = 0.002  # the box lands on the table: a smaller error in z
 _BOTTOM_Z = pos("o1", WHOLE, "z") - 0.5 * size("o1", WHOLE, "z")  # the box's bottom face
+
+BANDS = MappingProxyType({
+    "tilt": (Band("face_down_error_deg", high=15.0, unit="angle", strict=True),
+             Band("lowest_above_table", -0.005, 0.015),
+             Band("edge_slide", high=POSITION_TOLERANCE, strict=True)),
+})
+"""The check's bands (:attr:`Task.bands`): what :meth:`TiltTask.success` judges with."""
 
 
 class TiltTask(Task):
@@ -138,6 +147,7 @@ class TiltTask(Task):
     })
 
     release_at_end = True
+    bands = BANDS
 
     def sample_layout(self, geometry, rng):
         box = geometry["o1"].model
@@ -188,10 +198,8 @@ class TiltTask(Task):
         edge = vec(0.5 * (lo[0] + hi[0]), lo[1], lo[2])  # the bottom edge's midpoint, -y side
         local = np.linalg.solve(T0[:3, :3], edge - T0[:3, 3])  # in the box's frame
         slide = float(np.linalg.norm((T[:3, :3] @ local + T[:3, 3] - edge)[:2]))
-        return Success.of(
-            {"face_down_error_deg": angle < 15.0, "lowest_above_table": -0.005 <= lowest <= 0.015,
-             "edge_slide": slide < POSITION_TOLERANCE},
-            {"face_down_error_deg": angle, "lowest_above_table": lowest, "edge_slide": slide})
+        details = {"face_down_error_deg": angle, "lowest_above_table": lowest, "edge_slide": slide}
+        return Success.of(band_terms(self.bands["tilt"], details), details)
 
 
 def rest_on_table(T: np.ndarray, geometry, table_z: float) -> np.ndarray:
