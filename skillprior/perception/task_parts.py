@@ -16,14 +16,16 @@ The cache directory is ``$SKILLPRIOR_CACHE_DIR/parts`` (default ``~/.cache/skill
 entry), and an entry that cannot be read is recomputed and replaced.
 
 The demos are independent, so a task's extraction runs them in ``workers`` processes
-(``workers=None``: ``$SKILLPRIOR_PART_WORKERS``, default the machine's cores, at most 2 and at
-most the number of demos; 1 runs them in this process). The result is the same whatever the
-number (each demo's extraction is deterministic; the workers' warnings are passed on in demo
-order). The processes come from one pool per process (``forkserver``: no fork of a process that
-holds OpenMP or BLAS threads), started at the first use and kept for the next task. As with any
-such pool, a script that extracts parts at its top level needs an ``if __name__ ==
-"__main__":`` guard (the workers import the main module); where the pool fails the demos are
-extracted in this process, with a logged warning.
+(``workers=None``: ``$SKILLPRIOR_PART_WORKERS``, else the default of :func:`part_workers`: 1 in
+a process that is itself a pool's worker, as every job of Hydra's joblib launcher is, else the
+job's cores, at most 2; never more than the number of demos; 1 runs them in this process). The
+result is the same whatever the number (each demo's extraction is deterministic; the workers'
+warnings are passed on in demo order). The processes come from one pool per process
+(``forkserver``: no fork of a process that holds OpenMP or BLAS threads), started at the first
+use and kept for the next task. As with any such pool, a script that extracts parts at its top
+level needs an ``if __name__ == "__main__":`` guard (the workers import the main module:
+without it each one stops with multiprocessing's RuntimeError, which names the guard); where
+the pool fails the demos are extracted in this process, with a logged warning.
 
 Speed (``scripts/bench_parts.py``, the six task files of the main job of 2026-12-15, seed 0,
 15 demos each, the pipeline's ``single_view_tracked`` inputs, one BLAS thread; a shared 2-core
@@ -125,9 +127,19 @@ def cache_key(data, mode: str, config: PartConfig, environment: bool) -> str:
 
 
 def part_workers(workers: int | None = None, n_demos: int | None = None) -> int:
-    """The number of processes a task's extraction uses: ``workers``, or
-    ``$SKILLPRIOR_PART_WORKERS``, or the cores (at most `MAX_WORKERS`); never more than
-    ``n_demos``. Raises ValueError on a count below 1 or a non-integer variable."""
+    """The number of processes a task's extraction uses; never more than ``n_demos``.
+
+    ``workers`` if given, else ``$SKILLPRIOR_PART_WORKERS`` if set (an explicit count wins),
+    else the default, fixed so that parallel jobs do not oversubscribe the cores:
+
+    * 1 in a process that a process pool started (``multiprocessing.parent_process()``: every
+      job of Hydra's joblib launcher runs in such a loky worker, beside its sibling jobs);
+    * else the job's cores, at most `MAX_WORKERS`, so 1 where that leaves fewer than 2: the
+      sweep's thread budget per job or SLURM's allocation where one is set
+      (:func:`skillprior.experiments.threads.job_budget`), else the CPUs this process may run
+      on (its affinity mask, :func:`~skillprior.experiments.threads.available_cores`).
+
+    Raises ValueError on a count below 1 or a non-integer variable."""
     if workers is None:
         raw = os.environ.get(WORKERS_ENV)
         if raw:
@@ -135,8 +147,12 @@ def part_workers(workers: int | None = None, n_demos: int | None = None) -> int:
                 workers = int(raw)
             except ValueError:
                 raise ValueError(f"{WORKERS_ENV} must be an integer, got {raw!r}") from None
+        elif multiprocessing.parent_process() is not None:
+            workers = 1
         else:
-            workers = min(MAX_WORKERS, os.cpu_count() or 1)
+            from skillprior.experiments.threads import available_cores, job_budget
+
+            workers = min(MAX_WORKERS, job_budget()[0] or available_cores())
     if workers < 1:
         raise ValueError(f"the number of part extraction workers must be at least 1, got "
                          f"{workers}")
