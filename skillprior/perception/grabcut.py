@@ -174,6 +174,33 @@ mostly on its neck (74 %) and come from the demos' last one or two frames only (
 in 11 of 15), so no segmentation grown from them isolates the 28-point opening. The bowl's
 opening region is 28 times its contact patch, so it needs the growth that spoils the others;
 its part takes the rim and inner lip but also 278-952 points of the inside.
+
+The same on the default inputs (single-view models, tracked poses; seed 0, 15 demos per task,
+the files regenerated after the held object's model took every segment of its picture,
+`skillprior.perception.head_kinect`), mean over demos of: the affordance part present in the
+model at all, IoU of the seed union, of the best single GrabCut estimate, and of the part that
+the clustering and matching keep:
+
+======================  =========  ========  =============  ==========
+part                    perceived  seed IoU  best estimate  final part
+======================  =========  ========  =============  ==========
+push: screwdriver tip   0.93       0.42      0.19           0.18
+push: block side        1.00       0.25      0.90           0.90
+cut: knife blade        0.93       0.21      0.67           0.33
+cut: banana cut region  1.00       0.49      0.27           0.22
+pour: bottle opening    1.00       0.18      0.08           0.08
+pour: bowl opening      1.00       0.04      0.27           0.26
+======================  =========  ========  =============  ==========
+
+"Perceived" is below 1 where the table-top segmentation never saw the part: the knife's
+blade lying flat on the table in its picture, under the segmentation's 1 cm ``min_height``
+(cut demos 10 and 12), and most of the screwdriver's tip in push demos 2-4 and 12. The blade
+is the one part where the aggregation, not the growth, loses most: its best estimates (0.8-0.9
+in 9 of 15 demos) come from the frames with the largest seeds, and the majority vote of its
+cluster, which also holds smaller estimates from later frames (and in demos 13 and 14 the
+estimates of the knife's contact with the table), keeps their intersection. The bowl's
+opening region spans both sides of its wall (outer lip, rim, inner lip), which the cut graph
+of "Thin walls" keeps apart by design.
 """
 
 from __future__ import annotations
