@@ -125,3 +125,36 @@ def test_rules_succeed_and_the_goal_5cm_along_x_fails_the_new_terms(control_runs
         assert terms is None or (o.reason == "check" and terms <= set(o.failed_terms)), (
             o.skill, o.reason, o.failed_terms, o.details, o.detail)
     assert [o.started_from for o in sabotaged[1:]] == ["teacher"] * (len(sabotaged) - 1)
+
+
+def test_an_execution_does_not_depend_on_the_strips_drawn_before_it(tmp_path):
+    """Each execution starts from the same physical state: drawing a strip re-poses the robot
+    kinematically (which also sets every joint drive's target to the pose drawn), and the next
+    execution's reset puts the joints it does not drive back where the scene was built
+    (issue 10: after a strip the fingers started 1e-5 to 1e-4 rad off, and the ground-truth
+    wipe followed the same joint path up to 0.2 rad apart and failed). The same scene and
+    plans give the same PhysX rows bit for bit, before and after a strip."""
+    pytest.importorskip("sapien")
+    from skillprior.experiments.execution import execution_seed
+    from skillprior.sim.executor import ExecutionConfig, Executor
+    from skillprior.sim.physics import ARM_JOINTS
+    from skillprior.skill_plan import SkillPlan, rule_skill
+
+    ex = Executor("wipe", ExecutionConfig(clouds="mesh", png=False, physics=True,
+                                          orientation="task"))
+    scene = ex.prepare(execution_seed(0, "wipe", 2), 2)
+    rule = {s: SkillPlan(rule_skill(ex.task, s), DURATIONS[s]) for s in ex.task.skills}
+    first = ex.execute(scene, rule)
+    for k in range(len(first.runs)):
+        assert ex.save_strip(first, k, tmp_path / f"strip{k}.png").is_file()
+    robot = ex.world(scene.objects).scene.robot
+    drawn = {j.name: float(j.drive_target[0]) for j in robot.get_active_joints()}
+    second = ex.execute(scene, rule)
+    for a, b in zip(first.runs, second.runs, strict=True):
+        assert np.array_equal(a.physical.q, b.physical.q), (
+            a.skill, float(np.abs(a.physical.q - b.physical.q).max()))
+        assert all(np.array_equal(a.physical.poses[s], b.physical.poses[s])
+                   for s in a.physical.poses), a.skill
+    initial = ex.world(scene.objects).scene.initial_joints
+    moved = [n for n, v in drawn.items() if n not in ARM_JOINTS and v != initial[n]]
+    assert moved, "the strip left the undriven joints' targets where the scene was built"

@@ -227,10 +227,13 @@ class PhysicsRunner:
         q = np.asarray(q, dtype=np.float64)
         if q.shape != (len(ARM_JOINTS),):
             raise ValueError(f"q: expected shape ({len(ARM_JOINTS)},), got {q.shape}")
-        # every other joint back at the target its drive holds: a finger pressed open by an
-        # earlier run would otherwise start deflected and fight the wrist's force-limited drive
-        held = {j.name: float(j.drive_target[0]) for j in self.scene.robot.get_active_joints()
-                if j.name not in ARM_JOINTS}
+        # every other joint back where the scene was built (and its drive's target with it): a
+        # finger pressed open by an earlier run would otherwise start deflected and fight the
+        # wrist's force-limited drive, and the drives' targets are no rest to go back to, since
+        # every kinematic posing (a strip's frames: TableScene.set_joint_positions) sets them to
+        # the pose drawn; runs after a drawn one then started with the fingers 1e-5 to 1e-4 rad
+        # off and followed the same joint path up to 0.2 rad apart (issue 10's wipe failures)
+        held = {n: v for n, v in self.scene.initial_joints.items() if n not in ARM_JOINTS}
         self.scene.set_joint_positions({**held, **dict(zip(ARM_JOINTS, map(float, q),
                                                            strict=True))})
         for j in self._arm:

@@ -260,6 +260,9 @@ class TableScene:
         for spec in self.objects:
             self._objects[spec.name] = self._build_object(spec)
         self.set_joint_positions({**DEFAULT_JOINTS, **dict(joints or {})})
+        self.initial_joints = self.joint_positions()
+        """Every active joint's position (by name) as the scene was built: where a physics run
+        puts the joints it does not drive (:meth:`skillprior.sim.physics.PhysicsRunner.reset`)."""
 
     # -- construction ---------------------------------------------------------------------------
 
