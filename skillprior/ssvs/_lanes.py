@@ -45,6 +45,7 @@ from skillprior.ssvs._sweeps import (
     _MIX1,
     _MIX2,
     _draw_sigma2_collapsed,
+    _marsaglia_tsang,
     _next_u64,
     _seed,
     _uniform,
@@ -402,22 +403,9 @@ def _zig_normal(state):
 
 @njit(**_OPTS)
 def _zig_inv_gamma(state, alpha, beta):
-    """Inv-Gamma(alpha, beta), alpha >= 1: ``_sweeps._standard_gamma`` (Marsaglia & Tsang 2000)
+    """Inv-Gamma(alpha, beta), alpha >= 1: ``_sweeps._marsaglia_tsang`` (Marsaglia & Tsang 2000)
     with the ziggurat's normals."""
-    d = alpha - 1.0 / 3.0
-    c = 1.0 / math.sqrt(9.0 * d)
-    while True:
-        x = _zig_normal(state)
-        v = 1.0 + c * x
-        if v <= 0.0:
-            continue
-        v = v * v * v
-        u = 1.0 - _uniform(state)
-        x2 = x * x
-        if u < 1.0 - 0.0331 * x2 * x2:
-            return beta / (d * v)
-        if math.log(u) < 0.5 * x2 + d - d * v + d * math.log(v):
-            return beta / (d * v)
+    return beta / _marsaglia_tsang(state, alpha, _zig_normal)
 
 
 def zig_normals(key: int, count: int) -> np.ndarray:

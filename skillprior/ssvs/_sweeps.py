@@ -99,13 +99,16 @@ def _one_normal(state):
             return u * math.sqrt(-2.0 * math.log(r2) / r2)
 
 
-@njit(cache=True)
-def _standard_gamma(state, alpha):
-    """Gamma(alpha, 1) for alpha >= 1 (Marsaglia & Tsang, 2000, with their squeeze)."""
+@njit(cache=True, inline="always")
+def _marsaglia_tsang(state, alpha, normal):
+    """Gamma(alpha, 1) for alpha >= 1 (Marsaglia & Tsang, 2000, with their squeeze), its
+    normals from the jitted ``normal(state)``. Inlined where it is called, so ``normal`` is
+    the caller's global, resolved when compiling (passed as a value, it would make every
+    caller uncacheable: numba's "dynamic globals")."""
     d = alpha - 1.0 / 3.0
     c = 1.0 / math.sqrt(9.0 * d)
     while True:
-        x = _one_normal(state)
+        x = normal(state)
         v = 1.0 + c * x
         if v <= 0.0:
             continue
@@ -116,6 +119,12 @@ def _standard_gamma(state, alpha):
             return d * v
         if math.log(u) < 0.5 * x2 + d - d * v + d * math.log(v):
             return d * v
+
+
+@njit(cache=True)
+def _standard_gamma(state, alpha):
+    """Gamma(alpha, 1) for alpha >= 1, from Marsaglia's polar normals."""
+    return _marsaglia_tsang(state, alpha, _one_normal)
 
 
 @njit(cache=True)
