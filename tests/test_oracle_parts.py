@@ -80,9 +80,10 @@ def test_extracted_parts_are_matched_to_affordance_parts(place, monkeypatch):
         for k, o in d.objects.items():
             if k == "o2":
                 lab = np.where(o.gt_part == o.part_names.index("top"), 0, 1)
-                demo[k] = types.SimpleNamespace(labels=lab, n_parts=2)
+                demo[k] = types.SimpleNamespace(labels=lab, n_parts=2, filled=np.zeros(2, bool))
             else:
-                demo[k] = types.SimpleNamespace(labels=np.full(len(o.points), -1), n_parts=0)
+                demo[k] = types.SimpleNamespace(labels=np.full(len(o.points), -1), n_parts=0,
+                                                filled=np.zeros(0, bool))
         matched.append(demo)
     monkeypatch.setattr(data_mod, "task_parts", lambda data: types.SimpleNamespace(
         matched=matched))
@@ -96,3 +97,49 @@ def test_extracted_parts_are_matched_to_affordance_parts(place, monkeypatch):
     assert sd.relevant()["x"] == ["pos_o2_p2_x"]
     assert "len_o2_p2_z" in sd.relevant()["z"] and not any("o1" in n
                                                            for n in sd.relevant()["z"])
+
+    assert sd.observed is None and sd.n_unobserved == 0  # nothing was filled in
+
+
+def test_features_of_a_part_the_matching_filled_in_are_unobserved(place, monkeypatch):
+    """Demo 1's extraction found no top on o2: the matching filled the part in with the whole
+    object (all its points but one, which stays the second part). Those six features are
+    unobserved in demo 1; the whole (p1) and every other demo are observed, and imputing from
+    the other demos puts their mean there."""
+    matched = []
+    for i, d in enumerate(place.demos):
+        demo = {}
+        for k, o in d.objects.items():
+            if k == "o2":
+                lab = np.where(o.gt_part == o.part_names.index("top"), 0, 1)
+                if i == 1:
+                    lab = np.zeros(len(o.points), int)
+                    lab[0] = 1
+                demo[k] = types.SimpleNamespace(labels=lab, n_parts=2,
+                                                filled=np.array([i == 1, False]))
+            else:
+                demo[k] = types.SimpleNamespace(labels=np.full(len(o.points), -1), n_parts=0,
+                                                filled=np.zeros(0, bool))
+        matched.append(demo)
+    monkeypatch.setattr(data_mod, "task_parts", lambda data: types.SimpleNamespace(
+        matched=matched))
+    with pytest.warns(UserWarning, match="tip"):
+        sd = task_skills(place, "extracted")["place"]
+    names = list(sd.feature_names)
+    unseen = [f"{k}_o2_p2_{a}" for k in ("pos", "len") for a in "xyz"]
+    assert sd.observed.shape == sd.phi.shape and sd.n_unobserved == 6
+    for j, n in enumerate(names):
+        assert sd.observed[j].tolist() == [n not in unseen or i != 1 for i in range(4)], n
+    # the filled values are the whole object's box: len_o2_p2_z is o2's whole height there
+    assert sd.phi[names.index("len_o2_p2_z"), 1] == pytest.approx(
+        sd.phi[names.index("len_o2_p1_z"), 1], abs=0.002)
+    imp = sd.imputed([0, 2, 3])
+    for j, n in enumerate(names):
+        want = sd.phi[j].copy()
+        if n in unseen:
+            want[1] = sd.phi[j, [0, 2, 3]].mean()
+        np.testing.assert_array_equal(imp.phi[j], want, err_msg=n)
+    assert imp.observed is sd.observed and imp.labels is sd.labels
+    # a training set without demo 1's neighbours: the mean of those it has
+    assert sd.imputed([1, 3]).phi[names.index("len_o2_p2_z"), 1] == sd.phi[
+        names.index("len_o2_p2_z"), 3]

@@ -17,3 +17,9 @@ experiment:
   # the plain least squares that select_features ends with:
   min_feature_std: 0.001   # m: features varying less across the 5 training demos are left out
   pinv_rtol: 0.01          # singular values of the standardised design below 1 % are dropped
+  # Features of a part the extraction did not find in a demo (filled in by the part matching):
+  # as_filled (the paper) | impute = the mean of the feature's observed training values
+  unobserved_features: as_filled
+  # null (the paper) | f >= 0: the test demo's features clipped to f ranges beyond the training
+  # demos' [min, max] (0: no extrapolation)
+  clip_features: null

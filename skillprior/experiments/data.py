@@ -24,7 +24,11 @@ its labelled parts follow (:mod:`skillprior.features.object`):
   (extracted per demo, matched across the task's demos, cached on disk), see
   :func:`extracted_parts`; the detected parts are the labelled parts (no separate "rest":
   the whole is always there). Labels then go through ``part_match`` (the whole ↔ "whole";
-  each extracted part's best-IoU ground-truth affordance part).
+  each extracted part's best-IoU ground-truth affordance part). A part the extraction did not
+  find in a demo is filled in by the part matching (the demo's most similar part or its rest:
+  the whole object where it found none); :attr:`SkillData.observed` marks those features
+  False in that demo (oracle parts: None, all observed), :meth:`SkillData.imputed` replaces
+  them by a mean over chosen demos.
 
 Inputs (``inputs``, :mod:`skillprior.perception.inputs`): by default extracted parts and
 their features come from what the head Kinect saw, each object's single-view model and tracked
@@ -48,6 +52,7 @@ warn again: its warnings came from the first load.
 
 from __future__ import annotations
 
+import dataclasses
 import os
 from collections import Counter
 from collections.abc import Iterable, Iterator, Mapping, Sequence
@@ -89,7 +94,9 @@ class SkillData:
     """One skill's N demos (all of them; experiments pick subsets by index).
 
     phi (M, N), meta (3, N, M, 8), labels (3, M) bool, w_target (3, N, K+1), start / goal
-    (N, 3) the hand at the segment's first / last step (m, base_link), duration (N,) s.
+    (N, 3) the hand at the segment's first / last step (m, base_link), duration (N,) s;
+    observed (M, N) bool or None (all observed): False where the feature's part was filled in
+    by the part matching in that demo (extracted parts).
     """
 
     task: str
@@ -103,10 +110,45 @@ class SkillData:
     goal: np.ndarray
     duration: np.ndarray
     parts: str = "oracle"
+    observed: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.observed is not None:
+            obs = np.asarray(self.observed)
+            if obs.dtype != np.bool_ or obs.shape != self.phi.shape:
+                raise ValueError(f"observed: expected a bool array of phi's shape "
+                                 f"{self.phi.shape}, got {obs.dtype} {obs.shape}")
 
     @property
     def n_demos(self) -> int:
         return int(self.phi.shape[1])
+
+    @property
+    def n_unobserved(self) -> int:
+        """How many (feature, demo) values the perception did not observe."""
+        return 0 if self.observed is None else int((~self.observed).sum())
+
+    def imputed(self, demos) -> SkillData:
+        """This skill with every unobserved value of Φ (``observed`` False: a part the
+        extraction did not find in that demo, filled in by the part matching) replaced by the
+        mean of the feature's observed values over ``demos`` (the training demos; 0 where none
+        of them observed it, so the feature is constant over them and never used).
+
+        The same rule for training and test demos: a value the robot did not see neither pulls
+        the fit nor moves a prediction. Returns ``self`` when everything was observed.
+        """
+        if self.observed is None or self.observed.all():
+            return self
+        demos = np.asarray(demos, dtype=np.int64)
+        if demos.ndim != 1 or demos.size == 0 or demos.min() < 0 or demos.max() >= self.n_demos:
+            raise ValueError(f"demos: expected a non-empty 1-D index into the {self.n_demos} "
+                             f"demos, got {demos.tolist()}")
+        obs = self.observed[:, demos]
+        count = obs.sum(axis=1)
+        mean = np.where(count > 0, (self.phi[:, demos] * obs).sum(axis=1) / np.maximum(count, 1),
+                        0.0)
+        phi = np.where(self.observed, self.phi, mean[:, None])
+        return dataclasses.replace(self, phi=phi)
 
     @property
     def n_features(self) -> int:
@@ -162,6 +204,14 @@ def extracted_parts(data: TaskData, inputs: str = DEFAULT_INPUTS):
     :func:`gt_part_names` of the affordance part it overlaps most (by IoU, majority over the
     demos), or None.
     """
+    out, part_match, _ = _extracted(data, inputs)
+    return out, part_match
+
+
+def _extracted(data: TaskData, inputs: str = DEFAULT_INPUTS):
+    """:func:`extracted_parts` and, per demo, {object key: (n_parts,) bool}: the parts the
+    matching filled in because that demo's extraction did not find them
+    (:attr:`skillprior.perception.parts.PartSet.filled`)."""
     data = with_inputs(data, resolve_inputs(data, inputs))
     matched = task_parts(data).matched
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))
@@ -181,7 +231,24 @@ def extracted_parts(data: TaskData, inputs: str = DEFAULT_INPUTS):
         out.append(demo)
     part_match = [[WHOLE, *(c.most_common(1)[0][0] if c else None for c in votes[k])]
                   for k in keys]
-    return out, part_match
+    filled = [{k: np.asarray(parts[k].filled, bool).copy() for k in keys} for parts in matched]
+    return out, part_match, filled
+
+
+def _observed(infos, keys: Sequence[str], filled: Sequence[Mapping[str, np.ndarray]] | None,
+              n_demos: int) -> np.ndarray | None:
+    """(M, N) bool: False for the features of a part filled in by the matching in that demo
+    (``filled`` per demo {object key: (n_parts,) bool}; the whole, part 1, is always observed);
+    None when nothing was filled (or ``filled`` is None: oracle parts)."""
+    if filled is None or not any(f.any() for demo in filled for f in demo.values()):
+        return None
+    obs = np.ones((len(infos), n_demos), bool)
+    for j, info in enumerate(infos):
+        if info.part < 2:
+            continue
+        key = keys[info.object - 1]
+        obs[j] = [not bool(demo[key][info.part - 2]) for demo in filled]
+    return obs
 
 
 def _best_gt_part(mask: np.ndarray, gt_labels: np.ndarray, n_parts: int) -> int | None:
@@ -209,8 +276,8 @@ def task_skills(data: TaskData, parts: str = "oracle",
         inputs = ORACLE_INPUTS if parts == "oracle" else DEFAULT_INPUTS
     inputs = resolve_inputs(data, inputs)
     data = with_inputs(data, inputs)
-    demo_parts, part_match = (oracle_parts(data, inputs) if parts == "oracle"
-                              else extracted_parts(data, inputs))
+    demo_parts, part_match, filled = ((*oracle_parts(data, inputs), None) if parts == "oracle"
+                                      else _extracted(data, inputs))
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))
     part_names = gt_part_names(data)
     out = {}
@@ -234,7 +301,8 @@ def task_skills(data: TaskData, parts: str = "oracle",
             task=data.task, skill=skill, feature_names=stacked.names, phi=stacked.phi,
             meta=stacked.meta, labels=labels, w_target=np.ascontiguousarray(w),
             start=np.stack([y[0] for y in ys]), goal=np.stack([y[-1] for y in ys]),
-            duration=np.array([t[-1] - t[0] for t in ts]), parts=parts)
+            duration=np.array([t[-1] - t[0] for t in ts]), parts=parts,
+            observed=_observed(stacked.infos[0], keys, filled, len(data.demos)))
     return out
 
 

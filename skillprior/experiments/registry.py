@@ -79,7 +79,10 @@ def run_goal_prediction_config(config: dict, run_dir: Path) -> dict:
     return run_goal_prediction(skills, priors=config.get("priors") or {},
                                n_train=int(exp["n_train"]),
                                min_std=float(exp.get("min_feature_std", 0.0)),
-                               rtol=_opt_float(exp.get("pinv_rtol")), **common)
+                               rtol=_opt_float(exp.get("pinv_rtol")),
+                               unobserved=str(exp.get("unobserved_features", "as_filled")),
+                               clip_range=_opt_float(exp.get("clip_features")),
+                               **common)
 
 
 def run_curriculum_config(config: dict, run_dir: Path) -> dict:
