@@ -20,7 +20,7 @@ squares gives them weights that fit noise (−6.5, +4.9). A test demo where such
 then moves the goal by the jump times the weight: push, test demos 4 and 3 (67.8 and 20.3 cm):
 no tool-block interaction was detected there, the block's pushed side is the whole block
 (len_o2_p2_x 21 cm, 1.5 ± 0.16 cm in training) and x is off by 1.2 m; place, test demo 14
-(25.9 cm): the cup of an object set hardly in training, its extracted bottom grown up the wall
+(25.9 cm): the cup of object set 2, absent from training, its extracted bottom grown up the wall
 (len_o1_p2_z 8.5 cm, 1.2 ± 0.2). The same place trial errs by 29 cm with oracle parts (the
 bottom's x/y size, 5.6 ± 0.2 cm in training, 8.9 in the test): the method's own behaviour,
 not only the perception's. Neither option below is the default; both are measured.
