@@ -71,22 +71,33 @@ def test_oracle_features_are_whole_then_affordance_parts(place):
     assert sd.relevant()["x"] == ["pos_o2_p2_x"]
 
 
-def test_extracted_parts_are_matched_to_affordance_parts(place, monkeypatch):
-    """Known extracted masks: o2's first part is its top, its second the body (in no affordance
-    part); o1 has none. The match lists the whole first, then affordance indices or None."""
+def _top_and_body(place, monkeypatch, filled_demo: int | None = None) -> None:
+    """Stand in for the part extraction: o2's first part is its top, its second the body; o1
+    has none. In ``filled_demo`` the matching filled the top in with the whole o2 (all its
+    points but one, which stays the second part)."""
     matched = []
-    for d in place.demos:
+    for i, d in enumerate(place.demos):
         demo = {}
         for k, o in d.objects.items():
             if k == "o2":
                 lab = np.where(o.gt_part == o.part_names.index("top"), 0, 1)
-                demo[k] = types.SimpleNamespace(labels=lab, n_parts=2, filled=np.zeros(2, bool))
+                if i == filled_demo:
+                    lab = np.zeros(len(o.points), int)
+                    lab[0] = 1
+                demo[k] = types.SimpleNamespace(labels=lab, n_parts=2,
+                                                filled=np.array([i == filled_demo, False]))
             else:
                 demo[k] = types.SimpleNamespace(labels=np.full(len(o.points), -1), n_parts=0,
                                                 filled=np.zeros(0, bool))
         matched.append(demo)
     monkeypatch.setattr(data_mod, "task_parts", lambda data: types.SimpleNamespace(
         matched=matched))
+
+
+def test_extracted_parts_are_matched_to_affordance_parts(place, monkeypatch):
+    """Known extracted masks: o2's first part is its top, its second the body (in no affordance
+    part); o1 has none. The match lists the whole first, then affordance indices or None."""
+    _top_and_body(place, monkeypatch)
     parts, match = extracted_parts(place)
     assert match == [[WHOLE], [WHOLE, 1, None], [WHOLE]]
     assert parts[0]["o2"].n_parts == 2 and parts[0]["o1"].n_parts == 0
@@ -106,23 +117,7 @@ def test_features_of_a_part_the_matching_filled_in_are_unobserved(place, monkeyp
     object (all its points but one, which stays the second part). Those six features are
     unobserved in demo 1; the whole (p1) and every other demo are observed, and imputing from
     the other demos puts their mean there."""
-    matched = []
-    for i, d in enumerate(place.demos):
-        demo = {}
-        for k, o in d.objects.items():
-            if k == "o2":
-                lab = np.where(o.gt_part == o.part_names.index("top"), 0, 1)
-                if i == 1:
-                    lab = np.zeros(len(o.points), int)
-                    lab[0] = 1
-                demo[k] = types.SimpleNamespace(labels=lab, n_parts=2,
-                                                filled=np.array([i == 1, False]))
-            else:
-                demo[k] = types.SimpleNamespace(labels=np.full(len(o.points), -1), n_parts=0,
-                                                filled=np.zeros(0, bool))
-        matched.append(demo)
-    monkeypatch.setattr(data_mod, "task_parts", lambda data: types.SimpleNamespace(
-        matched=matched))
+    _top_and_body(place, monkeypatch, filled_demo=1)
     with pytest.warns(UserWarning, match="tip"):
         sd = task_skills(place, "extracted")["place"]
     names = list(sd.feature_names)
