@@ -106,6 +106,14 @@ def test_place_offset_limit(delta, ok):
     assert verdict.ok is ok, verdict.details
 
 
+def test_place_names_the_terms_that_failed():
+    """A failed place says which of its bands it missed (the execution's ``check: <term>``)."""
+    assert _place(5 * MM, 0.0).failed == ()
+    assert _place(20 * MM, 0.0).failed == ("height_above_top",)
+    assert _place(5 * MM, _place_limit() + MM).failed == ("centre_offset",)
+    assert _place(20 * MM, _place_limit() + MM).failed == ("height_above_top", "centre_offset")
+
+
 # -- push: the block moved along x within 3.75 cm (the push rule's bound: ±3 cm spread + 2.5 ×
 #    3 mm noise) of 0.6 × its length along x less the tip's gap to its near face at the push's
 #    start, and not sideways (< 1 cm in y, < 5 mm in z) ------------------------------------------

@@ -182,4 +182,4 @@ class PlaceTask(Task):
         details = {"height_above_top": height, "centre_offset": offset, "offset_limit": limit}
         if rollout.touching is not None:  # in PhysX: released and settled, it rests on the can
             details["rests_on_target"] = float(bool(rollout.touching[frozenset(("o1", "o2"))][-1]))
-        return Success(all(band_terms(self.bands["place"], details).values()), details)
+        return Success.of(band_terms(self.bands["place"], details), details)

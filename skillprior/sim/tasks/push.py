@@ -247,7 +247,7 @@ class PushTask(Task):
         low, high = float(p[2] - lo[2]), float(hi[2] - p[2])
         details = {"gap_to_block": gap, "lateral_inside": -side, "above_block_bottom": low,
                    "below_block_top": high}
-        return Success(all(band_terms(self.bands["push_prep"], details).values()), details)
+        return Success.of(band_terms(self.bands["push_prep"], details), details)
 
     def success(self, rollout: Rollout) -> Success:
         s, e = rollout.segments["push"]
