@@ -390,6 +390,13 @@ def test_failure_label_names_what_failed():
     bad = SkillOutcome("place", False, "check", {}, "start", None, 3,
                        failed_terms=("rests_on_target",))
     assert ok.failure is None and bad.failure == "check: rests_on_target"
+    # the PNG strip's title says the same
+    from skillprior.experiments.execution import _png_title
+
+    objects = {"o1": "cup", "o2": "can"}
+    assert _png_title("place", 0, bad, "meta", objects) == (
+        "place #0, place (meta): FAILED (check: rests_on_target); o1 cup, o2 can")
+    assert _png_title("place", 0, ok, "meta", objects).endswith(": success; o1 cup, o2 can")
 
 
 def test_success_of_names_the_failed_terms():

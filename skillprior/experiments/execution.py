@@ -309,7 +309,7 @@ def _per_prior(trials: Sequence[Mapping], scenes: Sequence[Mapping], names: Sequ
 
 
 def _png_title(task: str, index: int, outcome: SkillOutcome, prior: str, objects) -> str:
-    verdict = "success" if outcome.success else f"FAILED ({outcome.reason})"
+    verdict = "success" if outcome.success else f"FAILED ({outcome.failure})"
     start = "" if outcome.started_from != "teacher" else ", from the teacher's prep state"
     names = ", ".join(f"{s} {n}" for s, n in objects.items())
     return f"{task} #{index}, {outcome.skill} ({prior}{start}): {verdict}; {names}"
