@@ -42,3 +42,14 @@ def test_the_app_does_not_import_the_experiments_until_one_runs():
     assert "skillprior.experiments.registry" in mods
     assert "skillprior.experiments.execution" not in mods
     assert "skillprior.sim.executor" not in mods
+
+
+def test_goal_prediction_numbers_name_the_bad_key():
+    """A config number that is not one names its key (``experiment.clip_features``)."""
+    from skillprior.experiments.registry import _opt_float
+
+    assert _opt_float({}, "clip_features") is None
+    assert _opt_float({"clip_features": None}, "clip_features") is None
+    assert _opt_float({"clip_features": "0.5"}, "clip_features") == 0.5
+    with pytest.raises(ValueError, match=r"experiment\.clip_features: expected a number"):
+        _opt_float({"clip_features": "abc"}, "clip_features")

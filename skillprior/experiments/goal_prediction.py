@@ -13,25 +13,27 @@ pseudo-inverse's small singular values (nearly collinear selections), see
 :func:`skillprior.experiments.core.regress` — the same regression for every method;
 ``min_feature_std=0 pinv_rtol=null`` gives the plain least squares.
 
-Where the large errors come from (main job of 2026-12-15, extracted parts: meta 3.02 cm, std
-7.7; three trials of 90 carry most of it). The meta prior selects many features (precision
-32 %), among them part sizes that barely vary across the five training demos, and the least
-squares gives them weights that fit noise (−6.5, +4.9). A test demo where such a feature jumps
-then moves the goal by the jump times the weight: push, test demos 4 and 3 (67.8 and 20.3 cm):
-no tool-block interaction was detected there, the block's pushed side is the whole block
-(len_o2_p2_x 21 cm, 1.5 ± 0.16 cm in training) and x is off by 1.2 m; place, test demo 14
-(25.9 cm): the cup of object set 2, absent from training, its extracted bottom grown up the wall
-(len_o1_p2_z 8.5 cm, 1.2 ± 0.2). The same place trial errs by 29 cm with oracle parts (the
-bottom's x/y size, 5.6 ± 0.2 cm in training, 8.9 in the test): the method's own behaviour,
-not only the perception's. Neither option below is the default; both are measured.
+Where the large errors came from (main job of 2026-12-15 on push files from before the held
+tool's model united its segments, af281d8; extracted parts: meta 3.02 cm, std 7.7; three trials
+of 90 carried most of it; on the regenerated files meta's error is 2.04 cm). The meta prior
+selects many features (precision 32 %), among them part sizes that barely vary across the five
+training demos, and the least squares gives them weights that fit noise (−6.5, +4.9). A test
+demo where such a feature jumps then moves the goal by the jump times the weight: push, test
+demos 4 and 3 (67.8 and 20.3 cm): no tool-block interaction was detected there, the block's
+pushed side is the whole block (len_o2_p2_x 21 cm, 1.5 ± 0.16 cm in training) and x is off by
+1.2 m; place, test demo 14 (25.9 cm): the cup of object set 2, absent from training, its
+extracted bottom grown up the wall (len_o1_p2_z 8.5 cm, 1.2 ± 0.2). The same place trial errs by
+29 cm with oracle parts (the bottom's x/y size, 5.6 ± 0.2 cm in training, 8.9 in the test): the
+method's own behaviour, not only the perception's. Neither option below is the default; both are
+measured.
 
-Unobserved features (``unobserved``, config ``experiment.unobserved_features``). With
-extracted parts, a part the extraction did not find in a demo is filled in by the part matching
-(the paper's "chose another part to replace the undetected parts"; where the object has no part
-at all that is its rest, the whole object: in push, 4 of the 15 demos, where no tool-block
-interaction was detected). ``"as_filled"`` (default) uses the filled values, as the paper does;
-``"impute"`` replaces each of them, in the training and the test demo alike, by the mean of the
-feature's observed values over the training demos
+Unobserved features (``unobserved``, config ``experiment.unobserved_features``). With extracted
+parts, a part the extraction did not find in a demo is filled in by the part matching (the
+paper's "chose another part to replace the undetected parts"; where the object has no part at
+all that is its rest, the whole object: in push, before af281d8, 4 of the 15 demos, where no
+tool-block interaction was detected). ``"as_filled"`` (default) uses the filled values, as the
+paper does; ``"impute"`` replaces each of them, in the training and the test demo alike, by the
+mean of the feature's observed values over the training demos
 (:meth:`skillprior.experiments.data.SkillData.imputed`), for every method. Imputation is not the
 default: a filled part often carries its position (the whole's centre is near the part's), which
 the mean discards: on the fake tasks, with o2's top filled in by the whole in one place demo,

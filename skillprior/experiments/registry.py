@@ -55,8 +55,16 @@ def _skills_and_common(config: dict) -> tuple[dict, dict]:
     return skills, common
 
 
-def _opt_float(x) -> float | None:
-    return None if x is None else float(x)
+def _opt_float(exp: dict, key: str) -> float | None:
+    """``exp[key]`` as a float, or None where it is absent or null; anything else raises a
+    ValueError naming ``experiment.<key>``."""
+    x = exp.get(key)
+    if x is None:
+        return None
+    try:
+        return float(x)
+    except (TypeError, ValueError):
+        raise ValueError(f"experiment.{key}: expected a number or null, got {x!r}") from None
 
 
 def run_feature_selection_config(config: dict, run_dir: Path) -> dict:
@@ -79,9 +87,9 @@ def run_goal_prediction_config(config: dict, run_dir: Path) -> dict:
     return run_goal_prediction(skills, priors=config.get("priors") or {},
                                n_train=int(exp["n_train"]),
                                min_std=float(exp.get("min_feature_std", 0.0)),
-                               rtol=_opt_float(exp.get("pinv_rtol")),
+                               rtol=_opt_float(exp, "pinv_rtol"),
                                unobserved=str(exp.get("unobserved_features", "as_filled")),
-                               clip_range=_opt_float(exp.get("clip_features")),
+                               clip_range=_opt_float(exp, "clip_features"),
                                **common)
 
 
