@@ -37,6 +37,14 @@ def test_sim_does_not_import_experiments():
     assert not [m for m in mods if m.startswith("skillprior.experiments")]
 
 
+def test_perception_does_not_import_experiments():
+    """The part pool reads the job's cores from skillprior.cores, not the experiments."""
+    mods = _modules_after("from skillprior.perception.task_parts import part_workers\n"
+                          "assert part_workers() >= 1")
+    assert "skillprior.perception.task_parts" in mods and "skillprior.cores" in mods
+    assert not [m for m in mods if m.startswith("skillprior.experiments")]
+
+
 def test_the_app_does_not_import_the_experiments_until_one_runs():
     mods = _modules_after("import skillprior.experiments.app")
     assert "skillprior.experiments.registry" in mods

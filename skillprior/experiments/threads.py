@@ -25,37 +25,19 @@ from __future__ import annotations
 import logging
 import os
 from collections.abc import Mapping, Sequence
-from typing import Any
+
+from skillprior.cores import ENV_BUDGET, available_cores, job_budget, positive_int
 
 log = logging.getLogger(__name__)
 
-ENV_BUDGET = "SKILLPRIOR_JOB_THREADS"
 THREAD_VARS = ("OMP_NUM_THREADS", "MKL_NUM_THREADS", "OPENBLAS_NUM_THREADS",
                "NUMBA_NUM_THREADS", "NUMEXPR_NUM_THREADS")
-
-
-def available_cores() -> int:
-    """CPUs this process may run on (its affinity mask; ``os.cpu_count()`` where unknown)."""
-    try:
-        return len(os.sched_getaffinity(0))
-    except (AttributeError, OSError):
-        return os.cpu_count() or 1
-
-
-def _positive_int(x: Any, name: str) -> int:
-    try:
-        n = int(x)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name}: expected a positive integer, got {x!r}") from None
-    if n < 1 or n != float(x):
-        raise ValueError(f"{name}: expected a positive integer, got {x!r}")
-    return n
 
 
 def concurrent_jobs(launcher: Mapping, n_sweep_jobs: int, cores: int) -> int:
     """How many jobs of a sweep of ``n_sweep_jobs`` run at the same time under ``launcher``
     (a ``hydra.launcher`` config: ``_target_`` and its keys)."""
-    n_sweep_jobs = _positive_int(n_sweep_jobs, "n_sweep_jobs")
+    n_sweep_jobs = positive_int(n_sweep_jobs, "n_sweep_jobs")
     target = str(launcher.get("_target_", ""))
     if target.endswith("JoblibLauncher"):
         n_jobs = launcher.get("n_jobs")
@@ -74,11 +56,11 @@ def concurrent_jobs(launcher: Mapping, n_sweep_jobs: int, cores: int) -> int:
 
 def thread_budget(launcher: Mapping, n_sweep_jobs: int, cores: int | None = None) -> int:
     """Threads per job (module docstring's rule), outside SLURM."""
-    cores = available_cores() if cores is None else _positive_int(cores, "cores")
+    cores = available_cores() if cores is None else positive_int(cores, "cores")
     cpus = launcher.get("cpus_per_task")
     if cpus is not None and str(launcher.get("_target_", "")).endswith(
             ("LocalLauncher", "SlurmLauncher")):
-        return _positive_int(cpus, "hydra.launcher.cpus_per_task")
+        return positive_int(cpus, "hydra.launcher.cpus_per_task")
     return max(1, cores // concurrent_jobs(launcher, n_sweep_jobs, cores))
 
 
@@ -92,20 +74,9 @@ def sweep_size(task_overrides: Sequence[str]) -> int:
     return max(1, sum(len(b) for b in batches))
 
 
-def job_budget(environ: Mapping[str, str] | None = None) -> tuple[int | None, str]:
-    """(threads, where from) for the current job: SLURM's allocation, else the sweep's export,
-    else (None, ...) — no limit."""
-    env = os.environ if environ is None else environ
-    if env.get("SLURM_CPUS_PER_TASK"):
-        return _positive_int(env["SLURM_CPUS_PER_TASK"], "SLURM_CPUS_PER_TASK"), "slurm"
-    if env.get(ENV_BUDGET):
-        return _positive_int(env[ENV_BUDGET], ENV_BUDGET), "sweep"
-    return None, "none"
-
-
 def limit_threads(n: int) -> None:
     """Use at most ``n`` threads in numba, torch and BLAS, here and in child processes."""
-    n = _positive_int(n, "n")
+    n = positive_int(n, "n")
     for var in THREAD_VARS:
         os.environ[var] = str(n)
     import numba

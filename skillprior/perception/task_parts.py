@@ -61,6 +61,7 @@ from pathlib import Path
 
 import numpy as np
 
+from skillprior.cores import available_cores, job_budget
 from skillprior.perception.environment import environment_clouds
 from skillprior.perception.parts import (
     MatchReport,
@@ -136,8 +137,8 @@ def part_workers(workers: int | None = None, n_demos: int | None = None) -> int:
       job of Hydra's joblib launcher runs in such a loky worker, beside its sibling jobs);
     * else the job's cores, at most `MAX_WORKERS`, so 1 where that leaves fewer than 2: the
       sweep's thread budget per job or SLURM's allocation where one is set
-      (:func:`skillprior.experiments.threads.job_budget`), else the CPUs this process may run
-      on (its affinity mask, :func:`~skillprior.experiments.threads.available_cores`).
+      (:func:`skillprior.cores.job_budget`), else the CPUs this process may run on (its
+      affinity mask, :func:`skillprior.cores.available_cores`).
 
     Raises ValueError on a count below 1 or a non-integer variable."""
     if workers is None:
@@ -150,8 +151,6 @@ def part_workers(workers: int | None = None, n_demos: int | None = None) -> int:
         elif multiprocessing.parent_process() is not None:
             workers = 1
         else:
-            from skillprior.experiments.threads import available_cores, job_budget
-
             workers = min(MAX_WORKERS, job_budget()[0] or available_cores())
     if workers < 1:
         raise ValueError(f"the number of part extraction workers must be at least 1, got "
