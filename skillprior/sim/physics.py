@@ -50,7 +50,7 @@ import numpy as np
 import trimesh
 
 from skillprior.sim.contacts import ContactLog
-from skillprior.sim.scene import _ROBOT_GROUP, _ROBOT_IGNORE_BIT, TableScene, pose_matrix
+from skillprior.sim.scene import ROBOT_GROUP, ROBOT_IGNORE_BIT, TableScene, pose_matrix, sapien_pose
 
 ARM_JOINTS = (
     "torso_lift_joint",
@@ -344,7 +344,7 @@ class PhysicsRunner:
     def _ignore_robot(self, name: str) -> None:
         for shape in self._body(name).collision_shapes:
             g = shape.get_collision_groups()
-            shape.set_collision_groups([g[0], g[1], g[2] | _ROBOT_IGNORE_BIT, _ROBOT_GROUP])
+            shape.set_collision_groups([g[0], g[1], g[2] | ROBOT_IGNORE_BIT, ROBOT_GROUP])
 
     def pass_through(self, a: str, b: str) -> None:
         """Objects ``a`` and ``b`` stop colliding with each other (a knife's blade through a
@@ -352,7 +352,7 @@ class PhysicsRunner:
         for name in (a, b):
             for shape in self._body(name).collision_shapes:
                 g = shape.get_collision_groups()
-                shape.set_collision_groups([g[0], g[1], g[2] | _PASS_THROUGH_BIT, _ROBOT_GROUP])
+                shape.set_collision_groups([g[0], g[1], g[2] | _PASS_THROUGH_BIT, ROBOT_GROUP])
 
     def set_contact_offset(self, name: str, offset: float) -> None:
         """Set the contact offset (m) of every collision shape of object ``name``. PhysX makes
@@ -373,9 +373,7 @@ class PhysicsRunner:
         body = self._body(name)
         self._ignore_robot(name)
         rel = np.linalg.inv(self.tool_pose()) @ self.object_pose(name)
-        from skillprior.sim.scene import _sapien_pose
-
-        drive = self.scene.scene.create_drive(self._tool, _sapien_pose(rel), body,
+        drive = self.scene.scene.create_drive(self._tool, sapien_pose(rel), body,
                                               sapien.Pose())
         drive.set_limit_x(0, 0)
         drive.set_limit_y(0, 0)

@@ -56,8 +56,12 @@ MAX_OBJECTS = 3
 FLOOR_BELOW_BASE = 0.051
 """Height of ``base_link`` above the floor (URDF joint base_footprint → base_link)."""
 
-_ROBOT_IGNORE_BIT = 1 << 30
-_ROBOT_GROUP = 0x5052  # shapes sharing a word-2 bit and this word 3 do not collide (PhysX filter)
+ROBOT_IGNORE_BIT = 1 << 30
+"""Collision word-2 bit of the PR2's links: a shape with it and :data:`ROBOT_GROUP` as word 3
+does not collide with them (PhysX filter); the physics run sets it on a held object."""
+ROBOT_GROUP = 0x5052
+"""Collision word 3 of the PR2's links: shapes sharing a word-2 bit and this word 3 do not
+collide (PhysX filter)."""
 
 DEFAULT_HEAD_TILT = 0.7
 """Head tilt (rad, positive looks down) at which the table and the arms' workspace fill the view."""
@@ -167,7 +171,8 @@ def pose_matrix(pose) -> np.ndarray:
     raise ValueError(f"a pose is a (4, 4) matrix or (7,) xyz + wxyz, got shape {arr.shape}")
 
 
-def _sapien_pose(pose):
+def sapien_pose(pose):
+    """A ``sapien.Pose`` (float32) from any pose :func:`pose_matrix` reads."""
     import sapien
 
     T = pose_matrix(pose)
@@ -289,14 +294,14 @@ class TableScene:
         robot.set_qpos(robot.get_qpos())  # link poses are only computed once qpos is written
         T_world_root = pose_matrix(robot.get_root_pose())
         T_world_base = pose_matrix(links["base_link"].entity_pose)
-        robot.set_root_pose(_sapien_pose(np.linalg.inv(T_world_base) @ T_world_root))
+        robot.set_root_pose(sapien_pose(np.linalg.inv(T_world_base) @ T_world_root))
         for link in robot.get_links():
             link.disable_gravity = True
             for shape in link.collision_shapes:
                 # Ignore collisions between the PR2's own links (its collision meshes overlap in
                 # the tucked pose and make the solver explode); they still collide with the rest.
                 g = shape.get_collision_groups()
-                shape.set_collision_groups([g[0], g[1], g[2] | _ROBOT_IGNORE_BIT, _ROBOT_GROUP])
+                shape.set_collision_groups([g[0], g[1], g[2] | ROBOT_IGNORE_BIT, ROBOT_GROUP])
         for joint in robot.get_active_joints():
             joint.set_drive_properties(stiffness=1e5, damping=1e3)
         robot.set_qpos(robot.get_qpos())
@@ -345,7 +350,7 @@ class TableScene:
         entity.name = spec.name
         entity.add_component(body)
         entity.add_component(render)
-        entity.set_pose(_sapien_pose(spec.pose))
+        entity.set_pose(sapien_pose(spec.pose))
         self.scene.add_entity(entity)
         return _Object(spec=spec, entity=entity, body=body)
 
@@ -407,7 +412,7 @@ class TableScene:
     def set_object_pose(self, name: str, pose) -> None:
         """Move an object (pose: (4, 4) or (7,) xyz + wxyz, in ``base``); zeroes its velocity."""
         obj = self._objects[name]
-        obj.entity.set_pose(_sapien_pose(pose))
+        obj.entity.set_pose(sapien_pose(pose))
         if not obj.body.kinematic:
             obj.body.linear_velocity = np.zeros(3)
             obj.body.angular_velocity = np.zeros(3)
