@@ -49,8 +49,13 @@ from skillprior.experiments.core import (
     rng_for,
     ssvs_kwargs,
 )
-from skillprior.experiments.data import COMPONENTS, SkillData, check_targets, one_torch_thread
-from skillprior.experiments.feature_selection import names_by_component
+from skillprior.experiments.data import (
+    COMPONENTS,
+    SkillData,
+    check_targets,
+    names_by_component,
+    one_torch_thread,
+)
 from skillprior.experiments.metrics import SCORES, flat_summary, selection_scores, summarise
 
 NAME = "curriculum"

@@ -89,6 +89,13 @@ PARTS = ("oracle", "extracted")
 COMPONENTS = ("x", "y", "z")
 
 
+def names_by_component(selected: np.ndarray, feature_names: Sequence[str]) -> dict:
+    """The names of the selected features per component: ``selected`` (3, M) bool, one row per
+    :data:`COMPONENTS` entry, ``feature_names`` (M,) → ``{"x": [names], "y": ..., "z": ...}``."""
+    names = np.asarray(feature_names)
+    return {c: names[selected[i]].tolist() for i, c in enumerate(COMPONENTS)}
+
+
 @dataclass(frozen=True)
 class SkillData:
     """One skill's N demos (all of them; experiments pick subsets by index).

@@ -46,7 +46,7 @@ from skillprior.experiments.core import (
     ssvs_kwargs,
     world_structure,
 )
-from skillprior.experiments.data import COMPONENTS, SkillData, check_targets
+from skillprior.experiments.data import SkillData, check_targets, names_by_component
 from skillprior.experiments.metrics import (
     POWER,
     SCORES,
@@ -59,11 +59,6 @@ from skillprior.experiments.metrics import (
 
 NAME = "feature_selection"
 DEFAULT_PRIORS = ("meta", "uniform")
-
-
-def names_by_component(selected: np.ndarray, feature_names: Sequence[str]) -> dict:
-    names = np.asarray(feature_names)
-    return {c: names[selected[i]].tolist() for i, c in enumerate(COMPONENTS)}
 
 
 def run_feature_selection(

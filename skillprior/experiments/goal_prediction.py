@@ -79,8 +79,7 @@ from skillprior.experiments.core import (
     skill_priors,
     ssvs_kwargs,
 )
-from skillprior.experiments.data import COMPONENTS, SkillData, check_targets
-from skillprior.experiments.feature_selection import names_by_component
+from skillprior.experiments.data import COMPONENTS, SkillData, check_targets, names_by_component
 from skillprior.experiments.metrics import SCORES, selection_scores, summarise
 
 NAME = "goal_prediction"

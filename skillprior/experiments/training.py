@@ -43,8 +43,7 @@ from skillprior.experiments.core import (
     ssvs_kwargs,
     varying,
 )
-from skillprior.experiments.data import COMPONENTS, SkillData, load_skills
-from skillprior.experiments.feature_selection import names_by_component
+from skillprior.experiments.data import COMPONENTS, SkillData, load_skills, names_by_component
 from skillprior.experiments.metrics import SCORES, flat_summary, selection_scores
 from skillprior.skill import Skill
 
