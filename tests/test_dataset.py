@@ -419,6 +419,17 @@ def test_missing_members(good: Path, key: str, expected: str):
     assert any(p.startswith(f"{good}: {expected}") for p in validate(good)), validate(good)
 
 
+@pytest.mark.parametrize("key", ["data/demo_1/kinect", "data/demo_0/objects/o2/perceived"])
+def test_optional_member_that_is_not_a_group(good: Path, key: str):
+    """A demo's kinect and an object's perceived are optional groups: absent is fine, a dataset
+    in their place is named."""
+    assert not any("is not a group" in p for p in validate(good))
+    with h5py.File(good, "r+") as f:
+        f[key] = np.zeros(3)
+    assert any(p.startswith(f"{good}: {key} is not a group") for p in validate(good)), \
+        validate(good)
+
+
 @pytest.mark.parametrize(("key", "name"), [
     ("data", "task"), ("data", "relevance"), ("data", "seed"), ("data", "skills"),
     ("data/demo_1", "segments"), ("data/demo_1", "arm"), ("data/demo_1", "joint_names"),

@@ -132,6 +132,7 @@ import os
 import platform
 import re
 import secrets
+from collections.abc import Callable
 from contextlib import suppress
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -1079,6 +1080,18 @@ def _members(g: h5py.Group, pattern: re.Pattern, what: str, prefix: str, key: st
     return [nums[i] for i in sorted(nums)]
 
 
+def _optional_group(g: h5py.Group, name: str, read: Callable[[h5py.Group, str, _Problems], Any],
+                    key: str, P: _Problems) -> Any:
+    """``read(g[name], f"{key}/{name}", P)`` where ``g`` has a group ``name``; None where it has
+    nothing by that name, or (a problem noted) something that is not a group."""
+    if name not in g:
+        return None
+    if not isinstance(g[name], h5py.Group):
+        P.add(f"{key}/{name}", "is not a group")
+        return None
+    return read(g[name], f"{key}/{name}", P)
+
+
 def _read_perceived(g: h5py.Group, key: str, P: _Problems) -> PerceivedObject:
     kw = {f: _dataset(g, f, "f", key, P) for f in _PERCEIVED_FLOAT}
     kw |= {f: _dataset(g, f, "i", key, P) for f in _PERCEIVED_INT}
@@ -1098,12 +1111,7 @@ def _read_kinect(g: h5py.Group, key: str, P: _Problems) -> KinectFrames:
 
 def _read_object(g: h5py.Group, key: str, P: _Problems) -> ObjectTrack:
     pn = _attr(g, "part_names", "json", key, P)
-    perceived = None
-    if "perceived" in g:
-        if isinstance(g["perceived"], h5py.Group):
-            perceived = _read_perceived(g["perceived"], f"{key}/perceived", P)
-        else:
-            P.add(f"{key}/perceived", "is not a group")
+    perceived = _optional_group(g, "perceived", _read_perceived, key, P)
     return ObjectTrack(
         name=_attr(g, "name", "str", key, P),
         role=_attr(g, "role", "str", key, P),
@@ -1131,12 +1139,7 @@ def _read_demo(g: h5py.Group, key: str, P: _Problems) -> Demo:
                 P.add(f"{key}/objects/{name}", "is not a group")
     jn = _attr(g, "joint_names", "json", key, P)
     segs = _attr(g, "segments", "json", key, P)
-    kinect = None
-    if "kinect" in g:
-        if isinstance(g["kinect"], h5py.Group):
-            kinect = _read_kinect(g["kinect"], f"{key}/kinect", P)
-        else:
-            P.add(f"{key}/kinect", "is not a group")
+    kinect = _optional_group(g, "kinect", _read_kinect, key, P)
     d = Demo(
         time=_dataset(g, "time", "f", key, P),
         joint_pos=_dataset(g, "joint_pos", "f", key, P),
