@@ -10,6 +10,7 @@ import numba
 import numpy as np
 import pytest
 import torch
+from test_ssvs import sigma2_conditional_mean
 
 from skillprior.ssvs import CollapsedGibbs, Hyperparameters, _lanes, _sweeps, ssvs_model
 
@@ -191,13 +192,7 @@ def test_lane_sigma2_step_has_the_exact_conditional_mean(singular):
     yt = rng.normal(size=(k1, n))
     gamma = np.array([1.0] if singular else [1.0, 0, 1, 0, 0, 0])
     sigma2 = np.array([0.4, 0.9, 1.6, 0.7, 2.5])
-    a = f.T @ (np.where(gamma > 0.5, HYPER.slab_var, HYPER.spike_var)[:, None] * f)
-    expected = np.empty(k1)
-    for k in range(k1):
-        prec = np.linalg.inv(sigma2[k] * np.eye(n) + a)
-        mean = sigma2[k] * prec @ yt[k]
-        cov = sigma2[k] * np.eye(n) - sigma2[k] ** 2 * prec
-        expected[k] = (HYPER.b + 0.5 * (mean @ mean + np.trace(cov))) / (HYPER.a + n / 2 - 1)
+    expected = sigma2_conditional_mean(f, yt, gamma, sigma2)
     count = 40000
     draws, fallbacks = _lanes.lanes_sigma2_draws(f, yt, gamma, sigma2, HYPER.a + n / 2, HYPER.b,
                                                  HYPER.spike_var, HYPER.slab_var, 12345, count)
