@@ -20,6 +20,14 @@ def make_skill(seed=0, m=6, d=3):
                  metadata={"task": "test"})
 
 
+
+def _valid_kwargs() -> dict:
+    """Fresh arguments of a valid Skill (M = 6 features, x/y/z, K + 1 = 5): the base that the
+    bad-construction tests spoil one argument of."""
+    return dict(feature_names=[f"f{j}" for j in range(6)], components=["x", "y", "z"],
+                weights=torch.zeros(6, 3, 5), bias=torch.zeros(3, 5),
+                selected=torch.zeros(3, 6, dtype=torch.bool))
+
 def test_goal_offset_is_bias_plus_selected_weights():
     skill = make_skill()
     phi = torch.randn(4, 6, dtype=torch.float64)
@@ -109,9 +117,7 @@ def test_torchscript_and_export_give_the_same_outputs():
     ],
 )
 def test_bad_construction_is_rejected(kwargs, match):
-    base = dict(feature_names=[f"f{j}" for j in range(6)], components=["x", "y", "z"],
-                weights=torch.zeros(6, 3, 5), bias=torch.zeros(3, 5),
-                selected=torch.zeros(3, 6, dtype=torch.bool))
+    base = _valid_kwargs()
     with pytest.raises(ValueError, match=match):
         Skill(**{**base, **kwargs})
 
@@ -221,9 +227,7 @@ def test_load_names_what_a_damaged_skill_file_lacks(tmp_path, edit, match):
     ],
 )
 def test_more_bad_construction_is_rejected(kwargs, match):
-    base = dict(feature_names=[f"f{j}" for j in range(6)], components=["x", "y", "z"],
-                weights=torch.zeros(6, 3, 5), bias=torch.zeros(3, 5),
-                selected=torch.zeros(3, 6, dtype=torch.bool))
+    base = _valid_kwargs()
     with pytest.raises(ValueError, match=match):
         Skill(**{**base, **kwargs})
     assert Skill(**base).num_steps == 100
