@@ -1,0 +1,515 @@
+"""Why does the meta prior over-select (issue 9)? The prior alone against SSVS, by feature group.
+
+    .venv/bin/python scripts/diagnose_meta.py --data-dir DIR [--parts oracle] [--out FILE.json]
+        [--png FILE.png] [--repetitions 10] [--seed 0] [--compare-trials trials.csv]
+        [--override KEY=VALUE ...]
+
+Runs the feature-selection benchmark's trials (:mod:`skillprior.experiments.feature_selection`:
+the same config, files, skill order, random streams, priors and one SSVS batch, through the
+functions of :mod:`skillprior.experiments.core`) and keeps what its trials drop: per held-out
+skill, repetition, component and feature the meta prior's p(γ = 1), the SSVS posterior inclusion
+probability and the vote, and the fitted θ. ``--compare-trials`` checks that the selections
+equal a stored run's ``trials.csv`` (same data and seed).
+
+Feature groups (from the feature names, a rule fixed before any figure): object role ``held``
+(o1), ``other`` (an object with an affordance part: the one acted on), ``distractor`` (an object
+that is only its whole, p1); part ``whole`` (p1) or ``affordance`` (p2 …); kind ``pos`` /
+``len``; ``aligned`` when the feature's axis is the component's.
+
+Reported (JSON, written atomically; the last stdout line is its summary):
+
+* ``scores``: precision / recall / accuracy of the meta prior alone (selected where p > 0.5),
+  of SSVS with it (the benchmark's figure), of SSVS with the uniform prior; pooled counts over
+  every trial and component;
+* ``groups``: per group (and per single attribute) the pairs, relevant pairs, mean prior and
+  posterior of the relevant and irrelevant ones, and the true / false positives of the prior
+  alone and of SSVS, with each group's share of all false positives;
+* ``ranking``: the meta prior's AUC per skill (can it rank relevant above irrelevant at all?),
+  its precision among the top-k (k = the skill's relevant pairs), and the same AUC of a logistic
+  fit on the skill's own labels (in-sample: the best the 8 meta features can separate);
+* ``twins``: the whole and affordance part of one object, same kind and axis: how far apart
+  their meta features are, how often only one of the two is relevant, and how correlated their
+  values are across the demos (whether the data could tell them apart);
+* ``ridge_check``: the skill priors of repetition 0 refitted without the ridge (the paper's
+  plain IRLS) against the default ridge's: the largest change;
+* ``theta``: the fitted θ per skill (mean and std over the repetitions) with the meta
+  features' names; ``data_step``: the posterior − prior shift of the pairs the prior selects;
+* ``diagnostic_base_rate`` (not the paper's protocol): the meta prior with its logits moved by
+  log(c / (1 − c)) − log(1) — the training set's 50 % base rate taken back to the pool's relevant
+  fraction c (the case-control intercept correction) — through SSVS in a batch of its own, to
+  show whether a calibrated prior leaves precision to the data.
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import csv
+import dataclasses
+import json
+import os
+import re
+import sys
+import warnings
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from skillprior.experiments.app import job_config
+from skillprior.experiments.core import (
+    PoolCache,
+    SSVSBatch,
+    add_skill_problems,
+    draw_seed,
+    fit_meta_prior,
+    prior_specs,
+    rng_for,
+    skill_priors,
+    ssvs_kwargs,
+)
+from skillprior.experiments.data import COMPONENTS, SkillData, load_skills, one_torch_thread
+from skillprior.experiments.feature_selection import DEFAULT_PRIORS, names_by_component
+from skillprior.experiments.inputs import experiment_files
+from skillprior.experiments.metrics import confusion, scores_from_counts
+from skillprior.experiments.runs import dumps, write_json_atomic
+from skillprior.prior import MetaPrior
+
+ROOT = Path(__file__).resolve().parents[1]
+CONF = ROOT / "conf"
+META_NAMES = ("phi1 |p-h|^2 start", "phi2 (d_a.(p-h))^2 start", "phi3 |d_a.d| start",
+              "phi4 |p-h|^2 end", "phi5 (d_a.(p-h))^2 end", "phi6 |d_a.d| end",
+              "phi7 pos(+1)/len(-1)", "phi8 bias")
+ROLES = ("held", "other", "distractor")
+_NAME = re.compile(r"^(pos|len)_o(\d+)_p(\d+)_([xyz])$")
+
+
+def compose(data_dir: str, parts: str, overrides: Sequence[str] = ()) -> dict:
+    """The feature-selection experiment's config (``conf/experiment.yaml``) as plain containers."""
+    from hydra import compose as hydra_compose
+    from hydra import initialize_config_dir
+
+    with warnings.catch_warnings(), initialize_config_dir(config_dir=str(CONF),
+                                                          version_base="1.3"):
+        warnings.simplefilter("ignore", UserWarning)
+        cfg = hydra_compose("experiment", overrides=["experiment=feature_selection",
+                                                     f"data_dir={data_dir}", f"parts={parts}",
+                                                     *overrides])
+    return job_config(cfg)
+
+
+def feature_groups(names: Sequence[str]) -> dict[str, np.ndarray]:
+    """Group attributes of each feature name (M,): role, part, kind (str arrays), axis (int)."""
+    parsed = []
+    for n in names:
+        m = _NAME.match(n)
+        if m is None:
+            raise ValueError(f"feature name {n!r} is not kind_o<k>_p<i>_<axis>")
+        parsed.append((m.group(1), int(m.group(2)), int(m.group(3)), "xyz".index(m.group(4))))
+    n_parts: dict[int, int] = {}
+    for _, o, p, _ in parsed:
+        n_parts[o] = max(n_parts.get(o, 0), p)
+    role = ["held" if o == 1 else ("other" if n_parts[o] > 1 else "distractor")
+            for _, o, _, _ in parsed]
+    return {"role": np.array(role), "part": np.array(["whole" if p == 1 else "affordance"
+                                                      for _, _, p, _ in parsed]),
+            "kind": np.array([k for k, _, _, _ in parsed]),
+            "axis": np.array([a for _, _, _, a in parsed]),
+            "object": np.array([o for _, o, _, _ in parsed]),
+            "part_index": np.array([p for _, _, p, _ in parsed])}
+
+
+def auc(score: np.ndarray, label: np.ndarray) -> float | None:
+    """Area under the ROC curve (ties count ½); None with one class only."""
+    s, y = np.asarray(score, float).ravel(), np.asarray(label, bool).ravel()
+    pos, neg = s[y], s[~y]
+    if pos.size == 0 or neg.size == 0:
+        return None
+    greater = (pos[:, None] > neg[None, :]).sum() + 0.5 * (pos[:, None] == neg[None, :]).sum()
+    return float(greater / (pos.size * neg.size))
+
+
+def run_trials(skills: Mapping[str, SkillData], targets: Sequence[str], config: dict,
+               repetitions: int, seed: int, progress: bool = False) -> dict:
+    """The benchmark's trials with their per-feature priors, posteriors and θ (module docstring).
+
+    Returns {"cells": [(r, skill, demos, theta (8,), probs {prior: (3, M)}), ...],
+    "batch": SSVSBatch, "tickets": [{prior: [3 indices]}], "base_rate": SSVSBatch,
+    "base_rate_tickets": [...], "pool_c": {skill: c}}.
+    """
+    specs = prior_specs(config.get("priors") or {})
+    if list(specs) != list(DEFAULT_PRIORS) or specs["meta"].kind != "meta":
+        raise ValueError(f"priors: expected the benchmark's {DEFAULT_PRIORS}, got {list(specs)}")
+    n_demos = int(config["experiment"]["n_demos"])
+    cache = PoolCache(skills)
+    batch, base = SSVSBatch(), SSVSBatch()
+    cells, tickets, base_tickets, pool_c = [], [], [], {}
+    for r in range(repetitions):
+        for s in targets:
+            sd = skills[s]
+            rng = rng_for(seed, r, list(skills).index(s))
+            demos = np.sort(rng.choice(sd.n_demos, size=n_demos, replace=False))
+            # the meta prior's own θ: the same seed skill_priors draws first (meta comes first)
+            fitted = fit_meta_prior(cache.pool(s)[0], draw_seed(copy.deepcopy(rng)),
+                                    specs["meta"])
+            theta = fitted.theta.numpy().copy()
+            if not bool(fitted.converged):
+                raise RuntimeError(f"{s}, repetition {r}: IRLS did not converge "
+                                   f"({int(fitted.n_iter)} iterations)")
+            probs, _, _ = skill_priors(skills, s, demos, specs, rng, cache)
+            check = MetaPrior(theta=torch.as_tensor(theta))
+            with one_torch_thread():
+                again = check.skill_prior(torch.as_tensor(sd.meta[:, demos])).numpy()
+            if not np.array_equal(again, probs["meta"]):
+                raise RuntimeError(f"{s}, repetition {r}: θ refitted does not give the "
+                                   "benchmark's meta prior (skill_priors changed its draws?)")
+            tickets.append(add_skill_problems(batch, sd, demos, probs))
+            c = pool_c.setdefault(s, cache.uniform_c(s))
+            shift = np.log(c / (1 - c))
+            with one_torch_thread():
+                logits = check.logits(torch.as_tensor(sd.meta[:, demos])).numpy() + shift
+            calibrated = (1 / (1 + np.exp(-logits))).mean(axis=-2)
+            base_tickets.append(add_skill_problems(base, sd, demos,
+                                                   {"meta_base_rate": calibrated}))
+            cells.append((r, s, demos, theta, {**probs, "meta_base_rate": calibrated}))
+    kw = ssvs_kwargs(config.get("ssvs"))
+    batch.run(seed=seed, progress=progress, **kw)
+    base.run(seed=seed, progress=progress, **kw)
+    return {"cells": cells, "batch": batch, "tickets": tickets, "base_rate": base, "seed": seed,
+            "base_rate_tickets": base_tickets, "pool_c": pool_c}
+
+
+def _records(skills, run) -> dict[str, np.ndarray]:
+    """Flat per-(trial, component, feature) arrays for the meta prior (and the others' votes)."""
+    cols: dict[str, list] = {k: [] for k in (
+        "skill", "rep", "comp", "feature", "label", "prior", "post", "sel", "uni_sel",
+        "base_prior", "base_post", "base_sel", "role", "part", "kind", "aligned")}
+    for (r, s, _, _, probs), tk, btk in zip(run["cells"], run["tickets"],
+                                           run["base_rate_tickets"], strict=True):
+        sd = skills[s]
+        g = feature_groups(sd.feature_names)
+        b, base = run["batch"], run["base_rate"]
+        for c in range(len(COMPONENTS)):
+            m = sd.n_features
+            cols["skill"] += [s] * m
+            cols["rep"] += [r] * m
+            cols["comp"] += [c] * m
+            cols["feature"] += list(sd.feature_names)
+            cols["label"].append(sd.labels[c])
+            cols["prior"].append(probs["meta"][c])
+            cols["post"].append(b.inclusion_prob(tk["meta"][c]))
+            cols["sel"].append(b.selected(tk["meta"][c]))
+            cols["uni_sel"].append(b.selected(tk["uniform"][c]))
+            cols["base_prior"].append(probs["meta_base_rate"][c])
+            cols["base_post"].append(base.inclusion_prob(btk["meta_base_rate"][c]))
+            cols["base_sel"].append(base.selected(btk["meta_base_rate"][c]))
+            for k in ("role", "part", "kind"):
+                cols[k].append(g[k])
+            cols["aligned"].append(g["axis"] == c)
+    out = {}
+    for k, v in cols.items():
+        out[k] = np.concatenate(v) if v and isinstance(v[0], np.ndarray) else np.array(v)
+    for k in ("label", "sel", "uni_sel", "base_sel", "aligned"):
+        out[k] = out[k].astype(bool)
+    return out
+
+
+def _scores(selected, label) -> dict:
+    counts = confusion(selected, label)
+    return {**counts, **{k: v for k, v in scores_from_counts(counts).items()
+                         if k in ("precision", "recall", "accuracy")}}
+
+
+def _group_stats(rec: dict, mask: np.ndarray, n_fp: dict) -> dict:
+    y = rec["label"][mask]
+    pri, post, sel = rec["prior"][mask], rec["post"][mask], rec["sel"][mask]
+    psel = pri > 0.5
+
+    def mean(x):
+        return float(x.mean()) if x.size else None
+
+    return {"pairs": int(mask.sum()), "relevant": int(y.sum()),
+            "prior_relevant": mean(pri[y]), "prior_irrelevant": mean(pri[~y]),
+            "post_relevant": mean(post[y]), "post_irrelevant": mean(post[~y]),
+            "prior_tp": int((psel & y).sum()), "prior_fp": int((psel & ~y).sum()),
+            "ssvs_tp": int((sel & y).sum()), "ssvs_fp": int((sel & ~y).sum()),
+            "share_of_prior_fp": float((psel & ~y).sum() / max(n_fp["prior"], 1)),
+            "share_of_ssvs_fp": float((sel & ~y).sum() / max(n_fp["ssvs"], 1))}
+
+
+def group_tables(rec: dict) -> dict:
+    """Per full group (role/part/kind/aligned) and per single attribute: :func:`_group_stats`."""
+    n_fp = {"prior": int(((rec["prior"] > 0.5) & ~rec["label"]).sum()),
+            "ssvs": int((rec["sel"] & ~rec["label"]).sum())}
+    aligned = np.where(rec["aligned"], "aligned", "across")
+    attrs = {"role": rec["role"], "part": rec["part"], "kind": rec["kind"], "aligned": aligned}
+    out: dict = {"by_attribute": {}, "by_group": {}}
+    for name, vals in attrs.items():
+        out["by_attribute"][name] = {v: _group_stats(rec, vals == v, n_fp)
+                                     for v in dict.fromkeys(vals.tolist())}
+    key = np.array([f"{a}/{b}/{c}/{d}" for a, b, c, d in zip(*attrs.values(), strict=True)])
+    for k in sorted(set(key.tolist())):
+        out["by_group"][k] = _group_stats(rec, key == k, n_fp)
+    return out
+
+
+def ranking(skills, rec: dict, run) -> dict:
+    """Per skill: the meta prior's AUC and top-k precision (every trial pooled), and the
+    in-sample AUC of a logistic fit on the skill's own labels and per-demo meta features."""
+    out = {}
+    for s in dict.fromkeys(rec["skill"].tolist()):
+        m = rec["skill"] == s
+        y, p = rec["label"][m], rec["prior"][m]
+        topk = []
+        for r in np.unique(rec["rep"][m]):
+            mr = m & (rec["rep"] == r)
+            k = int(rec["label"][mr].sum())
+            order = np.argsort(-rec["prior"][mr], kind="stable")[:k]
+            topk.append(rec["label"][mr][order].mean())
+        sd = skills[s]
+        x = sd.meta.reshape(-1, sd.meta.shape[-1])
+        lab = np.broadcast_to(sd.labels[:, None, :], sd.meta.shape[:3]).reshape(-1)
+        with one_torch_thread(), warnings.catch_warnings():
+            warnings.simplefilter("ignore")
+            own = MetaPrior().fit(torch.as_tensor(x), torch.as_tensor(lab))
+            own_p = own(torch.as_tensor(x)).numpy()
+        out[s] = {"auc": auc(p, y), "precision_at_k": float(np.mean(topk)),
+                  "prior_selected_per_trial": float((p > 0.5).sum() / len(np.unique(
+                      rec["rep"][m]))),
+                  "relevant_per_trial": int(sd.labels.sum()),
+                  "own_fit_auc": auc(own_p, lab),
+                  "own_fit_precision_at_0.5": _scores(own_p > 0.5, lab)["precision"]}
+    return out
+
+
+def twins(skills, targets) -> dict:
+    """Whole (p1) against affordance (p2) of one object, same kind and axis, every demo and
+    component: meta-feature gap over the pooled std of each meta feature, and the labels."""
+    gaps, corr, only_one, both, neither, n = [], [], 0, 0, 0, 0
+    pooled = np.concatenate([skills[s].meta.reshape(-1, 8) for s in targets])
+    scale = pooled.std(axis=0)
+    for s in targets:
+        sd = skills[s]
+        names = list(sd.feature_names)
+        for j, name in enumerate(names):
+            if "_p1_" not in name:
+                continue
+            twin = name.replace("_p1_", "_p2_")
+            if twin not in names:
+                continue
+            t = names.index(twin)
+            d = np.abs(sd.meta[:, :, j, :] - sd.meta[:, :, t, :])  # (3, N, 8)
+            gaps.append(d.reshape(-1, 8))
+            a, b = sd.phi[j], sd.phi[t]
+            if a.std() > 0 and b.std() > 0:
+                corr.append(abs(float(np.corrcoef(a, b)[0, 1])))
+            for c in range(len(COMPONENTS)):
+                a, b = bool(sd.labels[c, j]), bool(sd.labels[c, t])
+                n += 1
+                only_one += a != b
+                both += a and b
+                neither += not (a or b)
+    g = np.concatenate(gaps)
+    with np.errstate(invalid="ignore", divide="ignore"):
+        rel = np.where(scale > 0, np.median(g, axis=0) / scale, 0.0)
+    return {"pairs": n, "only_one_relevant": only_one, "both_relevant": both,
+            "neither_relevant": neither,
+            "median_gap_over_pooled_std": dict(zip(META_NAMES, rel.tolist(), strict=True)),
+            "values_abs_corr_across_demos": {"n": len(corr), "median": float(np.median(corr)),
+                                             "share_above_0.9": float(np.mean(
+                                                 np.array(corr) > 0.9))}}
+
+
+def ridge_check(skills, run, config) -> dict:
+    """Repetition 0's meta priors refitted with ridge 0 on the same training set: max |Δp|."""
+    spec = prior_specs(config.get("priors") or {})["meta"]
+    plain = dataclasses.replace(spec, ridge=0.0)
+    cache = PoolCache(skills)
+    worst, failed = 0.0, []
+    n_demos = int(config["experiment"]["n_demos"])
+    for r, s, demos, _, probs in run["cells"]:
+        if r != 0:
+            continue
+        rng = rng_for(int(run["seed"]), r, list(skills).index(s))
+        rng.choice(skills[s].n_demos, size=n_demos, replace=False)  # the demos' draw
+        try:
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                prior = fit_meta_prior(cache.pool(s)[0], draw_seed(rng), plain)
+        except RuntimeError as err:
+            failed.append(f"{s}: {err}")
+            continue
+        if not bool(prior.converged):
+            failed.append(f"{s}: IRLS at ridge 0 did not converge in {int(prior.n_iter)} steps")
+        with one_torch_thread():
+            p = prior.skill_prior(torch.as_tensor(skills[s].meta[:, demos])).numpy()
+        worst = max(worst, float(np.abs(p - probs["meta"]).max()))
+    return {"ridge": float(spec.ridge), "max_abs_prior_change_at_ridge_0": worst,
+            "failed": failed}
+
+
+def theta_table(run) -> dict:
+    by_skill: dict[str, list] = {}
+    for _, s, _, theta, _ in run["cells"]:
+        by_skill.setdefault(s, []).append(theta)
+    out = {}
+    for s, th in by_skill.items():
+        a = np.stack(th)
+        out[s] = {"mean": dict(zip(META_NAMES, a.mean(0).tolist(), strict=True)),
+                  "std": dict(zip(META_NAMES, a.std(0).tolist(), strict=True))}
+    return out
+
+
+def compare_trials(path: str | os.PathLike, skills, run) -> dict:
+    """Whether our meta and uniform selections equal a stored run's ``trials.csv``."""
+    stored = {}
+    with open(path, newline="", encoding="utf-8") as f:
+        for row in csv.DictReader(f):
+            stored[(row["skill"], int(row["repetition"]), row["prior"])] = json.loads(
+                row["selected"])
+    same, differ = 0, []
+    b = run["batch"]
+    for (r, s, _, _, _), tk in zip(run["cells"], run["tickets"], strict=True):
+        for name in DEFAULT_PRIORS:
+            sel = np.stack([b.selected(k) for k in tk[name]])
+            ours = names_by_component(sel, skills[s].feature_names)
+            if stored.get((s, r, name)) == ours:
+                same += 1
+            else:
+                differ.append(f"{s}/{r}/{name}")
+    return {"file": str(path), "same": same, "differ": differ}
+
+
+def diagnose(skills, targets, config, repetitions, seed, compare=None, progress=False) -> dict:
+    """Everything the module docstring lists, as a JSON-ready dict."""
+    run = run_trials(skills, targets, config, repetitions, seed, progress)
+    rec = _records(skills, run)
+    y = rec["label"]
+    prior_sel = rec["prior"] > 0.5
+    moved = rec["post"] - rec["prior"]
+    out = {
+        "settings": {"targets": list(targets), "repetitions": repetitions, "seed": seed,
+                     "n_demos": int(config["experiment"]["n_demos"]),
+                     "parts": config.get("parts"), "data_dir": config.get("data_dir"),
+                     "ssvs": ssvs_kwargs(config.get("ssvs")),
+                     "priors": config.get("priors")},
+        "scores": {"meta_prior_alone": _scores(prior_sel, y), "meta_ssvs": _scores(rec["sel"], y),
+                   "uniform_ssvs": _scores(rec["uni_sel"], y),
+                   "ssvs_agrees_with_prior_alone": float((prior_sel == rec["sel"]).mean()),
+                   "diagnostic_base_rate_prior_alone": _scores(rec["base_prior"] > 0.5, y),
+                   "diagnostic_base_rate_ssvs": _scores(rec["base_sel"], y)},
+        "data_step": {
+            "prior_selected_irrelevant": {"pairs": int((prior_sel & ~y).sum()),
+                                          "mean_post_minus_prior": float(moved[prior_sel & ~y]
+                                                                         .mean()),
+                                          "vetoed": int((prior_sel & ~y & ~rec["sel"]).sum())},
+            "prior_selected_relevant": {"pairs": int((prior_sel & y).sum()),
+                                        "mean_post_minus_prior": float(moved[prior_sel & y]
+                                                                       .mean()),
+                                        "dropped": int((prior_sel & y & ~rec["sel"]).sum())},
+            "prior_rejected_relevant": {"pairs": int((~prior_sel & y).sum()),
+                                        "rescued": int((~prior_sel & y & rec["sel"]).sum())},
+            "diagnostic_base_rate_mean_post_minus_prior": {
+                "relevant": float((rec["base_post"] - rec["base_prior"])[y].mean()),
+                "irrelevant": float((rec["base_post"] - rec["base_prior"])[~y].mean())}},
+        "groups": group_tables(rec),
+        "ranking": ranking(skills, rec, run),
+        "twins": twins(skills, targets),
+        "theta": theta_table(run),
+        "ridge_check": ridge_check(skills, run, config),
+        "pool_relevant_fraction": run["pool_c"],
+        "prior_by_feature": _prior_by_feature(rec),
+    }
+    if compare is not None:
+        out["compare_trials"] = compare_trials(compare, skills, run)
+    return out
+
+
+def _prior_by_feature(rec: dict) -> dict:
+    """skill → component → feature → [mean prior, mean posterior, relevant] (over repetitions)."""
+    out: dict = {}
+    for s in dict.fromkeys(rec["skill"].tolist()):
+        out[s] = {}
+        for c, comp in enumerate(COMPONENTS):
+            m = (rec["skill"] == s) & (rec["comp"] == c)
+            feats = dict.fromkeys(rec["feature"][m].tolist())
+            out[s][comp] = {f: [round(float(rec["prior"][m & (rec["feature"] == f)].mean()), 4),
+                                round(float(rec["post"][m & (rec["feature"] == f)].mean()), 4),
+                                bool(rec["label"][m & (rec["feature"] == f)][0])]
+                            for f in feats}
+    return out
+
+
+def plot(result: dict, path: str | os.PathLike) -> Path:
+    """Bars per group: mean meta prior and posterior of relevant / irrelevant pairs, and the
+    false positives of the prior alone and of SSVS. Written atomically (tmp + rename)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    groups = result["groups"]["by_group"]
+    keys = [k for k in groups if groups[k]["pairs"]]
+    x = np.arange(len(keys))
+    fig, (a1, a2) = plt.subplots(2, 1, figsize=(13, 8), sharex=True)
+    for off, field, lab in ((-0.3, "prior_relevant", "prior, relevant"),
+                            (-0.1, "post_relevant", "posterior, relevant"),
+                            (0.1, "prior_irrelevant", "prior, irrelevant"),
+                            (0.3, "post_irrelevant", "posterior, irrelevant")):
+        a1.bar(x + off, [groups[k][field] or 0.0 for k in keys], 0.2, label=lab)
+    a1.axhline(0.5, color="k", lw=0.8, ls="--")
+    a1.set_ylabel("mean p(γ = 1)")
+    a1.legend(fontsize=8, ncol=4)
+    a2.bar(x - 0.2, [groups[k]["prior_fp"] for k in keys], 0.4, label="false pos., prior > 0.5")
+    a2.bar(x + 0.2, [groups[k]["ssvs_fp"] for k in keys], 0.4, label="false pos., SSVS")
+    a2.plot(x, [groups[k]["relevant"] for k in keys], "k_", ms=14, label="relevant pairs")
+    a2.set_ylabel("pairs (all trials)")
+    a2.legend(fontsize=8)
+    a2.set_xticks(x, keys, rotation=60, ha="right", fontsize=8)
+    sc = result["scores"]
+    fig.suptitle(f"meta prior by group (role/part/kind/axis): prior alone precision "
+                 f"{sc['meta_prior_alone']['precision']:.3f}, SSVS "
+                 f"{sc['meta_ssvs']['precision']:.3f}")
+    fig.tight_layout()
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    tmp = path.parent / f".{path.stem}.{os.getpid()}.tmp.png"
+    fig.savefig(tmp, dpi=90)
+    plt.close(fig)
+    os.replace(tmp, path)
+    return path
+
+
+def main(argv=None) -> dict:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--data-dir", required=True, help="the task files <dir>/<task>.h5")
+    ap.add_argument("--parts", default="oracle", choices=("oracle", "extracted"))
+    ap.add_argument("--repetitions", type=int, default=None, help="default: the config's (10)")
+    ap.add_argument("--seed", type=int, default=None, help="default: the config's (0)")
+    ap.add_argument("--override", action="append", default=[],
+                    help="a Hydra override of conf/experiment.yaml, e.g. ssvs.num_chains=1")
+    ap.add_argument("--compare-trials", default=None, help="a run's trials.csv to check against")
+    ap.add_argument("--out", default="outputs/diagnose_meta/diagnose_meta.json")
+    ap.add_argument("--png", default=None)
+    args = ap.parse_args(argv)
+    config = compose(args.data_dir, args.parts, args.override)
+    files, tasks = experiment_files(config)
+    skills = load_skills(files, parts=args.parts)
+    exp = config["experiment"]
+    targets = exp.get("skills") or [s for s, d in skills.items() if d.task in tasks]
+    reps = int(exp["repetitions"]) if args.repetitions is None else args.repetitions
+    seed = int(config["seed"]) if args.seed is None else args.seed
+    result = diagnose(skills, targets, config, reps, seed, compare=args.compare_trials)
+    write_json_atomic(args.out, result)
+    if args.png:
+        plot(result, args.png)
+    sc = result["scores"]
+    short = {k: {m: round(v[m], 4) for m in ("precision", "recall")} for k, v in sc.items()
+             if isinstance(v, dict)}
+    print(dumps({"out": args.out, "scores": short}))
+    return result
+
+
+if __name__ == "__main__":
+    sys.exit(0 if main() else 1)
