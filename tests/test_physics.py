@@ -70,6 +70,20 @@ def _held(run: PhysicsRunner, name: str, grasp: np.ndarray) -> None:
     run.grasp(name)
 
 
+def _cup_and(name: str, other, pose: np.ndarray):
+    """A handle-less cup (to be held) and catalogue object ``other``, named ``name``, at ``pose``
+    (4, 4) in a dynamic scene: (cup, scene, runner, grasp), grasp (4, 4) the cup in the tool
+    frame, held at half its height."""
+    cup = make_object("cup", handle=False)
+    scene = TableScene([SceneObject("cup", cup.mesh, np.eye(4), collision=cup.collision,
+                                    mass=cup.mass),
+                        SceneObject(name, other.mesh, pose, collision=other.collision,
+                                    mass=other.mass)], dynamic=True)
+    grasp = np.eye(4)
+    grasp[2, 3] = -0.5 * cup.extents[2]
+    return cup, scene, PhysicsRunner(scene), grasp
+
+
 # -- push: a block the tool hits moves, one it misses does not ---------------------------------
 
 
@@ -106,18 +120,12 @@ def test_pushed_block_moves_missed_block_stays(kin, lateral, moves):
 
 @pytest.mark.parametrize("offset, on_can", [(0.0, True), (0.07, False)])
 def test_released_cup_settles_on_can(kin, offset, on_can):
-    cup, can = make_object("cup", handle=False), make_object("large_can")
+    can = make_object("large_can")
     T_can = place_on_table(can.mesh, 0.72, -0.15)
     top = T_can[2, 3] + can.extents[2]
-    scene = TableScene([SceneObject("cup", cup.mesh, np.eye(4), collision=cup.collision,
-                                    mass=cup.mass),
-                        SceneObject("can", can.mesh, T_can, collision=can.collision,
-                                    mass=can.mass)], dynamic=True)
-    run = PhysicsRunner(scene)
+    cup, scene, run, grasp = _cup_and("can", can, T_can)
     R = np.eye(3)
-    hang = 0.5 * cup.extents[2]  # the cup held at half its height
-    grasp = np.eye(4)
-    grasp[2, 3] = -hang
+    hang = -grasp[2, 3]  # the cup held at half its height
     p0 = np.array([0.60, -0.15 + offset, top + hang + 0.08])
     p1 = np.array([0.72, -0.15 + offset, top + hang + 0.003])
     q0 = _start_q(kin, p0, R)
@@ -143,17 +151,10 @@ def test_released_cup_settles_on_can(kin, offset, on_can):
 
 @pytest.mark.parametrize("bowl_y, in_bowl", [(-0.20, True), (0.12, False)])
 def test_poured_spheres_land_in_bowl_or_on_table(kin, bowl_y, in_bowl):
-    cup, bowl = make_object("cup", handle=False), make_object("bowl")
-    T_bowl = place_on_table(bowl.mesh, 0.72, bowl_y)
-    scene = TableScene([SceneObject("cup", cup.mesh, np.eye(4), collision=cup.collision,
-                                    mass=cup.mass),
-                        SceneObject("bowl", bowl.mesh, T_bowl, collision=bowl.collision,
-                                    mass=bowl.mass)], dynamic=True)
-    run = PhysicsRunner(scene)
+    bowl = make_object("bowl")
+    cup, scene, run, grasp = _cup_and("bowl", bowl, place_on_table(bowl.mesh, 0.72, bowl_y))
     R = np.eye(3)
-    hang = 0.5 * cup.extents[2]
-    grasp = np.eye(4)
-    grasp[2, 3] = -hang
+    hang = -grasp[2, 3]
     p = np.array([0.72, -0.22, TABLE_Z + bowl.extents[2] + hang + 0.04])
     q0 = _start_q(kin, p, R)
     run.reset(q0)
