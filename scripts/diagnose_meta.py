@@ -310,15 +310,17 @@ def twins(skills, targets) -> dict:
                 only_one += a != b
                 both += a and b
                 neither += not (a or b)
+    if not gaps:
+        return {"pairs": 0}
     g = np.concatenate(gaps)
     with np.errstate(invalid="ignore", divide="ignore"):
         rel = np.where(scale > 0, np.median(g, axis=0) / scale, 0.0)
     return {"pairs": n, "only_one_relevant": only_one, "both_relevant": both,
             "neither_relevant": neither,
             "median_gap_over_pooled_std": dict(zip(META_NAMES, rel.tolist(), strict=True)),
-            "values_abs_corr_across_demos": {"n": len(corr), "median": float(np.median(corr)),
-                                             "share_above_0.9": float(np.mean(
-                                                 np.array(corr) > 0.9))}}
+            "values_abs_corr_across_demos": {
+                "n": len(corr), "median": float(np.median(corr)) if corr else None,
+                "share_above_0.9": float(np.mean(np.array(corr) > 0.9)) if corr else None}}
 
 
 def ridge_check(skills, run, config) -> dict:

@@ -1,0 +1,97 @@
+"""scripts/diagnose_meta.py: its trials are the feature-selection benchmark's, its groups
+partition the pairs, and its AUC agrees with scikit-learn's."""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from skillprior.experiments.data import load_skills
+from skillprior.experiments.fake import write_fake_tasks
+from skillprior.experiments.feature_selection import run_feature_selection
+from skillprior.experiments.inputs import experiment_files
+
+ROOT = Path(__file__).resolve().parents[1]
+SMALL = ["ssvs.num_samples=60", "ssvs.warmup=10", "ssvs.num_chains=1"]
+
+
+def _load(name: str):
+    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
+    mod = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(mod)
+    return mod
+
+
+diag = _load("diagnose_meta")
+
+
+def test_feature_groups_from_names():
+    names = ["pos_o1_p1_x", "len_o1_p2_z", "pos_o2_p1_y", "pos_o2_p2_x", "len_o3_p1_y"]
+    g = diag.feature_groups(names)
+    assert g["role"].tolist() == ["held", "held", "other", "other", "distractor"]
+    assert g["part"].tolist() == ["whole", "affordance", "whole", "affordance", "whole"]
+    assert g["kind"].tolist() == ["pos", "len", "pos", "pos", "len"]
+    assert g["axis"].tolist() == [0, 2, 1, 0, 1]
+    with pytest.raises(ValueError, match="pos_o1_x"):
+        diag.feature_groups(["pos_o1_x"])
+
+
+def test_auc_matches_sklearn_with_ties():
+    from sklearn.metrics import roc_auc_score
+
+    rng = np.random.default_rng(3)
+    y = rng.random(200) < 0.2
+    s = np.round(rng.random(200) + 0.5 * y, 1)  # rounded: many ties
+    assert diag.auc(s, y) == pytest.approx(roc_auc_score(y, s), abs=1e-12)
+    assert diag.auc(s, np.zeros(200, bool)) is None
+
+
+@pytest.fixture(scope="module")
+def run(tmp_path_factory):
+    data = tmp_path_factory.mktemp("data")
+    write_fake_tasks(data, n_per_set=2)
+    out = data.parent / "diag.json"
+    result = diag.main(["--data-dir", str(data), "--out", str(out), "--repetitions", "2",
+                        *(f"--override={o}" for o in SMALL)])
+    return data, out, result
+
+
+def test_selections_are_the_benchmarks(run):
+    data, out, result = run
+    assert json.loads(out.read_text())["scores"] == result["scores"]
+    config = diag.compose(str(data), "oracle", SMALL)
+    files, _ = experiment_files(config)
+    skills = load_skills(files, parts="oracle")
+    bench = run_feature_selection(skills, targets=result["settings"]["targets"],
+                                  priors=config["priors"], repetitions=2, seed=0,
+                                  ssvs=config["ssvs"])
+    for name, key in (("meta", "meta_ssvs"), ("uniform", "uniform_ssvs")):
+        rows = [t for t in bench["trials"] if t["prior"] == name]
+        for c in ("tp", "fp", "fn", "tn"):
+            assert result["scores"][key][c] == sum(t[c] for t in rows), (name, c)
+    total = 2 * sum(3 * skills[s].n_features for s in result["settings"]["targets"])
+    assert sum(result["scores"]["meta_prior_alone"][c] for c in ("tp", "fp", "fn", "tn")) == total
+
+
+def test_groups_partition_the_pairs_and_the_false_positives(run):
+    _, _, result = run
+    groups = result["groups"]["by_group"].values()
+    alone, ssvs = result["scores"]["meta_prior_alone"], result["scores"]["meta_ssvs"]
+    assert sum(g["pairs"] for g in groups) == sum(alone[c] for c in ("tp", "fp", "fn", "tn"))
+    assert sum(g["prior_fp"] for g in groups) == alone["fp"]
+    assert sum(g["ssvs_tp"] for g in groups) == ssvs["tp"]
+    for attr in result["groups"]["by_attribute"].values():
+        assert sum(g["ssvs_fp"] for g in attr.values()) == ssvs["fp"]
+
+
+def test_base_rate_diagnostic_lowers_the_prior(run):
+    """c < ½ in every pool: moving the logits by log(c/(1 − c)) < 0 selects fewer pairs."""
+    _, _, result = run
+    assert all(0 < c < 0.5 for c in result["pool_relevant_fraction"].values())
+    base, alone = result["scores"]["diagnostic_base_rate_prior_alone"], \
+        result["scores"]["meta_prior_alone"]
+    assert base["tp"] + base["fp"] < alone["tp"] + alone["fp"]
