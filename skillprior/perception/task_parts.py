@@ -203,6 +203,26 @@ def _shutdown_pool() -> None:
         _POOL = None
 
 
+def _demo_results(jobs: list, config: PartConfig, mode: str, env, n: int, task: str):
+    """`_extract_demo`'s results in the demos' order, each yielded as soon as it is done (so a
+    progress bar over them moves with the work), from ``n`` worker processes when ``n > 1``;
+    the demos left when the workers fail are extracted in this process."""
+    done = 0
+    if n > 1:
+        try:
+            pool = _pool(n)
+            futures = [pool.submit(_extract_demo, o, t, config, mode, env) for o, t in jobs]
+            for future in futures:
+                yield future.result()
+                done += 1
+        except BrokenProcessPool as err:  # e.g. a script without a __main__ guard
+            _shutdown_pool()
+            log.warning("the part extraction's worker processes failed (%s); extracting the "
+                        "demos of %s in this process", err, task)
+    for o, t in jobs[done:]:
+        yield _extract_demo(o, t, config, mode, env)
+
+
 def extract_task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
                        environment: bool = True, progress: bool = False,
                        workers: int | None = None) -> TaskParts:
@@ -215,18 +235,7 @@ def extract_task_parts(data, mode: str = "grabcut", config: PartConfig | None = 
     env = environment_clouds(data.attrs.get("environment")) if environment else {}
     n = part_workers(workers, len(data.demos))
     jobs = [(_arrays(demo.objects), demo.time) for demo in data.demos]
-    results = None
-    if n > 1:
-        try:
-            pool = _pool(n)
-            futures = [pool.submit(_extract_demo, o, t, config, mode, env) for o, t in jobs]
-            results = [f.result() for f in futures]
-        except BrokenProcessPool as err:  # e.g. a script without a __main__ guard
-            _shutdown_pool()
-            log.warning("the part extraction's worker processes failed (%s); extracting the "
-                        "demos of %s in this process", err, data.task)
-    if results is None:
-        results = (_extract_demo(o, t, config, mode, env) for o, t in jobs)
+    results = _demo_results(jobs, config, mode, env, n, data.task)
     per_demo, seconds = [], []
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always")

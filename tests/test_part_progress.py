@@ -1,0 +1,40 @@
+"""The part extraction's progress bar moves with the work when the demos run in worker
+processes (perception.task_parts.extract_task_parts)."""
+
+from __future__ import annotations
+
+import time
+
+import pytest
+import tqdm
+
+from skillprior.experiments import fake
+from skillprior.perception.task_parts import extract_task_parts
+
+
+@pytest.mark.filterwarnings("ignore:.*never interacts")
+def test_the_progress_bar_moves_as_worker_demos_finish(monkeypatch):
+    # with worker processes the bar was handed a list gathered after every demo had finished,
+    # so it sat at 0 for the whole extraction and then jumped to the end (the main job's
+    # "parts cut: 15/15 [00:00, 108660 it/s]")
+    stamps = []
+
+    class Recorder:  # stands in for tqdm: when the bar starts and when each demo reaches it
+        def __init__(self, iterable, **kwargs):
+            self.iterable = iterable
+
+        def __iter__(self):
+            stamps.append(time.perf_counter())
+            for item in self.iterable:
+                stamps.append(time.perf_counter())
+                yield item
+
+    monkeypatch.setattr(tqdm, "tqdm", Recorder)
+    data = fake.fake_task("place", n_per_set=4, n_sets=1)
+    result = extract_task_parts(data, workers=2, progress=True)
+    assert len(stamps) == 1 + 4 and len(result.matched) == 4
+    shortest = min(result.seconds)
+    # the first demo reaches the bar only once it is extracted, and the last two (started when
+    # a worker came free) at least one more extraction later
+    assert stamps[1] - stamps[0] >= 0.5 * shortest
+    assert stamps[-1] - stamps[1] >= 0.5 * shortest
