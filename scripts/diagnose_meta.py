@@ -24,6 +24,8 @@ Reported (JSON, written atomically; the last stdout line is its summary):
 * ``groups``: per group (and per single attribute) the pairs, relevant pairs, mean prior and
   posterior of the relevant and irrelevant ones, and the true / false positives of the prior
   alone and of SSVS, with each group's share of all false positives;
+* ``false_positive_causes``: each false positive by its relevant relative in the same trial
+  and component (its whole/affordance twin, its pos/len sibling, the twin's sibling, none);
 * ``ranking``: the meta prior's AUC per skill (can it rank relevant above irrelevant at all?),
   its precision among the top-k (k = the skill's relevant pairs), and the same AUC of a logistic
   fit on the skill's own labels (in-sample: the best the 8 meta features can separate);
@@ -254,6 +256,43 @@ def group_tables(rec: dict) -> dict:
     return out
 
 
+def _swap_part(name: str) -> str | None:
+    if "_p1_" in name:
+        return name.replace("_p1_", "_p2_")
+    if "_p2_" in name:
+        return name.replace("_p2_", "_p1_")
+    return None
+
+
+def _swap_kind(name: str) -> str:
+    return ("len" + name[3:]) if name.startswith("pos") else ("pos" + name[3:])
+
+
+def false_positive_causes(rec: dict, selected: np.ndarray) -> dict:
+    """Each false positive of ``selected`` (a mask over ``rec``'s pairs) by its nearest relevant
+    relative in the same trial and component, first match wins: ``part_twin`` (the other of
+    whole p1 / affordance p2 of its object, same kind and axis, is relevant), ``kind_sibling``
+    (its part's other kind, same axis), ``twin_sibling`` (the twin's other kind), ``none``."""
+    counts = {"part_twin": 0, "kind_sibling": 0, "twin_sibling": 0, "none": 0}
+    block = np.stack([rec["rep"], rec["comp"]], axis=1)
+    for s in dict.fromkeys(rec["skill"].tolist()):
+        ms = rec["skill"] == s
+        for r, c in {tuple(b) for b in block[ms].tolist()}:
+            m = ms & (rec["rep"] == r) & (rec["comp"] == c)
+            relevant = set(rec["feature"][m & rec["label"]].tolist())
+            for name in rec["feature"][m & selected & ~rec["label"]].tolist():
+                twin = _swap_part(name)
+                if twin in relevant:
+                    counts["part_twin"] += 1
+                elif _swap_kind(name) in relevant:
+                    counts["kind_sibling"] += 1
+                elif twin is not None and _swap_kind(twin) in relevant:
+                    counts["twin_sibling"] += 1
+                else:
+                    counts["none"] += 1
+    return counts
+
+
 def ranking(skills, rec: dict, run) -> dict:
     """Per skill: the meta prior's AUC and top-k precision (every trial pooled), and the
     in-sample AUC of a logistic fit on the skill's own labels and per-demo meta features."""
@@ -416,6 +455,8 @@ def diagnose(skills, targets, config, repetitions, seed, compare=None, progress=
                 "relevant": float((rec["base_post"] - rec["base_prior"])[y].mean()),
                 "irrelevant": float((rec["base_post"] - rec["base_prior"])[~y].mean())}},
         "groups": group_tables(rec),
+        "false_positive_causes": {"prior_alone": false_positive_causes(rec, prior_sel),
+                                  "ssvs": false_positive_causes(rec, rec["sel"])},
         "ranking": ranking(skills, rec, run),
         "twins": twins(skills, targets),
         "theta": theta_table(run),

@@ -95,3 +95,13 @@ def test_base_rate_diagnostic_lowers_the_prior(run):
     base, alone = result["scores"]["diagnostic_base_rate_prior_alone"], \
         result["scores"]["meta_prior_alone"]
     assert base["tp"] + base["fp"] < alone["tp"] + alone["fp"]
+
+
+def test_false_positive_causes_by_relevant_relative():
+    names = ["pos_o1_p1_x", "pos_o1_p2_x", "len_o1_p2_x", "len_o1_p1_x", "pos_o3_p1_x"]
+    label = np.array([False, True, False, False, False])
+    rec = {"skill": np.array(["s"] * 5), "rep": np.zeros(5, int), "comp": np.zeros(5, int),
+           "feature": np.array(names), "label": label}
+    causes = diag.false_positive_causes(rec, np.ones(5, bool))
+    assert causes == {"part_twin": 1, "kind_sibling": 1, "twin_sibling": 1, "none": 1}
+    assert diag.false_positive_causes(rec, label)["none"] == 0
