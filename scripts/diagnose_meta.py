@@ -20,7 +20,8 @@ Reported (JSON, written atomically; the last stdout line is its summary):
 
 * ``scores``: precision / recall / accuracy of the meta prior alone (selected where p > 0.5),
   of SSVS with it (the benchmark's figure), of SSVS with the uniform prior; pooled counts over
-  every trial and component;
+  every trial and component, and (``trial_means``) the mean over the trials as the benchmark
+  summarises;
 * ``groups``: per group (and per single attribute) the pairs, relevant pairs, mean prior and
   posterior of the relevant and irrelevant ones, and the true / false positives of the prior
   alone and of SSVS, with each group's share of all false positives;
@@ -221,6 +222,20 @@ def _scores(selected, label) -> dict:
     counts = confusion(selected, label)
     return {**counts, **{k: v for k, v in scores_from_counts(counts).items()
                          if k in ("precision", "recall", "accuracy")}}
+
+
+def trial_means(rec: dict, selections: Mapping[str, np.ndarray]) -> dict:
+    """Per selection mask: precision, recall, accuracy of each trial (skill, repetition; three
+    components pooled, nothing selected → precision 0), averaged over the trials: the
+    benchmark's summary figures."""
+    keys = np.array([f"{s}/{r}" for s, r in zip(rec["skill"], rec["rep"], strict=True)])
+    out = {}
+    for name, sel in selections.items():
+        rows = [scores_from_counts(confusion(sel[keys == k], rec["label"][keys == k]))
+                for k in dict.fromkeys(keys.tolist())]
+        out[name] = {m: float(np.mean([r[m] for r in rows]))
+                     for m in ("precision", "recall", "accuracy")}
+    return out
 
 
 def _group_stats(rec: dict, mask: np.ndarray, n_fp: dict) -> dict:
@@ -439,7 +454,12 @@ def diagnose(skills, targets, config, repetitions, seed, compare=None, progress=
                    "uniform_ssvs": _scores(rec["uni_sel"], y),
                    "ssvs_agrees_with_prior_alone": float((prior_sel == rec["sel"]).mean()),
                    "diagnostic_base_rate_prior_alone": _scores(rec["base_prior"] > 0.5, y),
-                   "diagnostic_base_rate_ssvs": _scores(rec["base_sel"], y)},
+                   "diagnostic_base_rate_ssvs": _scores(rec["base_sel"], y),
+                   "trial_means": trial_means(rec, {
+                       "meta_prior_alone": prior_sel, "meta_ssvs": rec["sel"],
+                       "uniform_ssvs": rec["uni_sel"],
+                       "diagnostic_base_rate_prior_alone": rec["base_prior"] > 0.5,
+                       "diagnostic_base_rate_ssvs": rec["base_sel"]})},
         "data_step": {
             "prior_selected_irrelevant": {"pairs": int((prior_sel & ~y).sum()),
                                           "mean_post_minus_prior": float(moved[prior_sel & ~y]
@@ -548,8 +568,8 @@ def main(argv=None) -> dict:
     if args.png:
         plot(result, args.png)
     sc = result["scores"]
-    short = {k: {m: round(v[m], 4) for m in ("precision", "recall")} for k, v in sc.items()
-             if isinstance(v, dict)}
+    short = {k: {m: round(v[m], 4) for m in ("precision", "recall")}
+             for k, v in sc["trial_means"].items()}
     print(dumps({"out": args.out, "scores": short}))
     return result
 

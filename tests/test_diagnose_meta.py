@@ -60,15 +60,21 @@ def run(tmp_path_factory):
     return data, out, result
 
 
-def test_selections_are_the_benchmarks(run):
-    data, out, result = run
-    assert json.loads(out.read_text())["scores"] == result["scores"]
+@pytest.fixture(scope="module")
+def bench(run):
+    """The benchmark itself on the same files, config, repetitions and seed: (skills, result)."""
+    data, _, result = run
     config = diag.compose(str(data), "oracle", SMALL)
-    files, _ = experiment_files(config)
-    skills = load_skills(files, parts="oracle")
-    bench = run_feature_selection(skills, targets=result["settings"]["targets"],
-                                  priors=config["priors"], repetitions=2, seed=0,
-                                  ssvs=config["ssvs"])
+    skills = load_skills(experiment_files(config)[0], parts="oracle")
+    return skills, run_feature_selection(skills, targets=result["settings"]["targets"],
+                                         priors=config["priors"], repetitions=2, seed=0,
+                                         ssvs=config["ssvs"])
+
+
+def test_selections_are_the_benchmarks(run, bench):
+    _, out, result = run
+    assert json.loads(out.read_text())["scores"] == result["scores"]
+    skills, bench = bench
     for name, key in (("meta", "meta_ssvs"), ("uniform", "uniform_ssvs")):
         rows = [t for t in bench["trials"] if t["prior"] == name]
         for c in ("tp", "fp", "fn", "tn"):
@@ -105,3 +111,12 @@ def test_false_positive_causes_by_relevant_relative():
     causes = diag.false_positive_causes(rec, np.ones(5, bool))
     assert causes == {"part_twin": 1, "kind_sibling": 1, "twin_sibling": 1, "none": 1}
     assert diag.false_positive_causes(rec, label)["none"] == 0
+
+
+def test_trial_means_are_the_benchmarks_summary(run, bench):
+    """The mean over trials of the SSVS scores is feature_selection's summary."""
+    result, bench = run[2], bench[1]
+    for name in ("meta", "uniform"):
+        ours = result["scores"]["trial_means"][f"{name}_ssvs"]
+        for m in ("precision", "recall", "accuracy"):
+            assert ours[m] == pytest.approx(bench["summary"][name][m], abs=1e-12), (name, m)
