@@ -49,7 +49,7 @@ import numpy as np
 import torch
 
 from skillprior.dmp import DMPConstants, fit_demonstrations
-from skillprior.sim.dataset import Demo, TaskData, read_task
+from skillprior.sim.dataset import DatasetError, Demo, TaskData, read_task
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import Task, transform, xyzwxyz_to_poses
 
@@ -425,6 +425,12 @@ def plot_reports(reports: Sequence[tuple[str, dict]], path: str | Path,
     return path
 
 
+HEADER = ("leave-one-out R² of the standardised shape parameters w̃_1..K on each feature set "
+          "(in brackets: the same with the demos' features shuffled); beyond: what the "
+          "features explain beyond the goal offset w̃_0; p: number of features; last line: "
+          "the means as JSON")
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     ap = argparse.ArgumentParser(prog="python -m skillprior.sim.shape_check",
                                  description=__doc__.split("\n\n")[0])
@@ -438,15 +444,24 @@ def main(argv: Sequence[str] | None = None) -> int:
     ap.add_argument("--seed", type=int, default=0)
     args = ap.parse_args(argv)
     reports = []
-    if args.before:
-        reports.append(("before", shape_report(read_task(args.before), args.shuffles,
-                                               args.seed)))
     if args.planned:
-        rep = shape_report(planned_shapes(args.data, args.planned, args.seed), args.shuffles,
-                           args.seed, task=args.data)
-    else:
-        rep = shape_report(read_task(args.data), args.shuffles, args.seed)
+        try:
+            get_task(args.data)
+        except KeyError as err:  # an unknown task name
+            ap.error(err.args[0])
+    try:
+        if args.before:
+            reports.append(("before", shape_report(read_task(args.before), args.shuffles,
+                                                   args.seed)))
+        if args.planned:
+            rep = shape_report(planned_shapes(args.data, args.planned, args.seed),
+                               args.shuffles, args.seed, task=args.data)
+        else:
+            rep = shape_report(read_task(args.data), args.shuffles, args.seed)
+    except DatasetError as err:  # a missing, damaged or old task file
+        ap.error(str(err))
     reports.append(("after" if args.before else "demos", rep))
+    print(HEADER)
     for label, rep in reports:
         for skill, per in rep["skills"].items():
             for comp, sets in per.items():
