@@ -41,6 +41,21 @@ Reported (JSON, written atomically; the last stdout line is its summary):
   log(c / (1 − c)) − log(1) — the training set's 50 % base rate taken back to the pool's relevant
   fraction c (the case-control intercept correction) — through SSVS in a batch of its own, to
   show whether a calibrated prior leaves precision to the data.
+
+Measured (the main job's task files, seed 0, 9 skills x 10 repetitions, N = 5, collapsed SSVS;
+trial means; oracle parts, extracted in brackets). SSVS with the meta prior 29.2 / 89.3 %
+precision / recall (31.5 / 86.1), the meta prior alone (p > 0.5) 29.3 / 88.3 (31.3 / 88.0): the
+two agree on 95.6 % of the pairs; SSVS vetoes 153 of the prior's 1415 false positives and the
+posterior of a prior-selected irrelevant pair moves by -0.027 on average. 96.5 % of the prior's
+false positives are features aligned with the component; 71 % are whole parts; 88 % are a
+relative of a relevant feature in the same trial (its whole/affordance twin 600, its pos/len
+sibling 345, the twin's sibling 302; none 168). Twins share phi3, phi6, phi7, phi8 exactly and
+differ by 0.08 (phi1, phi4) and 0.001 (phi2, phi5) pooled std; their values correlate
+|r| = 0.987 (median) across the demos. Selecting every aligned feature of the held and the
+acted-on object gives 620 / 2040 = 30.4 % precision: what the prior does. The prior ranks well
+(AUC 0.89-0.97, tilt 0.68) but its top-k precision is ~0.5. Without the ridge (plain IRLS,
+converged everywhere) the priors move by 0.010 on average, precision 29.5 -> 30.0 % (pooled).
+With the base-rate correction (not the paper's): SSVS 39.7 / 62.4 % (41.9 / 61.6).
 """
 
 from __future__ import annotations
