@@ -437,6 +437,84 @@ def test_cluster_majority_vote():
     assert scores[2] == max(scores.values())
 
 
+def _kernel_of(masks, p, n):
+    """The Bhattacharyya kernel between the estimates' Gaussians, from the public pieces."""
+    g = [fit_part_gaussian(p, n, m) for m in masks]
+    mu, cov = np.stack([x[0] for x in g]), np.stack([x[1] for x in g])
+    k = bhattacharyya_matrix(mu, cov, mu, cov)
+    k = 0.5 * (k + k.T)
+    np.fill_diagonal(k, 1.0)
+    return k
+
+
+def _block_score(kernel, assign):
+    """Mean intra- minus mean inter-cluster kernel value, one pair (i, j) at a time; the
+    intra values are every (i, j) in one cluster, i == j included (the diagonal blocks)."""
+    intra, inter = [], []
+    for i in range(len(assign)):
+        for j in range(len(assign)):
+            (intra if assign[i] == assign[j] else inter).append(kernel[i, j])
+    return np.mean(intra) - (np.mean(inter) if inter else 0.0)
+
+
+def test_cluster_scores_every_count_by_one_rule():
+    """Two copies of the top and the +x side: the scores of 1, 2 and 3 clusters are the
+    block rule's (the diagonal counted for every count, not only for all singletons), and
+    two clusters win."""
+    p, n, gt = _box_cloud(0, 600)
+    top, side = gt == BOX_TOP, gt == BOX_XPOS
+    top2 = top.copy()
+    top2[np.nonzero(top)[0][:4]] = False
+    masks = np.stack([top, top2, side])
+    kernel = _kernel_of(masks, p, n)
+    assert kernel[0, 1] > 0.9 and kernel[0, 2] < 0.2  # the case is what it claims
+    parts, _, assign, scores = cluster_estimates(masks, p, n)
+    assert scores[1] == pytest.approx(_block_score(kernel, [0, 0, 0]), abs=1e-12)
+    assert scores[2] == pytest.approx(_block_score(kernel, [0, 0, 1]), abs=1e-12)
+    assert scores[3] == pytest.approx(_block_score(kernel, [0, 1, 2]), abs=1e-12)
+    # one cluster's intra mean holds its 3 unit diagonal entries: (3 + sum off) / 9
+    off = kernel[~np.eye(3, dtype=bool)]
+    assert scores[1] == pytest.approx((3 + off.sum()) / 9, abs=1e-12)
+    assert max(scores, key=scores.get) == 2 and assign.tolist() == [0, 0, 1]
+    assert np.array_equal(parts[0], top2) and np.array_equal(parts[1], side)
+
+
+@pytest.mark.parametrize("same", [True, False])
+def test_two_estimates_split_only_when_apart(same):
+    """Two estimates: the same region twice is one part; the top and the side are two parts
+    (merged, their majority part, the intersection, would be empty)."""
+    p, n, gt = _box_cloud(1, 600)
+    top, side = gt == BOX_TOP, gt == BOX_XPOS
+    masks = np.stack([top, top if same else side])
+    parts, support, _, _ = cluster_estimates(masks, p, n)
+    if same:
+        assert parts.shape[0] == 1 and support.tolist() == [2]
+        assert np.array_equal(parts[0], top)
+    else:
+        assert parts.shape[0] == 2 and support.tolist() == [1, 1]
+        assert {tuple(np.nonzero(x)[0]) for x in parts} == {tuple(np.nonzero(top)[0]),
+                                                             tuple(np.nonzero(side)[0])}
+
+
+def test_majority_vote_over_known_masks():
+    """Three estimates of the top: a point in 2 of 3 is in the part, one in 1 of 3 is not;
+    of two estimates the part is their intersection (more than half of 2 is 2)."""
+    p, n, gt = _box_cloud(2, 600)
+    idx = np.nonzero(gt == BOX_TOP)[0]
+    a, b, c = idx[:5], idx[5:10], idx[10:15]  # a in none, b in 2 of 3, c in 1 of 3
+    masks = np.stack([gt == BOX_TOP] * 3)
+    masks[:, a] = False
+    masks[0, b] = False
+    masks[1:, c] = False
+    parts, support, _, _ = cluster_estimates(masks, p, n)
+    want = gt == BOX_TOP
+    want[a] = want[c] = False
+    assert parts.shape[0] == 1 and support.tolist() == [3]
+    assert np.array_equal(parts[0], want)
+    parts2, _, _, _ = cluster_estimates(masks[:2], p, n)
+    assert parts2.shape[0] == 1 and np.array_equal(parts2[0], masks[0] & masks[1])
+
+
 # --------------------------------------------------------------------------------------------
 # Matching
 

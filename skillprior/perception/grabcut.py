@@ -186,10 +186,10 @@ part                    perceived  seed IoU  best estimate  final part
 ======================  =========  ========  =============  ==========
 push: screwdriver tip   0.93       0.42      0.19           0.18
 push: block side        1.00       0.25      0.90           0.90
-cut: knife blade        0.93       0.21      0.67           0.33
-cut: banana cut region  1.00       0.49      0.27           0.22
+cut: knife blade        0.93       0.21      0.67           0.32
+cut: banana cut region  1.00       0.49      0.27           0.24
 pour: bottle opening    1.00       0.18      0.08           0.08
-pour: bowl opening      1.00       0.04      0.27           0.26
+pour: bowl opening      1.00       0.04      0.27           0.25
 ======================  =========  ========  =============  ==========
 
 "Perceived" is below 1 where the table-top segmentation never saw the part: the knife's
@@ -198,7 +198,21 @@ blade lying flat on the table in its picture, under the segmentation's 1 cm ``mi
 is the one part where the aggregation, not the growth, loses most: its best estimates (0.8-0.9
 in 9 of 15 demos) come from the frames with the largest seeds, and the majority vote of its
 cluster, which also holds smaller estimates from later frames (and in demos 13 and 14 the
-estimates of the knife's contact with the table), keeps their intersection. The bowl's
+estimates of the knife's contact with the table), keeps their intersection. Traced
+(`skillprior.perception.parts`, after the number-of-clusters score took one rule for every
+count, 2026-12-15; the final parts above are from then): the blade's best part per demo
+before matching averages 0.41, after matching 0.32. The clustering merges a full-blade
+estimate with later, smaller ones because their kernel is high (0.72 between demo 0's
+169-point and 83-point estimates, with the 2.5 cm added to each position spread), and in
+demos 13 and 14 one cluster wins although the kernel has clear groups (1.0 within, 0.32
+across in demo 13): one cluster subtracts no inter-cluster value, so its score, the mean
+kernel (0.65), beats every split (0.55-0.57). The matching then drops the blade part in
+demos 2, 7, 9 and 11: the prototype's (demo 0) blade part is its small late-frame estimate
+(kernel 0.67 with demo 9's small part, 0.63 with its blade part), and the single-view model
+shows one face of the 2 mm blade, whose mean normal is -0.4 in the knife's y in 7 demos and
++0.4 in 6 (the face the camera saw), so a blade seen from the other side (demos 2, 7, 11)
+has kernel 0.01-0.05 with the prototype's. With the best single estimate of each
+demo the task would score (0.67 + 0.27) / 2 = 0.47, under the 0.6 target. The bowl's
 opening region spans both sides of its wall (outer lip, rim, inner lip), which the cut graph
 of "Thin walls" keeps apart by design.
 """

@@ -29,8 +29,10 @@ Pipeline per demonstration (`extract_parts`)
    Bhattacharyya kernel between Gaussians fitted to each estimate's positions and normals in the
    object frame (6-D, with 0.025 m and 0.25 added as standard deviations to the position and
    normal variances). The number of clusters (1 .. ``max_clusters``) maximising the mean
-   intra-cluster minus the mean inter-cluster kernel value is kept. A cluster's part holds the
-   points present in more than half (``majority``) of the cluster's estimates.
+   intra-cluster minus the mean inter-cluster kernel value is kept (`_cluster_score`: the
+   intra values are the clusters' diagonal blocks of the kernel matrix, diagonal included).
+   A cluster's part holds the points present in more than half (``majority``) of the
+   cluster's estimates.
 4. The rest. Points in no part form the object's "rest" (label -1 in `PartSet.labels`); its
    Gaussian is kept (`PartSet.rest_mean`, `rest_cov`) and `PartSet.labels_with_rest` numbers it
    as part ``n_parts``. We keep it because the paper's features describe parts of whole objects
@@ -456,10 +458,20 @@ def _interacting_pair(points_a: np.ndarray, normals_a: np.ndarray, points_b: np.
 
 
 def _cluster_score(kernel: np.ndarray, assign: np.ndarray) -> float:
+    """The paper's criterion of a clustering: the mean intra-cluster minus the mean
+    inter-cluster kernel value. kernel (n, n) symmetric with unit diagonal, assign (n,) int.
+
+    The intra-cluster values are the entries of the clusters' diagonal blocks of the kernel
+    matrix, each estimate's value with itself (1) included; the inter-cluster values are the
+    entries outside those blocks (none for one cluster: 0 is subtracted). One rule for every
+    number of clusters: a singleton cluster's only intra value is its own 1. (Until
+    2026-12-15 the diagonal was left out except when every cluster was a singleton, where the
+    intra mean was set to 1: that one clustering was scored by another rule.) Means, not sums:
+    with sums, intra minus inter is the sum of all values minus twice the inter sum, largest
+    for one cluster whatever the kernel, so no number of clusters would ever be chosen.
+    """
     same = assign[:, None] == assign[None, :]
-    off = ~np.eye(assign.size, dtype=bool)
-    intra_pairs = same & off
-    intra = float(kernel[intra_pairs].mean()) if intra_pairs.any() else 1.0
+    intra = float(kernel[same].mean())  # never empty: the diagonal
     inter = float(kernel[~same].mean()) if (~same).any() else 0.0
     return intra - inter
 
