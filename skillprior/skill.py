@@ -121,9 +121,12 @@ class Skill(nn.Module):
         self.constants = constants
         self.num_steps = int(num_steps)
         self.metadata = dict(metadata or {})
-        self.register_buffer("weights", weights * selected.T[..., None])
-        self.register_buffer("bias", bias)
-        self.register_buffer("selected", selected)
+        # buffers of their own, contiguous: a view (a permuted selection's weights, one skill's
+        # slice of a batch) made torch.export.save warn "No complete tensor found in the group"
+        own = {"memory_format": torch.contiguous_format}
+        self.register_buffer("weights", (weights * selected.T[..., None]).contiguous())
+        self.register_buffer("bias", bias.clone(**own))
+        self.register_buffer("selected", selected.clone(**own))
 
     @classmethod
     def from_selection(cls, feature_names, components, selection, **kwargs) -> "Skill":

@@ -143,3 +143,25 @@ def test_export_is_atomic_and_checks_its_argument(tmp_path, monkeypatch):
         make_skill(4).export(good)
     assert good.read_bytes() == before and not list(tmp_path.glob(".*.tmp"))
     assert PROGRAM_INFO == "skill.json"
+
+
+def test_a_skill_made_from_views_exports_without_warnings(tmp_path):
+    """`Skill.from_selection` passes the selection's weights permuted, and a batch's skill gets
+    slices of it: those buffers were views, and torch.export.save warned "No complete tensor
+    found in the group! ... may cause issues" on every `python -m skillprior.train`."""
+    import warnings
+
+    base = make_skill(4)
+    batch_bias = torch.stack([base.bias + 1.0, base.bias])  # (2, D, K+1): skill 1 is a slice
+    batch_selected = torch.stack([~base.selected, base.selected])
+    skill = Skill(base.feature_names, base.components,
+                  base.weights.permute(1, 0, 2).contiguous().permute(1, 0, 2),  # a permuted view
+                  batch_bias[1], batch_selected[1], num_steps=25)
+    batch_bias.zero_()  # the skill keeps its own copy of its inputs
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        path = skill.export(tmp_path / "skill.pt2")
+    program = torch.export.load(path).module()
+    for case in cases_for(len(skill.feature_names)):
+        for got, want in zip(program(*case), expected(base, case), strict=True):
+            torch.testing.assert_close(got, want, rtol=0, atol=1e-12)
