@@ -188,3 +188,77 @@ def test_bad_inputs_are_named():
         extrude(pts - np.array([0, 0, 0.2]), CAMERA, PLANE)
     with pytest.raises(ValueError, match="direction"):
         ExtrusionConfig(direction="sideways")
+
+
+# --- thin objects: the extruded solid keeps both faces -------------------------------------
+
+PLATE = (0.12, 0.08, 0.002)  # a 2 mm plate: thinner than ¾ of the 5 mm voxel
+
+
+def nearest_seen(model, kind: int) -> tuple[np.ndarray, np.ndarray]:
+    """(M,) distance from each point of ``kind`` to its nearest seen point and (M,) the cosine
+    between their normals."""
+    from scipy.spatial import cKDTree
+
+    seen = model.kind == SEEN
+    dist, j = cKDTree(model.points[seen]).query(model.points[model.kind == kind])
+    cos = np.einsum("ij,ij->i", model.normals[model.kind == kind], model.normals[seen][j])
+    return dist, cos
+
+
+def test_a_thin_plate_seen_from_above_keeps_its_bottom_face():
+    """A 2 mm plate: its bottom (normal −z) lies 2 mm under the seen top (normal +z), closer
+    than ¾ voxel, but faces the other way, so it is a second face and stays: one bottom point
+    per footprint cell, each under a seen point whose normal is antiparallel to its own."""
+    mesh = standing(trimesh.creation.box(PLATE), 0.70, -0.05, YAW)
+    model = extrude(seen_points(mesh), CAMERA, PLANE)
+    bottom = model.kind == BOTTOM
+    assert bottom.sum() == len(model.footprint)  # every footprint cell's bottom point is kept
+    assert model.footprint_area == pytest.approx(PLATE[0] * PLATE[1], rel=0.08)
+    dist, cos = nearest_seen(model, BOTTOM)
+    assert np.median(dist) < 0.75 * 0.005  # the faces are closer than the old cut-off ...
+    assert np.median(cos) < -0.99  # ... and antiparallel
+    top = model.normals[model.kind == SEEN]
+    assert np.mean(top[:, 2] > 0.9) > 0.9  # the seen face points up, the bottom down
+    assert np.allclose(model.normals[bottom], [0, 0, -1])
+    # in the plate's own frame the model has both faces: half its points up, half down
+    up = model.normals[:, 2] > 0.9
+    down = model.normals[:, 2] < -0.9
+    assert 0.8 < down.sum() / up.sum() < 1.25
+
+
+def test_a_standing_thin_plate_keeps_its_hidden_face():
+    """A 2 mm wall standing on the table (x 0.699–0.701), its face towards the camera: the
+    footprint is two cells deep, and the side column of its far edge (outward normal +x, away
+    from the camera) stands at the far cells' centres, x = 0.7025, 3.5 mm behind the seen
+    face. Those of its points within ¾ voxel of the seen face face the other way and stay (by
+    distance alone all were dropped); no side point faces the camera (the seen face's own)."""
+    base = trimesh.creation.box((0.002, 0.10, 0.06))
+    mesh = standing(base, 0.70, 0.0)
+    model = extrude(seen_points(mesh), CAMERA, PLANE)
+    side = model.kind == SIDE
+    towards = model.normals[side] @ np.array([-1.0, 0, 0]) > 0.7  # the seen face's way
+    away = model.normals[side] @ np.array([1.0, 0, 0]) > 0.7
+    dist, cos = nearest_seen(model, SIDE)
+    assert away.sum() > 0.5 * (0.10 * 0.06) / 0.005**2  # the hidden face: about 240 points
+    assert np.median(cos[away]) < -0.9
+    assert (away & (dist < 0.75 * 0.005)).sum() >= 10
+    assert towards.sum() == 0
+
+
+def test_a_box_still_drops_the_side_and_bottom_points_a_seen_point_duplicates(box):
+    """A thick box: no extruded point is within ¾ voxel of a seen point that faces its way, so
+    the seen faces are not doubled; the hidden faces are all there (the first test)."""
+    _, seen, pose = box
+    model = extrude(seen, CAMERA, PLANE)
+    for kind in (SIDE, BOTTOM):
+        dist, cos = nearest_seen(model, kind)
+        assert not np.any((dist < 0.75 * 0.005) & (cos >= -0.5))
+    # side points by the box face they lie on: the seen faces (towards the camera) have few
+    local = (model.points - pose[:3, 3]) @ pose[:3, :3]
+    face_x = np.abs(local[:, 0]) > BOX_SIZE[0] / 2 - 0.003
+    towards = (local[:, 0] < 0) if (CAMERA - pose[:3, 3]) @ pose[:3, 0] < 0 else local[:, 0] > 0
+    side = model.kind == SIDE
+    near_side = (side & face_x & towards).sum()
+    far_side = (side & face_x & ~towards).sum()
+    assert far_side > 200 and near_side < 0.1 * far_side

@@ -15,8 +15,13 @@ table:
   with the outline's outward normal (the negative gradient of the smoothed footprint), made
   perpendicular to u;
 * the **seen surface** keeps its points, with PCA normals (k nearest neighbours) turned towards
-  the camera. Side and bottom points within ¾ voxel of a seen point are dropped (what is seen
-  wins).
+  the camera. A side or bottom point within ¾ voxel of a seen point whose normal does not
+  oppose its own (cosine ≥ −0.5) is dropped: what is seen wins. One whose nearby seen points
+  all face the other way (cosine < −0.5) is another face of the solid and stays: an object
+  thinner than ¾ voxel (a 2 mm knife blade, 5 mm voxels) keeps its bottom under its seen top
+  and its hidden side behind its seen one, as an extruded solid has both faces (dropping by
+  distance alone left it a one-sided sheet). −0.5 is the "opposing normals" threshold of the
+  parts' interaction test and of grabcut.potts_edges, not fitted here.
 
 The sweep direction (``direction``): ``"down"`` (default), along the table's normal — the
 object is taken to fill the space under what was seen, a 2.5D height map; an upright box seen
@@ -51,6 +56,7 @@ __all__ = ["DIRECTIONS", "ExtrusionConfig", "SingleViewModel", "extrude"]
 
 DIRECTIONS = ("down", "view")
 SEEN, SIDE, BOTTOM = 0, 1, 2
+OPPOSING = -0.5  # cosine under which two normals oppose: parts.py's and grabcut.potts_edges'
 
 
 @dataclass(frozen=True)
@@ -99,6 +105,19 @@ def _plane_basis(normal: np.ndarray) -> np.ndarray:
     e1 = np.cross(normal, helper)
     e1 /= np.linalg.norm(e1)
     return np.stack([e1, np.cross(normal, e1)])
+
+
+def _duplicates_seen(points: np.ndarray, normals: np.ndarray, seen_tree: cKDTree,
+                     seen_normals: np.ndarray, radius: float) -> np.ndarray:
+    """(N,) bool: extruded ``points`` (N, 3) with ``normals`` (N, 3) that a seen point (in
+    ``seen_tree``, normals (S, 3)) within ``radius`` duplicates: one whose normal does not
+    oppose the point's (cosine ≥ ``OPPOSING``)."""
+    pairs = cKDTree(points).sparse_distance_matrix(seen_tree, radius, output_type="ndarray")
+    i, j = pairs["i"], pairs["j"]
+    facing = np.einsum("ij,ij->i", normals[i], seen_normals[j]) >= OPPOSING
+    out = np.zeros(len(points), dtype=bool)
+    out[i[facing]] = True
+    return out
 
 
 def extrude(points: np.ndarray, camera_origin: np.ndarray, plane: np.ndarray,
@@ -192,10 +211,10 @@ def extrude(points: np.ndarray, camera_origin: np.ndarray, plane: np.ndarray,
     parts_p, parts_n, parts_k = [seen], [seen_normals], [np.full(len(seen), SEEN, np.int8)]
     for p, nn, kind in ((side, side_normals, SIDE), (bottom, bottom_normals, BOTTOM)):
         if len(p):
-            far = tree.query(p, distance_upper_bound=0.75 * cfg.voxel)[0] > 0.75 * cfg.voxel
-            parts_p.append(p[far])
-            parts_n.append(nn[far])
-            parts_k.append(np.full(int(far.sum()), kind, np.int8))
+            keep = ~_duplicates_seen(p, nn, tree, seen_normals, 0.75 * cfg.voxel)
+            parts_p.append(p[keep])
+            parts_n.append(nn[keep])
+            parts_k.append(np.full(int(keep.sum()), kind, np.int8))
     normals = np.concatenate(parts_n)
     normals /= np.linalg.norm(normals, axis=1, keepdims=True)
     return SingleViewModel(points=np.concatenate(parts_p), normals=normals,
