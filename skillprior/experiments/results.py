@@ -476,14 +476,34 @@ def charts(agg: Mapping, out_dir: Path) -> list[Path]:
 # entry points
 
 
+def check_sources(sources: str | os.PathLike | Sequence[str | os.PathLike]) -> list[Path]:
+    """``sources`` as paths; FileNotFoundError for one that is not a directory, ValueError for
+    one that holds no run (a typo'd sweep_id or, say, the data folder would otherwise be
+    "aggregated" into an empty table with an aggregate/ folder written into it)."""
+    if isinstance(sources, str | os.PathLike):
+        sources = [sources]
+    sources = [Path(s) for s in sources]
+    if not sources:
+        raise ValueError("no sources given: name sweep or run directories")
+    for s in sources:
+        if not s.is_dir():
+            raise FileNotFoundError(f"{s}: no such directory (give a sweep directory, "
+                                    "outputs/multirun/<experiment>/<sweep_id>, or a run "
+                                    "directory)")
+        markers = ("multirun.yaml", ".hydra", METRICS_FILE, FAILURE_FILE)
+        if not any((s / m).exists() for m in markers) and not any(
+                p.parent.name == ".hydra" for p in s.rglob("overrides.yaml")):
+            raise ValueError(f"{s}: holds no runs (no multirun.yaml, .hydra/, {METRICS_FILE} "
+                             f"or {FAILURE_FILE}, and no run directories below it)")
+    return sources
+
+
 def aggregate(sources: str | os.PathLike | Sequence[str | os.PathLike],
               out_dir: str | os.PathLike | None = None, over: Sequence[str] = POOLED,
               plots: bool = True) -> dict:
     """Aggregate sweep and/or run directories; write CSV, Markdown, JSON and PNGs to
     ``out_dir`` (default ``<first source>/aggregate``). Returns the aggregate with ``files``."""
-    if isinstance(sources, str | os.PathLike):
-        sources = [sources]
-    sources = [Path(s) for s in sources]
+    sources = check_sources(sources)
     records = [r for s in sources for r in collect(s).runs]
     agg = aggregate_records(records, over)
     out = Path(out_dir) if out_dir is not None else sources[0] / AGGREGATE_DIR
@@ -599,13 +619,18 @@ def readme_table(root: str | os.PathLike = "outputs", experiment: str = "feature
 
 
 def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description="Aggregate sweep/run directories.")
+    parser = argparse.ArgumentParser(prog="python -m skillprior.experiments.results",
+                                     description="Aggregate sweep/run directories.")
     parser.add_argument("sources", nargs="+", help="sweep directories or run directories")
     parser.add_argument("--out", default=None, help="output folder (default: <first>/aggregate)")
     parser.add_argument("--over", nargs="*", default=list(POOLED),
                         help="override keys pooled within a group (default: seed prior)")
     parser.add_argument("--no-plots", action="store_true")
     args = parser.parse_args(argv)
+    try:
+        check_sources(args.sources)
+    except (FileNotFoundError, ValueError) as err:
+        parser.error(str(err))
     agg = aggregate(args.sources, args.out, args.over, plots=not args.no_plots)
     print(markdown(agg, agg["sources"]))
     for f in agg["files"]:
