@@ -25,6 +25,8 @@ def skills(tmp_path_factory):
         ({"targets": "cut"}, r"^targets must be a list of skill names"),
         ({"n_demos": 2.5}, r"^n_demos must be an integer >= 1 or None"),
         ({"n_demos": 0}, r"^n_demos must be an integer >= 1 or None"),
+        ({"n_demos": 99}, r"^n_demos=99 is more than the task files hold \(demos per skill: "
+                          r"\{'cut': \d+\}\); give at most \d+, or null for all"),
         ({"seed": -1}, r"^seed must be an integer >= 0"),
         ({"seed": None}, r"^seed must be an integer >= 0"),
         ({"min_std": -0.1}, r"^min_std must be a finite number >= 0"),

@@ -67,6 +67,11 @@ def _check_options(skills: Mapping, targets: Sequence[str], n_demos, seed, min_s
                          f"skills are {list(skills)}")
     if n_demos is not None and (not _is_int(n_demos) or n_demos < 1):
         raise ValueError(f"n_demos must be an integer >= 1 or None, got {n_demos!r}")
+    short = {t: skills[t].n_demos for t in targets if n_demos is not None
+             and skills[t].n_demos < n_demos}
+    if short:  # was: silently every demo there is
+        raise ValueError(f"n_demos={n_demos} is more than the task files hold (demos per "
+                         f"skill: {short}); give at most {min(short.values())}, or null for all")
     if not _is_int(seed) or seed < 0:
         raise ValueError(f"seed must be an integer >= 0, got {seed!r}")
     for name, v, allow_none in (("min_std", min_std, False), ("rtol", rtol, True)):
