@@ -37,10 +37,12 @@ Reported (JSON, written atomically; the last stdout line is its summary):
   plain IRLS) against the default ridge's: the largest change;
 * ``theta``: the fitted θ per skill (mean and std over the repetitions) with the meta
   features' names; ``data_step``: the posterior − prior shift of the pairs the prior selects;
-* ``diagnostic_base_rate`` (not the paper's protocol): the meta prior with its logits moved by
-  log(c / (1 − c)) − log(1) — the training set's 50 % base rate taken back to the pool's relevant
-  fraction c (the case-control intercept correction) — through SSVS in a batch of its own, to
-  show whether a calibrated prior leaves precision to the data.
+* ``diagnostic_base_rate`` (not the paper's protocol): the meta prior with
+  ``calibration="base_rate"`` (:func:`skillprior.prior.case_control_offset`: its logits moved by
+  log(c / (1 − c)) − log(ȳ / (1 − ȳ)), the training set's 50 % base rate taken back to the pool's
+  relevant fraction c; the same θ, the same training-set draw) through SSVS in a batch of its
+  own, to show whether a calibrated prior leaves precision to the data; ``base_rate_offset``:
+  the shift per skill.
 
 Measured (the main job's task files, seed 0, 9 skills x 10 repetitions, N = 5, collapsed SSVS;
 trial means; oracle parts, extracted in brackets). SSVS with the meta prior 29.2 / 89.3 %
@@ -154,7 +156,7 @@ def run_trials(skills: Mapping[str, SkillData], targets: Sequence[str], config: 
 
     Returns {"cells": [(r, skill, demos, theta (8,), probs {prior: (3, M)}), ...],
     "batch": SSVSBatch, "tickets": [{prior: [3 indices]}], "base_rate": SSVSBatch,
-    "base_rate_tickets": [...], "pool_c": {skill: c}}.
+    "base_rate_tickets": [...], "pool_c": {skill: c}, "offset": {skill: base-rate offset}}.
     """
     specs = prior_specs(config.get("priors") or {})
     if list(specs) != list(DEFAULT_PRIORS) or specs["meta"].kind != "meta":
@@ -162,40 +164,42 @@ def run_trials(skills: Mapping[str, SkillData], targets: Sequence[str], config: 
     n_demos = int(config["experiment"]["n_demos"])
     cache = PoolCache(skills)
     batch, base = SSVSBatch(), SSVSBatch()
-    cells, tickets, base_tickets, pool_c = [], [], [], {}
+    calibrated = dataclasses.replace(specs["meta"], calibration="base_rate")
+    cells, tickets, base_tickets, pool_c, offsets = [], [], [], {}, {}
     for r in range(repetitions):
         for s in targets:
             sd = skills[s]
             rng = rng_for(seed, r, list(skills).index(s))
             demos = np.sort(rng.choice(sd.n_demos, size=n_demos, replace=False))
             # the meta prior's own θ: the same seed skill_priors draws first (meta comes first)
-            fitted = fit_meta_prior(cache.pool(s)[0], draw_seed(copy.deepcopy(rng)),
-                                    specs["meta"])
+            draw = draw_seed(copy.deepcopy(rng))
+            fitted = fit_meta_prior(cache.pool(s)[0], draw, specs["meta"])
+            base_prior = fit_meta_prior(cache.pool(s)[0], draw, calibrated)
             theta = fitted.theta.numpy().copy()
             if not bool(fitted.converged):
                 raise RuntimeError(f"{s}, repetition {r}: IRLS did not converge "
                                    f"({int(fitted.n_iter)} iterations)")
             probs, _, _ = skill_priors(skills, s, demos, specs, rng, cache)
-            check = MetaPrior(theta=torch.as_tensor(theta))
+            meta = torch.as_tensor(sd.meta[:, demos])
             with one_torch_thread():
-                again = check.skill_prior(torch.as_tensor(sd.meta[:, demos])).numpy()
+                again = fitted.skill_prior(meta).numpy()
+                base_probs = base_prior.skill_prior(meta).numpy()
             if not np.array_equal(again, probs["meta"]):
                 raise RuntimeError(f"{s}, repetition {r}: θ refitted does not give the "
                                    "benchmark's meta prior (skill_priors changed its draws?)")
+            if not np.array_equal(base_prior.theta.numpy(), theta):
+                raise RuntimeError(f"{s}, repetition {r}: the calibrated prior has another θ")
             tickets.append(add_skill_problems(batch, sd, demos, probs))
-            c = pool_c.setdefault(s, cache.uniform_c(s))
-            shift = np.log(c / (1 - c))
-            with one_torch_thread():
-                logits = check.logits(torch.as_tensor(sd.meta[:, demos])).numpy() + shift
-            calibrated = (1 / (1 + np.exp(-logits))).mean(axis=-2)
+            pool_c.setdefault(s, cache.uniform_c(s))
+            offsets.setdefault(s, float(base_prior.offset))
             base_tickets.append(add_skill_problems(base, sd, demos,
-                                                   {"meta_base_rate": calibrated}))
-            cells.append((r, s, demos, theta, {**probs, "meta_base_rate": calibrated}))
+                                                   {"meta_base_rate": base_probs}))
+            cells.append((r, s, demos, theta, {**probs, "meta_base_rate": base_probs}))
     kw = ssvs_kwargs(config.get("ssvs"))
     batch.run(seed=seed, progress=progress, **kw)
     base.run(seed=seed, progress=progress, **kw)
     return {"cells": cells, "batch": batch, "tickets": tickets, "base_rate": base, "seed": seed,
-            "base_rate_tickets": base_tickets, "pool_c": pool_c}
+            "base_rate_tickets": base_tickets, "pool_c": pool_c, "offset": offsets}
 
 
 def _records(skills, run) -> dict[str, np.ndarray]:
@@ -497,6 +501,7 @@ def diagnose(skills, targets, config, repetitions, seed, compare=None, progress=
         "theta": theta_table(run),
         "ridge_check": ridge_check(skills, run, config),
         "pool_relevant_fraction": run["pool_c"],
+        "base_rate_offset": run["offset"],
         "prior_by_feature": _prior_by_feature(rec),
     }
     if compare is not None:

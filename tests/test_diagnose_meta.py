@@ -101,6 +101,10 @@ def test_base_rate_diagnostic_lowers_the_prior(run):
     base, alone = result["scores"]["diagnostic_base_rate_prior_alone"], \
         result["scores"]["meta_prior_alone"]
     assert base["tp"] + base["fp"] < alone["tp"] + alone["fp"]
+    # the option's offset (prior.calibration=base_rate): logit(c) − logit(½), c the pool's rows'
+    # fraction, which is the uniform c here (every fake skill has the same number of demos)
+    for s, c in result["pool_relevant_fraction"].items():
+        assert result["base_rate_offset"][s] == pytest.approx(np.log(c / (1 - c)), abs=1e-9)
 
 
 def test_false_positive_causes_by_relevant_relative():

@@ -6,6 +6,8 @@ Priors (``PriorSpec.kind``):
   labelled meta features (``training_set="paper"``: half of the positives and as many
   negatives, :func:`skillprior.prior.select_training_set`; ``"all"``: the whole pool); the
   skill's prior is the mean over its training demos of the per-demo priors.
+  ``calibration="base_rate"`` (not the paper's) shifts its logits from the training set's
+  positive fraction to the pool's (:func:`skillprior.prior.case_control_offset`).
 * ``"uniform"``: p(γ_j = 1) = c with c the fraction of relevant (feature, component) pairs over
   the pool's skills (``c`` fixes it instead).
 * ``"ground_truth"``: no sampling; the rule's features are selected.
@@ -37,6 +39,7 @@ import torch
 from skillprior.experiments.data import COMPONENTS, SkillData, one_torch_thread
 from skillprior.features import FEATURES_PER_PART, MetaPool, meta_prior_pool
 from skillprior.prior import (
+    CALIBRATIONS,
     DEFAULT_RIDGE,
     PROB_EPS,
     IRLSConvergenceWarning,
@@ -73,6 +76,7 @@ class PriorSpec:
     ridge: float = DEFAULT_RIDGE
     training_set: str = "paper"
     c: float | None = None
+    calibration: str = "none"
 
     def __post_init__(self):
         if self.kind not in PRIOR_KINDS:
@@ -80,6 +84,12 @@ class PriorSpec:
         if self.training_set not in TRAINING_SETS:
             raise ValueError(f"training_set: expected one of {TRAINING_SETS}, "
                              f"got {self.training_set!r}")
+        if self.calibration not in CALIBRATIONS:
+            raise ValueError(f"calibration: expected one of {CALIBRATIONS}, "
+                             f"got {self.calibration!r}")
+        if self.calibration != "none" and self.kind != "meta":
+            raise ValueError(f"calibration: {self.calibration!r} calibrates only the meta prior, "
+                             f"not kind {self.kind!r}")
 
     @classmethod
     def from_config(cls, cfg: Mapping | str) -> PriorSpec:
@@ -89,7 +99,8 @@ class PriorSpec:
         cfg = dict(cfg)
         return cls(kind=cfg["kind"], ridge=float(cfg.get("ridge", DEFAULT_RIDGE)),
                    training_set=cfg.get("training_set", "paper"),
-                   c=None if cfg.get("c") is None else float(cfg["c"]))
+                   c=None if cfg.get("c") is None else float(cfg["c"]),
+                   calibration=cfg.get("calibration", "none"))
 
     @property
     def sampled(self) -> bool:
@@ -133,15 +144,17 @@ def pool(skills: Mapping[str, SkillData], names: Sequence[str],
 
 
 def fit_meta_prior(p: MetaPool, seed: int, spec: PriorSpec) -> MetaPrior:
-    """IRLS on the pool's training set (``spec.training_set``), drawn with ``seed``."""
+    """IRLS on the pool's training set (``spec.training_set``), drawn with ``seed``; with
+    ``spec.calibration="base_rate"`` corrected to the pool's relevant fraction (its rows')."""
     x = torch.as_tensor(p.meta_features)
     y = torch.as_tensor(p.labels)
+    c = float(y.double().mean()) if spec.calibration == "base_rate" else None
     with one_torch_thread(), warnings.catch_warnings():
         if spec.training_set == "paper":
             train = select_training_set(x, y, int(seed))
             x, y = train.meta_features, train.labels
         warnings.simplefilter("ignore", IRLSConvergenceWarning)
-        return MetaPrior().fit(x, y, ridge=spec.ridge)
+        return MetaPrior().fit(x, y, ridge=spec.ridge, population_rate=c)
 
 
 def relevant_fraction(label_sets: Sequence[np.ndarray]) -> float:

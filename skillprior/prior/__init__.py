@@ -6,16 +6,19 @@ Both expose ``forward(meta (..., H)) → (...,)`` and ``skill_prior(meta (..., N
 
 from skillprior.prior.irls import IRLSResult, irls_logistic
 from skillprior.prior.meta import (
+    CALIBRATIONS,
     DEFAULT_RIDGE,
     N_META,
     PROB_EPS,
     IRLSConvergenceWarning,
     MetaPrior,
+    case_control_offset,
 )
 from skillprior.prior.training_set import TrainingSet, n_positives_selected, select_training_set
 from skillprior.prior.uniform import UniformPrior
 
 __all__ = [
+    "CALIBRATIONS",
     "DEFAULT_RIDGE",
     "N_META",
     "PROB_EPS",
@@ -24,6 +27,7 @@ __all__ = [
     "MetaPrior",
     "TrainingSet",
     "UniformPrior",
+    "case_control_offset",
     "irls_logistic",
     "n_positives_selected",
     "select_training_set",
