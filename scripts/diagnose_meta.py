@@ -57,7 +57,12 @@ differ by 0.08 (phi1, phi4) and 0.001 (phi2, phi5) pooled std; their values corr
 acted-on object gives 620 / 2040 = 30.4 % precision: what the prior does. The prior ranks well
 (AUC 0.89-0.97, tilt 0.68) but its top-k precision is ~0.5. Without the ridge (plain IRLS,
 converged everywhere) the priors move by 0.010 on average, precision 29.5 -> 30.0 % (pooled).
-With the base-rate correction (not the paper's): SSVS 39.7 / 62.4 % (41.9 / 61.6).
+With the base-rate correction (not the paper's; ``prior.calibration=base_rate``, offsets
+-2.43 to -2.32, extracted -2.42 to -2.21): SSVS 39.7 / 62.4 % (41.9 / 61.6), the same as the
+inline shift this script had before the option. The benchmark itself with
+``priors.meta.calibration=base_rate`` (the calibrated problems in the uniform prior's batch, so
+other SSVS streams): 40.1 / 63.4 % (42.2 / 62.4), accuracy 89.2 % (89.1; selecting nothing 91.5,
+91.0).
 """
 
 from __future__ import annotations
