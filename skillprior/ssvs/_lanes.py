@@ -440,8 +440,8 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
     gam = np.empty((m, nl))
     lp = np.empty((m, nl))
     pr = np.empty((m, nl))
-    gs = np.zeros((m, nl))
-    ps = np.zeros((m, nl))
+    gs = np.empty((m, nl))
+    ps = np.empty((m, nl))
     s2 = np.empty(kn)
     nflip = np.zeros(nl, dtype=np.int64)
     for l in range(nl):  # gather: structure of arrays, lanes last
@@ -450,6 +450,8 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
             gam[j, l] = gamma[b, j]
             lp[j, l] = logit_prior[b, j]
             pr[j, l] = prob[b, j]
+            gs[j, l] = gamma_sum[b, j]  # the sums go on from where they stand, so S sweeps
+            ps[j, l] = prob_sum[b, j]   # in several calls add up as in one
             for i in range(n):
                 ph[j, i, l] = phi[b, j, i]
                 for k in range(k1):
@@ -587,8 +589,8 @@ def _block(phi, y, logit_prior, gamma, sigma2, spike, slab, a_post, b_rate, keys
         for j in range(m):
             gamma[b, j] = gam[j, l]
             prob[b, j] = pr[j, l]
-            gamma_sum[b, j] += gs[j, l]
-            prob_sum[b, j] += ps[j, l]
+            gamma_sum[b, j] = gs[j, l]
+            prob_sum[b, j] = ps[j, l]
         for k in range(k1):
             sigma2[b, k] = s2[k * nl + l]
 

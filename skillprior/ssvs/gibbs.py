@@ -44,6 +44,7 @@ decides every draw.
 from __future__ import annotations
 
 import inspect
+import itertools
 import math
 import os
 from dataclasses import dataclass
@@ -71,6 +72,10 @@ class SweepSums:
     prob_sum: torch.Tensor
     state: dict
     num_samples: int
+
+
+PROGRESS_CALLS = 50
+"""Compiled calls a run with a progress callback is split into (one per 2 % of the sweeps)."""
 
 
 class SSVSGibbsKernel(MCMCKernel):
@@ -192,18 +197,27 @@ class SSVSGibbsKernel(MCMCKernel):
                                        warmup_steps, num_samples)
 
     def run_problem_sweeps(self, problem: SSVSProblem, warmup_steps: int,
-                           num_samples: int) -> SweepSums:
+                           num_samples: int, progress=None) -> SweepSums:
         """:meth:`run_sweeps` for a problem already read (``read_model`` or
-        :func:`ssvs_problem`)."""
+        :func:`ssvs_problem`). ``progress``: None, or called with the number of sweeps just
+        done after each of up to :data:`PROGRESS_CALLS` compiled calls (e.g. a tqdm bar's
+        ``update``); the calls use the same keys in turn, so the draws are those of one call."""
         _check_counts(warmup_steps, num_samples)
         self.setup_problem(problem)
         state = {k: v.contiguous() for k, v in self.initial_params.items()}
         n_problems, n_features = self.shape[:2]
-        n_sweeps = int(warmup_steps) + int(num_samples)
+        warmup, n_sweeps = int(warmup_steps), int(warmup_steps) + int(num_samples)
         keys = torch.randint(0, 2**63 - 1, (n_sweeps,), generator=self._rng).numpy()
         gamma_sum = np.zeros((n_problems, n_features))
         prob_sum = np.zeros((n_problems, n_features))
-        flips = self._run(state, keys, int(warmup_steps), gamma_sum, prob_sum)
+        calls = 1 if progress is None else min(PROGRESS_CALLS, n_sweeps)
+        ends = np.linspace(0, n_sweeps, calls + 1).round().astype(int)
+        flips = np.zeros(n_problems, dtype=np.int64)
+        for start, end in itertools.pairwise(ends.tolist()):
+            flips += self._run(state, keys[start:end], min(max(warmup - start, 0), end - start),
+                               gamma_sum, prob_sum)
+            if progress is not None:
+                progress(int(end - start))
         self._flips += float(flips.sum()) / (n_problems * n_features)
         self._sweeps += n_sweeps
         return SweepSums(torch.from_numpy(gamma_sum), torch.from_numpy(prob_sum), state,

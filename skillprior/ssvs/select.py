@@ -1,4 +1,4 @@
-"""Feature selection: normalise, sample γ with a Gibbs kernel under ``pyro.infer.MCMC``, vote,
+"""Feature selection: normalise, sample γ with a Gibbs kernel (compiled sweeps), vote,
 then fit the selected features' weights by linear regression."""
 
 from __future__ import annotations
@@ -7,7 +7,6 @@ import numbers
 from dataclasses import dataclass
 from functools import partial
 
-import pyro.infer
 import torch
 
 from skillprior.ssvs.collapsed_gibbs import CollapsedGibbs
@@ -94,8 +93,9 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
             ``"column"`` (each row of Φ and column of W̃ to unit variance), ``"component"``
             (rows of Φ to unit variance, one scale for all of W̃) or ``"raw"`` (centred only).
             The final regression on the selected features does not depend on it.
-        progress: run the sweeps through ``pyro.infer.MCMC``'s loop to show its progress bar
-            (the same draws as without it, which run all sweeps in one compiled call).
+        progress: show a progress bar over the sweeps (tqdm, stderr): the compiled sweeps in
+            :data:`~skillprior.ssvs.gibbs.PROGRESS_CALLS` calls instead of one, the same draws
+            (it was Pyro's per-sweep loop, 2.5× slower in the experiment app).
     """
     for name, value, low in (("num_samples", num_samples, 1), ("warmup", warmup, 0),
                              ("num_chains", num_chains, 1)):
@@ -119,20 +119,17 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
     gibbs = KERNELS[kernel](ssvs_model, generator=generator)
     args = (rep(problem.phi), rep(problem.w_target), rep(problem.prior), hyper.s_hat,
             hyper.slab_ratio, hyper.a, hyper.b)
-    if progress:  # Pyro's per-sweep loop, for its progress bar: the same draws, slower
-        gamma_sum = torch.zeros(num_chains * n_problems, n_features, dtype=torch.float64)
-        prob_sum = torch.zeros_like(gamma_sum)
+    # every sweep of every chain in compiled calls (one, or PROGRESS_CALLS for the bar: the
+    # same draws), the model not traced
+    problem_args = (ssvs_problem(*args[:3], hyper), warmup, num_samples)
+    if progress:
+        from tqdm import tqdm
 
-        def accumulate(_kernel, params, stage, _i):
-            if stage.startswith("Sample"):
-                gamma_sum.add_(params["gamma"][..., 0])
-                prob_sum.add_(params["gamma_prob"][..., 0])
-
-        pyro.infer.MCMC(gibbs, num_samples=num_samples, warmup_steps=warmup, num_chains=1,
-                        hook_fn=accumulate, save_params=[]).run(*args)
-    else:  # every sweep of every chain in one compiled call, the model not traced
-        sums = gibbs.run_problem_sweeps(ssvs_problem(*args[:3], hyper), warmup, num_samples)
-        gamma_sum, prob_sum = sums.gamma_sum, sums.prob_sum
+        with tqdm(total=warmup + num_samples, desc="SSVS sweeps", unit="sweep") as bar:
+            sums = gibbs.run_problem_sweeps(*problem_args, progress=bar.update)
+    else:
+        sums = gibbs.run_problem_sweeps(*problem_args)
+    gamma_sum, prob_sum = sums.gamma_sum, sums.prob_sum
 
     chain_freq = (gamma_sum / num_samples).reshape(num_chains, n_problems, n_features)
     freq = chain_freq.mean(0)
