@@ -21,7 +21,13 @@ table:
   thinner than ¾ voxel (a 2 mm knife blade, 5 mm voxels) keeps its bottom under its seen top
   and its hidden side behind its seen one, as an extruded solid has both faces (dropping by
   distance alone left it a one-sided sheet). −0.5 is the "opposing normals" threshold of the
-  parts' interaction test and of grabcut.potts_edges, not fitted here.
+  parts' interaction test and of grabcut.potts_edges, not fitted here. Measured (seed 0, the
+  six tasks regenerated, against the same files made by distance alone): the points it adds lie
+  on the object (knife 523, +7 %: median 2.7 mm from the fused 4-view model, 76 % with its
+  normal within 60°; cup/mug 1773, 84 %); the knife blade's mean normal along its y went from
+  ±0.4 to ±0.2. Part IoU (evaluate CLI) cut 0.283 → 0.281 (blade 0.323 both: up in the demos
+  seen from the other side, 2/9/11, down in 0/1/3/5/8), push 0.540 → 0.512 (screwdriver tip
+  0.176 → 0.125), pour 0.167 → 0.192, place 0.763 → 0.759, tilt 0.933 → 0.932, wipe 0.912.
 
 The sweep direction (``direction``): ``"down"`` (default), along the table's normal — the
 object is taken to fill the space under what was seen, a 2.5D height map; an upright box seen
