@@ -74,3 +74,25 @@ def test_frame_pngs_one_per_frame(tmp_path):
     paths = plot_demo_frames(_perceived(fake_task(1)), 0, tmp_path / "frames")
     assert [p.name for p in paths] == ["frame_000.png", "frame_001.png"]
     assert all(p.stat().st_size > 1000 for p in paths)
+
+
+def test_frame_png_legend_markers_are_text_sized(tmp_path, monkeypatch):
+    # the legend's proxy markers were matplotlib's default 6 pt scaled 3x: 18 pt discs that hid
+    # the top right of the plan view (rule: no larger than the legend's 7 pt text)
+    import matplotlib.figure
+
+    legends = []
+    save = matplotlib.figure.Figure.savefig
+
+    def record(fig, *args, **kwargs):
+        legends.extend(ax.get_legend() for ax in fig.axes if ax.get_legend() is not None)
+        return save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", record)
+    plot_demo_frames(_perceived(fake_task(1)), 0, tmp_path / "frames")
+    assert legends
+    for legend in legends:
+        text_pt = legend.get_texts()[0].get_fontsize()
+        for handle in legend.legend_handles:
+            diameter_pt = float(np.sqrt(handle.get_sizes()[0]))
+            assert 0 < diameter_pt <= text_pt, (diameter_pt, text_pt)

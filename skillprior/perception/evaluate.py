@@ -350,7 +350,7 @@ def plot_demo_frames(data: TaskData, demo_index: int, directory) -> list[Path]:
                 T = _xyzwxyz_matrices(seen.frame_pose[f])[0]
                 m = np.asarray(seen.model_points) @ T[:3, :3].T + T[:3, 3]
                 ax.scatter(m[::3, a], m[::3, b], s=0.5, c="k", linewidths=0)
-                ax.scatter([], [], color=cmap(i % 10),
+                ax.scatter([], [], color=cmap(i % 10), s=25,  # a 5 pt disc in the legend
                            label=f"{slot} {demo.objects[slot].name}"
                                  + (" (lost)" if seen.lost[f] else ""))
             ax.set_xlim(hi[a], lo[a])
@@ -358,7 +358,7 @@ def plot_demo_frames(data: TaskData, demo_index: int, directory) -> list[Path]:
             ax.set_aspect("equal")
             ax.set_xlabel(la)
             ax.set_ylabel(lb)
-        axes[0].legend(fontsize=7, loc="upper right", markerscale=3)
+        axes[0].legend(fontsize=7, loc="upper right")
         fig.suptitle(f"{data.task}, demo {demo_index}, frame {f} (t = "
                      f"{float(demo.time[sample]):.2f} s): segments by colour, tracked "
                      "single-view models in black")
