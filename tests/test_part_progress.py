@@ -34,7 +34,8 @@ def test_the_progress_bar_moves_as_worker_demos_finish(monkeypatch):
     result = extract_task_parts(data, workers=2, progress=True)
     assert len(stamps) == 1 + 4 and len(result.matched) == 4
     shortest = min(result.seconds)
-    # the first demo reaches the bar only once it is extracted, and the last two (started when
-    # a worker came free) at least one more extraction later
-    assert stamps[1] - stamps[0] >= 0.5 * shortest
-    assert stamps[-1] - stamps[1] >= 0.5 * shortest
+    # the last two demos start only when a worker comes free, so they reach the bar at least
+    # one more extraction after the first (when the bar was handed a finished list, all four
+    # arrived within microseconds); when the first arrives depends on how long the submissions
+    # took (a worker may start before the bar does), so it is not asserted
+    assert stamps[-1] - stamps[1] >= 0.5 * shortest, (stamps, result.seconds)
