@@ -6,7 +6,10 @@ with a task's three objects as rigid bodies: the catalogue's convex hulls and ma
 and the table, and a hollow shell (:func:`~skillprior.sim.physics.revolved_shell`) for a held
 container whose catalogue hulls are solid (the pour's bottle, :attr:`Task.hollow`).
 
-- :meth:`PhysicalWorld.start` puts the scene in a state (arm joints, every object's pose), holds
+- :meth:`PhysicalWorld.start` puts a fresh PhysX scene (after the first start: a new
+  :class:`~skillprior.sim.scene.TableScene`; a scene that has run carries state no pose reset
+  clears, so the same ground-truth pour put 23, 21 and 25 of 30 spheres in the bowl on three
+  runs in one scene) in a state (arm joints, every object's pose), holds
   ``o1`` by a grasp drive where it is in the hand, lets the task's pairs pass through each other
   (:attr:`Task.pass_through`: a knife through a banana, which rigid bodies cannot cut) and fills
   ``o1`` with :attr:`Task.particles` spheres (held still :data:`PARTICLE_REST_S` s to rest;
@@ -127,20 +130,23 @@ class PhysicalWorld:
         self.settle_s = float(settle_s)
         parked = [np.array([[1, 0, 0, 5.0 + 2 * i], [0, 1, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1]])
                   for i in range(len(self.models))]
-        objects = [SceneObject(slot, m.mesh, T, rgba=_SLOT_RGBA.get(slot, (0.6, 0.6, 0.6, 1)),
-                               collision=collision_hulls(task, slot, m), mass=m.mass)
-                   for (slot, m), T in zip(self.models.items(), parked, strict=True)]
-        self.scene = TableScene(objects, table=table, dynamic=True, friction=FRICTION)
+        self._objects = [SceneObject(slot, m.mesh, T, rgba=_SLOT_RGBA.get(slot, (0.6, 0.6, 0.6, 1)),
+                                     collision=collision_hulls(task, slot, m), mass=m.mass)
+                         for (slot, m), T in zip(self.models.items(), parked, strict=True)]
+        self._table = table
+        self.scene = self._new_scene()
         self.runner: PhysicsRunner | None = None
         self.physics_steps = 0
+
+    def _new_scene(self) -> TableScene:
+        return TableScene(self._objects, table=self._table, dynamic=True, friction=FRICTION)
 
     def start(self, q: np.ndarray, poses: Mapping[str, np.ndarray]) -> PhysicalRun | None:
         """Put the arm at ``q`` (8,) and every object at ``poses`` (slot → (4, 4)) at rest, hold
         ``o1`` where it is, and fill it with particles (if the task pours); the particles' rest
         as a run (None without particles)."""
-        if self.runner is not None:
-            self.runner.release()
-            self.runner.clear_spheres()
+        if self.runner is not None:  # a PhysX scene that has run carries state: a new one
+            self.scene = self._new_scene()
         for slot, T in poses.items():
             self.scene.set_object_pose(slot, T)
         self.runner = run = PhysicsRunner(self.scene, self.config)
