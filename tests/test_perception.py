@@ -496,6 +496,23 @@ def test_two_estimates_split_only_when_apart(same):
                                                              tuple(np.nonzero(side)[0])}
 
 
+def test_one_estimate_and_identical_estimates_are_one_part():
+    """Edge cases of the number-of-clusters score: one estimate is one cluster scored 1 (its
+    own unit kernel value, nothing to subtract); three copies of one region (kernel 1 between
+    all) score 1 as one cluster and 0 for every split (intra 1 minus inter 1), so stay one."""
+    p, n, gt = _box_cloud(3, 600)
+    top = gt == BOX_TOP
+    parts, support, assign, scores = cluster_estimates(top[None], p, n)
+    assert scores == {1: 1.0} and support.tolist() == [1] and assign.tolist() == [0]
+    assert parts.shape[0] == 1 and np.array_equal(parts[0], top)
+    parts, support, assign, scores = cluster_estimates(np.stack([top] * 3), p, n)
+    assert sorted(scores) == [1, 2, 3]
+    assert scores[1] == pytest.approx(1.0, abs=1e-9)
+    assert scores[2] == pytest.approx(0.0, abs=1e-9) and scores[3] == pytest.approx(0.0, abs=1e-9)
+    assert support.tolist() == [3] and assign.tolist() == [0, 0, 0]
+    assert np.array_equal(parts[0], top)
+
+
 def test_majority_vote_over_known_masks():
     """Three estimates of the top: a point in 2 of 3 is in the part, one in 1 of 3 is not;
     of two estimates the part is their intersection (more than half of 2 is 2)."""
