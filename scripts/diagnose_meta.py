@@ -94,8 +94,14 @@ from skillprior.experiments.core import (
     skill_priors,
     ssvs_kwargs,
 )
-from skillprior.experiments.data import COMPONENTS, SkillData, load_skills, one_torch_thread
-from skillprior.experiments.feature_selection import DEFAULT_PRIORS, names_by_component
+from skillprior.experiments.data import (
+    COMPONENTS,
+    SkillData,
+    load_skills,
+    names_by_component,
+    one_torch_thread,
+)
+from skillprior.experiments.feature_selection import DEFAULT_PRIORS
 from skillprior.experiments.inputs import experiment_files
 from skillprior.experiments.metrics import confusion, scores_from_counts
 from skillprior.experiments.runs import dumps, write_json_atomic
