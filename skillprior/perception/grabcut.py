@@ -212,7 +212,11 @@ demos 2, 7, 9 and 11: the prototype's (demo 0) blade part is its small late-fram
 shows one face of the 2 mm blade, whose mean normal is -0.4 in the knife's y in 7 demos and
 +0.4 in 6 (the face the camera saw), so a blade seen from the other side (demos 2, 7, 11)
 has kernel 0.01-0.05 with the prototype's. With the best single estimate of each
-demo the task would score (0.67 + 0.27) / 2 = 0.47, under the 0.6 target. The bowl's
+demo the task would score (0.67 + 0.27) / 2 = 0.47, under the 0.6 target. The table and
+this trace predate the two-faced extrusion (`skillprior.perception.single_view`, the same day):
+with it the blade model has both faces (mean normal along y ±0.2, not ±0.4) and the files
+regenerated with it score, per task, cut 0.281 (blade 0.323: demos 2, 9, 11 up, 0, 1, 3, 5, 8
+down), push 0.512 (tip 0.125), pour 0.192; the other rows were not re-measured. The bowl's
 opening region spans both sides of its wall (outer lip, rim, inner lip), which the cut graph
 of "Thin walls" keeps apart by design.
 """
