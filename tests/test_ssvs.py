@@ -376,19 +376,20 @@ def test_rank_one_conditionals_agree_with_dense_algebra():
     assert abs(wrong - (log_lik(moved) - log_lik(var))) > 1e-3
 
 
-def sigma2_conditional_mean(f, yt, gamma, sigma2):
+def sigma2_conditional_mean(f, yt, gamma, sigma2, hyper=HYPER):
     """E[σ_k²'] of the collapsed σ² step, closed form: f (M, N), yt (K1, N), gamma (M,), sigma2
-    (K1,) → (K1,). With A = Φᵀ R Φ (R the prior variances) and C_k = σ_k² I + A,
+    (K1,) → (K1,), under ``hyper`` (the caller's :class:`Hyperparameters`). With A = Φᵀ R Φ (R
+    the prior variances) and C_k = σ_k² I + A,
     ε_k ~ N(σ² C⁻¹ w̃_k, σ² I − σ⁴ C⁻¹) and E[σ_k²'] = (b + ½ E‖ε_k‖²) / (a + N/2 − 1),
     E‖ε‖² = ‖mean‖² + tr(cov). Shared with tests/test_ssvs_lanes.py."""
     k1, n = yt.shape
-    a = f.T @ (np.where(gamma > 0.5, HYPER.slab_var, HYPER.spike_var)[:, None] * f)
+    a = f.T @ (np.where(gamma > 0.5, hyper.slab_var, hyper.spike_var)[:, None] * f)
     expected = np.empty(k1)
     for k in range(k1):
         prec = np.linalg.inv(sigma2[k] * np.eye(n) + a)
         mean = sigma2[k] * prec @ yt[k]
         cov = sigma2[k] * np.eye(n) - sigma2[k] ** 2 * prec
-        expected[k] = (HYPER.b + 0.5 * (mean @ mean + np.trace(cov))) / (HYPER.a + n / 2 - 1)
+        expected[k] = (hyper.b + 0.5 * (mean @ mean + np.trace(cov))) / (hyper.a + n / 2 - 1)
     return expected
 
 

@@ -192,7 +192,7 @@ def test_lane_sigma2_step_has_the_exact_conditional_mean(singular):
     yt = rng.normal(size=(k1, n))
     gamma = np.array([1.0] if singular else [1.0, 0, 1, 0, 0, 0])
     sigma2 = np.array([0.4, 0.9, 1.6, 0.7, 2.5])
-    expected = sigma2_conditional_mean(f, yt, gamma, sigma2)
+    expected = sigma2_conditional_mean(f, yt, gamma, sigma2, HYPER)  # this module's
     count = 40000
     draws, fallbacks = _lanes.lanes_sigma2_draws(f, yt, gamma, sigma2, HYPER.a + n / 2, HYPER.b,
                                                  HYPER.spike_var, HYPER.slab_var, 12345, count)
