@@ -120,6 +120,8 @@ class PhysicalWorld:
     """One task's objects as rigid bodies in PhysX with the PR2 (see the module docstring).
 
     ``models``: slot → :class:`ObjectModel`; ``settle_s``: the longest settle after a task.
+    ``scene``: the current :class:`~skillprior.sim.scene.TableScene`, replaced by every
+    :meth:`start` after the first (hold the world, not its scene, across starts).
     """
 
     def __init__(self, task, models: Mapping[str, ObjectModel], config: PhysicsConfig | None
