@@ -249,11 +249,19 @@ def test_a_standing_thin_plate_keeps_its_hidden_face():
 def test_a_box_still_drops_the_side_and_bottom_points_a_seen_point_duplicates(box):
     """A thick box: no extruded point is within ¾ voxel of a seen point that faces its way, so
     the seen faces are not doubled; the hidden faces are all there (the first test)."""
+    from scipy.spatial import cKDTree
+
     _, seen, pose = box
     model = extrude(seen, CAMERA, PLANE)
+    is_seen = model.kind == SEEN
+    tree = cKDTree(model.points[is_seen])
     for kind in (SIDE, BOTTOM):
         dist, cos = nearest_seen(model, kind)
         assert not np.any((dist < 0.75 * 0.005) & (cos >= -0.5))
+        # every seen point within ¾ voxel, not only the nearest, faces the other way
+        pts, nrm = model.points[model.kind == kind], model.normals[model.kind == kind]
+        for i, near in enumerate(tree.query_ball_point(pts, 0.75 * 0.005)):
+            assert np.all(model.normals[is_seen][near] @ nrm[i] < -0.5), (kind, i)
     # side points by the box face they lie on: the seen faces (towards the camera) have few
     local = (model.points - pose[:3, 3]) @ pose[:3, :3]
     face_x = np.abs(local[:, 0]) > BOX_SIZE[0] / 2 - 0.003
