@@ -343,6 +343,19 @@ def test_prior_spec_checks_its_kind():
         PriorSpec("flat")
 
 
+def test_prior_spec_refuses_unknown_keys_by_name():
+    """A typo in a prior's settings (Python use, where Hydra's struct mode does not check) is
+    named, not silently dropped; every shipped conf/prior/*.yaml still loads."""
+    with pytest.raises(ValueError, match="calibraton"):
+        PriorSpec.from_config({"kind": "meta", "calibraton": "base_rate"})
+    with pytest.raises(ValueError, match="no 'kind'"):
+        PriorSpec.from_config({"ridge": 0.1})
+    conf = Path(__file__).resolve().parents[1] / "conf" / "prior"
+    for f in sorted(conf.glob("*.yaml")):
+        spec = PriorSpec.from_config(yaml.safe_load(f.read_text()))
+        assert spec.kind == f.stem
+
+
 # --------------------------------------------------------------------------------------------
 # runs: resume, failures, aggregation
 

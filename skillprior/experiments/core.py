@@ -68,6 +68,10 @@ def ssvs_keys() -> tuple[str, ...]:
                  and p.kind in (p.KEYWORD_ONLY, p.POSITIONAL_OR_KEYWORD))
 
 
+PRIOR_KEYS = frozenset({"kind", "ridge", "training_set", "c", "calibration"})
+"""The keys of a ``conf/prior/*.yaml`` mapping (:meth:`PriorSpec.from_config`)."""
+
+
 @dataclass(frozen=True)
 class PriorSpec:
     """One prior to compare: its kind and settings (see the module docstring)."""
@@ -97,6 +101,12 @@ class PriorSpec:
         if isinstance(cfg, str):
             return cls(cfg)
         cfg = dict(cfg)
+        unknown = sorted(set(cfg) - PRIOR_KEYS)
+        if unknown:
+            raise ValueError(f"prior config: unknown key(s) {unknown}; expected some of "
+                             f"{sorted(PRIOR_KEYS)}")
+        if "kind" not in cfg:
+            raise ValueError(f"prior config: no 'kind' (one of {PRIOR_KINDS}) in {cfg!r}")
         return cls(kind=cfg["kind"], ridge=float(cfg.get("ridge", DEFAULT_RIDGE)),
                    training_set=cfg.get("training_set", "paper"),
                    c=None if cfg.get("c") is None else float(cfg["c"]),
