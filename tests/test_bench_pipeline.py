@@ -3,25 +3,18 @@ against another source tree, with the check that both give the same numbers."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
+from script_modules import load_script
 
 from skillprior.experiments.fake import write_fake_tasks
 
 ROOT = Path(__file__).resolve().parents[1]
 
 
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-bench = _load("bench_pipeline")
+bench = load_script("bench_pipeline")
 SMALL = ["parts=[oracle]", "experiments=[feature_selection]",
          "overrides=['experiment.repetitions=1','ssvs.num_samples=60','ssvs.warmup=10',"
          "'ssvs.num_chains=1']"]

@@ -3,30 +3,21 @@ partition the pairs, and its AUC agrees with scikit-learn's."""
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import numpy as np
 import pytest
+from script_modules import load_script
 
 from skillprior.experiments.data import load_skills
 from skillprior.experiments.fake import write_fake_tasks
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.experiments.inputs import experiment_files
 
-ROOT = Path(__file__).resolve().parents[1]
 SMALL = ["ssvs.num_samples=60", "ssvs.warmup=10", "ssvs.num_chains=1"]
 
 
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, ROOT / "scripts" / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-diag = _load("diagnose_meta")
+diag = load_script("diagnose_meta")
 
 
 def test_feature_groups_from_names():

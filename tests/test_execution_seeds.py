@@ -3,25 +3,15 @@ missing), mean ± sd per prior and skill, the markdown table, and its README blo
 
 from __future__ import annotations
 
-import importlib.util
 import json
 from pathlib import Path
 
 import numpy as np
 import pytest
+from script_modules import load_script
 
-SCRIPTS = Path(__file__).resolve().parents[1] / "scripts"
-
-
-def _load(name: str):
-    spec = importlib.util.spec_from_file_location(name, SCRIPTS / f"{name}.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
-
-
-seeds_mod = _load("execution_seeds")
-readme_mod = _load("readme_results")
+seeds_mod = load_script("execution_seeds")
+readme_mod = load_script("readme_results")
 
 
 def _entry(place: float, cut: float, reasons: dict) -> dict:

@@ -1,15 +1,12 @@
 """scripts/readme_results.py: the main job's table copied into the README's marked block."""
 
-import importlib.util
 import json
 from pathlib import Path
 
 import pytest
+from script_modules import load_script
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "readme_results.py"
-spec = importlib.util.spec_from_file_location("readme_results", SCRIPT)
-readme_results = importlib.util.module_from_spec(spec)
-spec.loader.exec_module(readme_results)
+readme_results = load_script("readme_results")
 
 
 def _run(root: Path, name: str, table: str) -> Path:
