@@ -81,6 +81,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+from sklearn.metrics import roc_auc_score
 
 from skillprior.experiments.app import job_config
 from skillprior.experiments.core import (
@@ -152,13 +153,11 @@ def feature_groups(names: Sequence[str]) -> dict[str, np.ndarray]:
 
 
 def auc(score: np.ndarray, label: np.ndarray) -> float | None:
-    """Area under the ROC curve (ties count ½); None with one class only."""
+    """Area under the ROC curve (scikit-learn's, ties count ½); None with one class only."""
     s, y = np.asarray(score, float).ravel(), np.asarray(label, bool).ravel()
-    pos, neg = s[y], s[~y]
-    if pos.size == 0 or neg.size == 0:
+    if y.all() or not y.any():
         return None
-    greater = (pos[:, None] > neg[None, :]).sum() + 0.5 * (pos[:, None] == neg[None, :]).sum()
-    return float(greater / (pos.size * neg.size))
+    return float(roc_auc_score(y, s))
 
 
 def run_trials(skills: Mapping[str, SkillData], targets: Sequence[str], config: dict,

@@ -39,6 +39,9 @@ def test_auc_matches_sklearn_with_ties():
     s = np.round(rng.random(200) + 0.5 * y, 1)  # rounded: many ties
     assert diag.auc(s, y) == pytest.approx(roc_auc_score(y, s), abs=1e-12)
     assert diag.auc(s, np.zeros(200, bool)) is None
+    # by hand: 3 of the 4 (positive, negative) pairs ranked right; a tie counts one half
+    assert diag.auc([0.1, 0.4, 0.35, 0.8], [0, 0, 1, 1]) == 0.75
+    assert diag.auc([0.5, 0.5, 0.9], [0, 1, 1]) == 0.75
 
 
 @pytest.fixture(scope="module")
