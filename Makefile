@@ -1,4 +1,5 @@
-# Two commands do all the set-up: `make run` (the main job) and `make test` (the test suite).
+# Two commands do all the set-up: `make run` (the main job) and `make test` (the test suite's fast
+# tier; `make test-all` runs every test, the slow and cluster tiers included).
 # Both create .venv and install what is needed; they are idempotent and quick when nothing changed.
 #
 # Dependencies are locked: requirements.lock pins every package (with its hashes) that
@@ -14,7 +15,7 @@ LOCK   := requirements.lock
 UV_PIN    := uv==0.13.15
 TORCH_PIN := torch==2.13.0
 
-.PHONY: run test lock bootstrap system bench slurm-start slurm-stop clean
+.PHONY: run test test-all lock bootstrap system bench slurm-start slurm-stop clean
 
 # uv in .venv (from the package registry, at UV_PIN)
 bootstrap:
@@ -40,10 +41,20 @@ system: $(STAMP)
 run: system
 	$(PY) -m skillprior.pipeline
 
-# The `cluster` tests start a single-node SLURM themselves (scripts/slurm_local.sh) and stop it.
+# The suite runs in WORKERS pytest-xdist processes (default: the cores this process may use), a
+# test file per worker at a time (module fixtures are built once); the 25 slowest are listed.
+# `make test`: the fast tier (no `slow`, no `cluster` test). `make test-all`: every test; the
+# `cluster` tests start a single-node SLURM themselves (scripts/slurm_local.sh) and stop it.
+WORKERS ?= $(shell nproc 2>/dev/null || echo 1)
+PYTEST  := $(PY) -m pytest -n $(WORKERS) --dist loadfile --durations=25
+
 test: system
 	$(PY) -m ruff check skillprior tests scripts
-	$(PY) -m pytest
+	$(PYTEST) -m "not slow and not cluster"
+
+test-all: system
+	$(PY) -m ruff check skillprior tests scripts
+	$(PYTEST)
 
 # A single-node SLURM on this machine, for trying hydra/launcher=submitit_slurm by hand.
 slurm-start:

@@ -1,6 +1,125 @@
-"""Session-wide test settings."""
+"""Session-wide test settings and the data sets the suite shares.
+
+* Part extractions are cached under a temporary directory, not the user's ``~/.cache``.
+* Under pytest-xdist (``make test`` runs ``-n`` workers): each worker gets ``cores // workers``
+  threads in numba, torch and BLAS (:func:`skillprior.experiments.threads.limit_threads`), so
+  two workers do not run four busy threads on two cores; and the controller compiles the
+  numba sweeps once before the workers start (numba's on-disk cache), instead of every worker
+  compiling them at once.
+* :class:`SharedData` builds each data set once per run, whichever worker asks first (a file
+  lock in the run's base temporary directory, which every worker shares), and hands out its
+  path. Shared files are read-only by contract: their SHA-256 is taken when built and checked
+  again when the session ends, and a test that changed one fails the run. A test that must
+  change a file copies it first.
+
+The data sets (fixtures below): the fake task files by size (:func:`fake_tasks`), rendered task
+files by task, seed, demos and perception (:func:`rendered_task`).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shutil
+import tempfile
+from collections.abc import Callable, Sequence
+from pathlib import Path
 
 import pytest
+
+
+# --------------------------------------------------------------------------------------------
+# workers: thread budgets and numba compiled once
+# --------------------------------------------------------------------------------------------
+
+
+def _xdist_workers(config) -> int:
+    """How many xdist workers this run starts (0 without xdist)."""
+    n = getattr(config.option, "numprocesses", None)
+    if not n or getattr(config.option, "dist", "no") == "no":
+        return 0
+    return int(n)
+
+
+def _compile_numba_sweeps() -> None:
+    """Run each SSVS kernel once on a tiny batch so numba writes its on-disk cache."""
+    import numpy as np
+
+    from skillprior.ssvs import select_features
+
+    rng = np.random.default_rng(0)
+    phi, w, p = rng.normal(size=(2, 4, 6)), rng.normal(size=(2, 6, 5)), np.full((2, 4), 0.3)
+    for kernel in ("collapsed", "collapsed_per_problem", "paper"):
+        select_features(phi, w, p, num_samples=4, warmup=2, num_chains=1, kernel=kernel, seed=0)
+
+
+def pytest_configure(config):
+    worker_count = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
+    if worker_count:  # in a worker
+        from skillprior.cores import available_cores
+        from skillprior.experiments.threads import limit_threads
+
+        limit_threads(max(1, available_cores() // int(worker_count)))
+    elif _xdist_workers(config) > 0 and not config.option.collectonly:
+        _compile_numba_sweeps()
+
+
+# --------------------------------------------------------------------------------------------
+# data sets built once per run
+# --------------------------------------------------------------------------------------------
+
+
+def _digest(root: Path) -> dict[str, str]:
+    return {str(p.relative_to(root)): hashlib.sha256(p.read_bytes()).hexdigest()
+            for p in sorted(root.rglob("*")) if p.is_file()}
+
+
+class SharedData:
+    """Data sets built once per test run, keyed by name, shared by every xdist worker."""
+
+    DONE = ".complete"
+
+    def __init__(self, root: Path):
+        self.root = root
+        self.root.mkdir(parents=True, exist_ok=True)
+        self._handed_out: dict[str, dict[str, str]] = {}
+
+    def get(self, key: str, build: Callable[[Path], object]) -> Path:
+        """The directory of data set ``key``; ``build(directory)`` fills it the first time."""
+        from filelock import FileLock
+
+        target = self.root / key
+        with FileLock(str(self.root / f"{key}.lock")):
+            if not (target / self.DONE).is_file():
+                if target.exists():  # a build that failed part-way
+                    shutil.rmtree(target)
+                work = Path(tempfile.mkdtemp(dir=self.root, prefix=f".{key}."))
+                build(work)
+                (work / self.DONE).write_text(key)
+                work.rename(target)
+        if key not in self._handed_out:
+            self._handed_out[key] = _digest(target)
+        return target
+
+    def changed(self) -> list[str]:
+        """The handed-out files whose content is no longer what it was."""
+        out = []
+        for key, before in self._handed_out.items():
+            after = _digest(self.root / key)
+            out += [f"{key}/{name}" for name in sorted(set(before) | set(after))
+                    if before.get(name) != after.get(name)]
+        return out
+
+
+@pytest.fixture(scope="session")
+def shared_data(tmp_path_factory) -> SharedData:
+    base = tmp_path_factory.getbasetemp()  # an xdist worker's is <run's base>/popen-gw<i>
+    root = (base.parent if os.environ.get("PYTEST_XDIST_WORKER") else base) / "shared-data"
+    shared = SharedData(root)
+    yield shared
+    changed = shared.changed()
+    if changed:
+        pytest.fail(f"tests changed shared data sets (copy them before writing): {changed}")
 
 
 @pytest.fixture(autouse=True, scope="session")
@@ -10,3 +129,46 @@ def _part_cache_in_tmp(tmp_path_factory):
     mp.setenv("SKILLPRIOR_CACHE_DIR", str(tmp_path_factory.mktemp("cache")))
     yield
     mp.undo()
+
+
+@pytest.fixture(scope="session")
+def fake_tasks(shared_data) -> Callable[..., Path]:
+    """``fake_tasks(n_per_set=5, seed=0, tasks=None) -> directory`` of fake task files
+    (``<task>.h5``, :func:`skillprior.experiments.fake.write_fake_tasks`; all six by default)."""
+
+    def get(n_per_set: int = 5, seed: int = 0, tasks: Sequence[str] | None = None) -> Path:
+        from skillprior.experiments import fake
+
+        names = tuple(tasks or fake.TASK_NAMES)
+        key = f"fake-n{n_per_set}-s{seed}-{'-'.join(names)}"
+        return shared_data.get(key, lambda d: fake.write_fake_tasks(
+            d, tasks=names, seed=seed, n_per_set=n_per_set))
+
+    return get
+
+
+@pytest.fixture(scope="session")
+def rendered_task(shared_data) -> Callable[..., Path]:
+    """``rendered_task(task, seed=0, n_per_set=1, object_sets=None, perceive=False) -> file``:
+    a task file rendered in SAPIEN by the demonstrator (:func:`skillprior.sim.generate.
+    generate_task`). ``perceive``: with the head Kinect's frames, models and tracked poses
+    (the demonstrations are the same either way)."""
+
+    def get(task: str, seed: int = 0, n_per_set: int = 1,
+            object_sets: Sequence[int] | None = None, perceive: bool = False) -> Path:
+        from skillprior.sim.dataset import write_task
+        from skillprior.sim.demonstrator import DemonstratorConfig
+        from skillprior.sim.generate import generate_task
+
+        sets = "all" if object_sets is None else "-".join(map(str, object_sets))
+        key = f"render-{task}-s{seed}-n{n_per_set}-sets{sets}-{'kinect' if perceive else 'plain'}"
+
+        def build(d: Path) -> None:
+            data = generate_task(task, seed=seed, n_per_set=n_per_set,
+                                 object_sets=None if object_sets is None else list(object_sets),
+                                 config=DemonstratorConfig(perceive=perceive), progress=False)
+            write_task(d / f"{task}.h5", data)
+
+        return shared_data.get(key, build) / f"{task}.h5"
+
+    return get
