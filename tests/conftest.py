@@ -27,7 +27,6 @@ from pathlib import Path
 
 import pytest
 
-
 # --------------------------------------------------------------------------------------------
 # workers: thread budgets and numba compiled once
 # --------------------------------------------------------------------------------------------
@@ -170,5 +169,77 @@ def rendered_task(shared_data) -> Callable[..., Path]:
             write_task(d / f"{task}.h5", data)
 
         return shared_data.get(key, build) / f"{task}.h5"
+
+    return get
+
+
+# --------------------------------------------------------------------------------------------
+# the place executions in PhysX that test_execution.py and test_physical.py assert on
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def place_physx(shared_data) -> dict[str, tuple]:
+    """``{"rule" | "displaced": (outcome, physics_steps, strip)}``: the place rule (2.6 s) and
+    the rule with its goal 5 cm further along x (:func:`skillprior.skill_plan.displace_goal`)
+    executed in PhysX (mesh clouds) in the first new place scene of seed 0: the skill's
+    :class:`~skillprior.sim.executor.SkillOutcome`, the execution's physics steps and its strip
+    PNG (:meth:`~skillprior.sim.executor.Executor.save_strip`)."""
+    import dataclasses
+    import json
+
+    from skillprior.sim.executor import SkillOutcome
+
+    def build(d: Path) -> None:
+        from skillprior.experiments.execution import execution_seed
+        from skillprior.sim.executor import ExecutionConfig, Executor
+        from skillprior.skill_plan import SkillPlan, displace_goal, rule_skill
+
+        ex = Executor("place", ExecutionConfig(clouds="mesh", png=False, physics=True))
+        scene = ex.prepare(execution_seed(0, "place", 0), 0)
+        rule = SkillPlan(rule_skill(ex.task, "place"), 2.6)
+        runs = {}
+        for name, plan in (("rule", rule), ("displaced", displace_goal(rule))):
+            result = ex.execute(scene, {"place": plan})
+            ex.save_strip(result, 0, d / f"{name}.png", "place")  # right after its execution
+            (outcome,) = result.outcomes
+            runs[name] = {"outcome": dataclasses.asdict(outcome),
+                          "physics_steps": int(result.physics_steps)}
+        (d / "runs.json").write_text(json.dumps(runs))
+
+    d = shared_data.get("place-physx-s0-e0", build)
+    runs = json.loads((d / "runs.json").read_text())
+    return {name: (SkillOutcome(**{**r["outcome"],
+                                   "failed_terms": tuple(r["outcome"]["failed_terms"])}),
+                   r["physics_steps"], d / f"{name}.png") for name, r in runs.items()}
+
+
+# --------------------------------------------------------------------------------------------
+# the part cache of fake task files, for the main job's runs on them (test_pipeline and
+# test_bench_pipeline)
+# --------------------------------------------------------------------------------------------
+
+
+@pytest.fixture(scope="session")
+def fake_part_cache(shared_data, fake_tasks) -> Callable[[int], Path]:
+    """``fake_part_cache(n_per_set) -> directory``: a ``$SKILLPRIOR_CACHE_DIR`` holding the part
+    extractions of ``fake_tasks(n_per_set)`` as the main job's parts stage makes them
+    (:func:`skillprior.perception.evaluate.evaluate` with its defaults), so that a job on those
+    files reads its parts instead of extracting them."""
+
+    def get(n_per_set: int) -> Path:
+        def build(d: Path) -> None:
+            import warnings
+
+            from skillprior.perception import PerceptionWarning
+            from skillprior.perception.evaluate import evaluate
+
+            with pytest.MonkeyPatch.context() as mp, tempfile.TemporaryDirectory() as out, \
+                    warnings.catch_warnings():
+                warnings.simplefilter("ignore", PerceptionWarning)  # objects without parts
+                mp.setenv("SKILLPRIOR_CACHE_DIR", str(d))
+                evaluate(fake_tasks(n_per_set=n_per_set), out)
+
+        return shared_data.get(f"parts-cache-fake-n{n_per_set}", build)
 
     return get

@@ -12,6 +12,7 @@ from __future__ import annotations
 import json
 import os
 import re
+import shutil
 import subprocess
 import sys
 import time
@@ -19,7 +20,6 @@ from pathlib import Path
 
 import pytest
 
-from skillprior.experiments import fake
 from skillprior.experiments.results import aggregate
 
 pytestmark = pytest.mark.cluster
@@ -69,41 +69,49 @@ def slurm() -> dict:
 
 
 @pytest.fixture(scope="module")
-def data_dir(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("tasks")
-    fake.write_fake_tasks(d, seed=0, n_per_set=5)
-    return d
+def data_dir(fake_tasks) -> Path:
+    return fake_tasks(n_per_set=5, seed=0)  # shared, read-only
 
 
 def test_the_scheduler_runs_a_batch_job(slurm, tmp_path):
+    """sbatch, then the sacct stand-in polled as submitit polls it (``sbatch --wait`` would
+    poll every few seconds itself: 10 s for this job against 1.2 s)."""
     out = tmp_path / "out.txt"
-    sub = subprocess.run(["sbatch", "--parsable", "--wait", f"--output={out}",
+    sub = subprocess.run(["sbatch", "--parsable", f"--output={out}",
                           "--wrap", "echo job $SLURM_JOB_ID on $SLURMD_NODENAME"],
                          env=slurm, capture_output=True, text=True, timeout=120)
     assert sub.returncode == 0, sub.stderr
     job_id = sub.stdout.strip().split(";")[0]
-    assert out.read_text().startswith(f"job {job_id} on ")
+
+    def accounting() -> list[str]:
+        return subprocess.run(["sacct", "-o", "JobID,State,NodeList", "--parsable2", "-j",
+                               job_id], env=slurm, capture_output=True, text=True, timeout=60,
+                              check=True).stdout.splitlines()
+
+    end = time.monotonic() + 120
+    while "|COMPLETED|" not in "".join(accounting()[1:]) and time.monotonic() < end:
+        time.sleep(0.1)
     # the sacct stand-in reports the finished job as submitit reads it
-    acct = subprocess.run(["sacct", "-o", "JobID,State,NodeList", "--parsable2", "-j", job_id],
-                          env=slurm, capture_output=True, text=True, timeout=60, check=True)
-    assert acct.stdout.splitlines()[0] == "JobID|State|NodeList"
-    assert acct.stdout.splitlines()[1].startswith(f"{job_id}|COMPLETED|")
+    acct = accounting()
+    assert acct[0] == "JobID|State|NodeList"
+    assert acct[1].startswith(f"{job_id}|COMPLETED|"), acct
+    assert out.read_text().startswith(f"job {job_id} on ")
 
 
-def _sweep_cmd(slurm: dict, data_dir: Path, *extra: str, num_samples: int = 60) -> list[str]:
-    """The two-job feature-selection sweep on SLURM (``num_samples`` SSVS sweeps per problem)."""
+def _sweep_cmd(slurm: dict, *overrides: str) -> list[str]:
+    """A feature-selection sweep on SLURM; ``overrides`` name its jobs (e.g. ``seed=0,1``)."""
     return [sys.executable, "-m", "skillprior.experiment", "-m", "hydra/launcher=submitit_slurm",
             f"hydra.launcher.partition={slurm['SLURM_LOCAL_PARTITION']}",
             "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=1",
             "hydra.launcher.timeout_min=15",
             "experiment=feature_selection", "experiment.skills=[place,pour]",
-            "experiment.repetitions=1", f"ssvs.num_samples={num_samples}", "ssvs.warmup=15",
-            "ssvs.num_chains=1", "progress=false", f"data_dir={data_dir}", "seed=0,1", *extra]
+            "experiment.repetitions=1", "ssvs.num_samples=60", "ssvs.warmup=15",
+            "ssvs.num_chains=1", "progress=false", *overrides]
 
 
 def test_a_two_job_sweep_runs_on_slurm_end_to_end_and_aggregates(slurm, data_dir, tmp_path):
     sweep = tmp_path / "sweep"
-    cmd = _sweep_cmd(slurm, data_dir, f"hydra.sweep.dir={sweep}")
+    cmd = _sweep_cmd(slurm, f"data_dir={data_dir}", "seed=0,1", f"hydra.sweep.dir={sweep}")
     proc = subprocess.run(cmd, cwd=tmp_path, env=slurm, capture_output=True, text=True,
                           timeout=900)
     log = (proc.stdout + proc.stderr)[-6000:]
@@ -144,14 +152,29 @@ def test_a_two_job_sweep_runs_on_slurm_end_to_end_and_aggregates(slurm, data_dir
     assert group["runs_complete"] == group["runs_expected"] == 2
 
 
+def _release(fifo: Path) -> None:
+    """Open ``fifo`` for writing and close it: a reader blocked on it gets an empty file."""
+    try:
+        os.close(os.open(fifo, os.O_WRONLY | os.O_NONBLOCK))
+    except OSError:  # no reader (ENXIO) or no pipe any more
+        pass
+
+
 def test_a_cancelled_slurm_job_fails_the_sweep_and_a_relaunch_redoes_only_it(slurm, data_dir,
                                                                               tmp_path):
     """scancel one job of the array mid-run: the sweep ends with an error (it does not wait
     forever: the sacct stand-in reports the job CANCELLED), and the same command again (same
-    sweep_id) skips the finished job and reruns the cancelled one."""
-    # enough sweeps that a job is still sampling when it is cancelled (60 sweeps of the lane
-    # sweep end within milliseconds of the job's start: the job finished before scancel landed)
-    cmd = _sweep_cmd(slurm, data_dir, "sweep_id=cancelled", num_samples=300_000)
+    sweep_id) skips the finished job and reruns the cancelled one.
+
+    Job 1 reads a copy of the task files whose place.h5 is a named pipe: once started
+    (attempt.json written) it blocks on that read until it is cancelled, however soon or late
+    scancel lands; before the relaunch the pipe is replaced by the file."""
+    held = tmp_path / "held"
+    shutil.copytree(data_dir, held)
+    pipe = held / "place.h5"
+    pipe.unlink()
+    os.mkfifo(pipe)
+    cmd = _sweep_cmd(slurm, f"data_dir={data_dir},{held}", "seed=0", "sweep_id=cancelled")
     sweep = tmp_path / "outputs" / "multirun" / "feature_selection" / "cancelled"
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=slurm, stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
@@ -167,12 +190,15 @@ def test_a_cancelled_slurm_job_fails_the_sweep_and_a_relaunch_redoes_only_it(slu
     finally:
         if proc.poll() is None:
             proc.kill()
+        _release(pipe)  # a job still blocked (scancel failed) ends instead of waiting 15 min
     assert proc.returncode != 0, out + err
     assert not (sweep / "1" / "metrics.json").exists(), "job 1 finished before it was cancelled"
     end = time.monotonic() + 300
     while not (sweep / "0" / "metrics.json").is_file() and time.monotonic() < end:
         time.sleep(0.2)
     first = (sweep / "0" / "metrics.json").read_bytes()
+    pipe.unlink()
+    shutil.copy(data_dir / "place.h5", pipe)
 
     again = subprocess.run(cmd, cwd=tmp_path, env=slurm, capture_output=True, text=True,
                            timeout=900)
@@ -180,6 +206,6 @@ def test_a_cancelled_slurm_job_fails_the_sweep_and_a_relaunch_redoes_only_it(slu
     assert (sweep / "0" / "metrics.json").read_bytes() == first  # skipped
     assert "skipping" in (sweep / "0" / "experiment.log").read_text()
     redone = json.loads((sweep / "1" / "metrics.json").read_text())
-    assert redone["attempt"] == 2 and redone["config"]["seed"] == 1
+    assert redone["attempt"] == 2 and redone["config"]["data_dir"] == str(held)
     assert json.loads((sweep / "1" / "attempt.json").read_text())["slurm_job_id"] != victim
     assert not aggregate(sweep, plots=False)["partial"]

@@ -11,8 +11,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillprior.sim.demonstrator import DemonstratorConfig, plan_path
-from skillprior.sim.generate import generate_task
+from skillprior.sim.dataset import read_task
+from skillprior.sim.demonstrator import plan_path
 from skillprior.sim.shape_check import (
     loo_r2,
     planned_shapes,
@@ -170,9 +170,12 @@ def test_a_blind_teacher_scores_like_shuffled_features():
 # --------------------------------------------------------------------------------------------
 
 
-def test_recorded_shapes_follow_the_objects():
-    data = generate_task("place", seed=0, n_per_set=3, progress=False,
-                         config=DemonstratorConfig())
+def test_recorded_shapes_follow_the_objects(rendered_task):
+    """On conftest's rendered place file (6 demos, the one tests/test_tasks.py checks). Measured
+    real − shuffled: 1.63 (1.35 on 3 demos per set). So few demos do not tell a blind teacher
+    apart (its planned demos pass the margin for 5 of 8 seeds, at 2 or 3 per set): that is the
+    planned tests' job (18 demos); this one checks that recording keeps the shape."""
+    data = read_task(rendered_task("place", seed=0, n_per_set=2))
     rep = shape_report(data, n_shuffles=100)
     real, ctrl = _explained(rep)
     assert real - ctrl >= MARGIN, (real, ctrl, rep["skills"])

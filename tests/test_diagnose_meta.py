@@ -10,7 +10,6 @@ import pytest
 from script_modules import load_script
 
 from skillprior.experiments.data import load_skills
-from skillprior.experiments.fake import write_fake_tasks
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.experiments.inputs import experiment_files
 
@@ -45,10 +44,9 @@ def test_auc_matches_sklearn_with_ties():
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    data = tmp_path_factory.mktemp("data")
-    write_fake_tasks(data, n_per_set=2)
-    out = data.parent / "diag.json"
+def run(tmp_path_factory, fake_tasks):
+    data = fake_tasks(n_per_set=2)  # shared, read-only
+    out = tmp_path_factory.mktemp("diag") / "diag.json"
     result = diag.main(["--data-dir", str(data), "--out", str(out), "--repetitions", "2",
                         *(f"--override={o}" for o in SMALL)])
     return data, out, result

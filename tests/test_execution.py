@@ -8,9 +8,6 @@ app test renders (head-Kinect capture and PNGs) on two freshly generated place d
 from __future__ import annotations
 
 import json
-import subprocess
-import sys
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -34,7 +31,6 @@ from skillprior.skill_plan import (
     SABOTAGE_OFFSET,
     OrientationPath,
     SkillPlan,
-    displace_goal,
     displaced_skill,
     feature_names_of,
     rule_skill,
@@ -94,12 +90,12 @@ def test_scene_features_are_the_training_features(place):
     np.testing.assert_allclose(mapped, values)
 
 
-def test_rule_skill_places_the_cup_on_a_new_scene(place):
-    ex, scene = place
+def test_rule_skill_places_the_cup_on_a_new_scene(place, place_physx):
+    """The rule executed in PhysX in the place fixture's scene (conftest's place_physx: the
+    same seed and settings, shared with test_physical.py)."""
+    _, scene = place
     assert len(set(scene.object_sets)) > 1
-    plan = SkillPlan(rule_skill(ex.task, "place"), PLACE_DURATION)
-    result = ex.execute(scene, {"place": plan})
-    (out,) = result.outcomes
+    out = place_physx["rule"][0]
     assert out.success and out.reason == "ok", out
     # where the place docstring says the rule puts the cup, measured on the final poses (not the
     # goal error, which is the executed offset minus the rule's: zero here by construction): its
@@ -133,10 +129,8 @@ def test_displaced_skill_moves_the_goal_and_nothing_else():
         displaced_skill(skill, [0.05, 0.0])
 
 
-def test_sabotaged_control_runs_a_displaced_goal_and_fails(place):
-    ex, scene = place
-    rule = SkillPlan(rule_skill(ex.task, "place"), PLACE_DURATION)
-    ok, bad = (ex.execute(scene, {"place": p}).outcomes[0] for p in (rule, displace_goal(rule)))
+def test_sabotaged_control_runs_a_displaced_goal_and_fails(place_physx):
+    ok, bad = place_physx["rule"][0], place_physx["displaced"][0]
     assert ok.success and np.allclose(ok.goal_error_cm, 0.0, atol=1e-6)
     # the executed goal is the rule's moved 5 cm along the task frame's x (and nothing else)
     np.testing.assert_allclose(bad.goal_error_cm, [5.0, 0.0, 0.0], atol=1e-3)
@@ -199,31 +193,23 @@ def test_failed_prep_hands_over_a_teacher_prep_state():
     assert push.started_from == "teacher" and push.success, push
 
 
-CONF = Path(__file__).resolve().parents[1] / "conf"
+@pytest.mark.slow  # 22.6 s, 5-10 s of it rendering the demos (rendered_task)
+def test_app_last_line_is_json_with_the_priors_and_controls(rendered_task, tmp_path):
+    """``python -m skillprior.experiment experiment=execution ...``, run in this process
+    (tests/h1_hydra_inprocess), on two place demos without perception (the oracle parts and
+    the rules read none of it)."""
+    from h1_hydra_inprocess import run_app
 
+    import skillprior.experiment
 
-@pytest.fixture(scope="module")
-def place_file(tmp_path_factory) -> Path:
-    from skillprior.sim.dataset import write_task
-    from skillprior.sim.generate import generate_task
-
-    d = tmp_path_factory.mktemp("exec_data")
-    write_task(d / "place.h5", generate_task("place", seed=0, n_per_set=1,
-                                             object_sets=[0, 1], progress=False))
-    return d
-
-
-def test_app_last_line_is_json_with_the_priors_and_controls(place_file, tmp_path):
+    task_file = rendered_task("place", seed=0, n_per_set=1, object_sets=[0, 1])
     run = tmp_path / "run"
-    args = ["experiment=execution", "task=place", f"data_dir={place_file}",
+    args = ["experiment=execution", "task=place", f"data_dir={task_file.parent}",
             "prior@priors.meta=ground_truth", "experiment.priors=[meta]",
             "experiment.executions=1", "progress=false", f"hydra.run.dir={run}"]
 
     def call():
-        proc = subprocess.run([sys.executable, "-m", "skillprior.experiment", *args],
-                              capture_output=True, text=True, timeout=300)
-        assert proc.returncode == 0, proc.stderr[-4000:]
-        return json.loads(proc.stdout.strip().splitlines()[-1])
+        return run_app(skillprior.experiment.main, *args).last_json()
 
     out = call()
     assert {"meta", "ground_truth", "sabotaged", "physics_steps", "execution_parts"} <= set(out)
@@ -253,7 +239,7 @@ def test_app_last_line_is_json_with_the_priors_and_controls(place_file, tmp_path
 
     resolved = OmegaConf.to_container(OmegaConf.load(run / ".hydra" / "config.resolved.yaml"))
     config = dataclasses.replace(ExecutionConfig.from_mapping(resolved["experiment"]), png=False)
-    lib = run_execution({"place": place_file / "place.h5"}, None, {"meta": "ground_truth"},
+    lib = run_execution({"place": task_file}, None, {"meta": "ground_truth"},
                         tmp_path / "lib", seed=int(resolved["seed"]), config=config,
                         skill_dir=run / "skills" / "meta")
     for name in ("meta", "ground_truth", "sabotaged"):

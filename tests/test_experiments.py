@@ -33,10 +33,8 @@ TINY = {"num_samples": 150, "warmup": 40, "num_chains": 2}
 
 
 @pytest.fixture(scope="module")
-def data_dir(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("tasks")
-    fake.write_fake_tasks(d, seed=0, n_per_set=5)
-    return d
+def data_dir(fake_tasks) -> Path:
+    return fake_tasks(n_per_set=5, seed=0)  # shared, read-only
 
 
 @pytest.fixture(scope="module")
@@ -241,7 +239,7 @@ def test_feature_selection_meta_prior_beats_uniform_in_recall(skills):
     for s in (meta, uniform):
         assert {"precision", "recall", "accuracy"} <= set(s)
         assert s["n_trials"] == 9 * 2
-    assert meta["recall"] > uniform["recall"] + 0.2
+    assert meta["recall"] > uniform["recall"] + 0.4  # measured 0.97 against 0.41
     # (precision: not asserted; with the physical scaling (ssvs default since d75fba2) the
     # meta prior selects most of the fake rules' shared features and more, 18 % precision
     # against the uniform's 44 % at this budget, where the column scaling gave 27 % and 0 %)
@@ -280,11 +278,13 @@ def test_a_cell_does_not_depend_on_the_other_skills_in_the_run(skills):
 
 
 def test_goal_prediction_ranks_ground_truth_first(skills):
+    # the app's regression (conf/experiment/goal_prediction.yaml): with the plain least squares
+    # (the function's default) the meta prior's predictions here are off by 4.5e9 cm
     res = run_goal_prediction(skills, targets=["place", "pour", "cut_prep"], repetitions=3,
-                              seed=0, ssvs=TINY)
+                              seed=0, ssvs=TINY, min_std=0.001, rtol=0.01)
     s = res["summary"]
     assert set(s) == {"ground_truth", "meta", "uniform", "all"}
-    assert s["ground_truth"]["rmse_cm"] < 2.0
+    assert s["ground_truth"]["rmse_cm"] < 1.0  # measured 0.44 (meta 2.7, uniform 1.1, all 14)
     others = [s[p]["rmse_cm"] for p in ("meta", "uniform", "all")]
     assert s["ground_truth"]["rmse_cm"] < min(others)
     assert s["ground_truth"]["recall"] == 1.0 and s["all"]["recall"] == 1.0
@@ -534,12 +534,13 @@ def test_aggregate_execution_runs_per_skill_with_success_in_percent(tmp_path):
     assert table.splitlines()[2].startswith(f"| meta | 50.0 ± {100 * sem:.1f} | 77.8 |")
 
 
-@pytest.mark.slow
 def test_extracted_parts_hook_runs_on_a_small_fake_task():
-    pytest.importorskip("skillprior.perception")
     from skillprior.experiments.data import task_skills
+    from skillprior.perception.parts import PerceptionWarning
 
-    sd = task_skills(fake.fake_task("place", n_per_set=2, n_sets=1), parts="extracted")["place"]
+    data = fake.fake_task("place", n_per_set=2, n_sets=1)
+    with pytest.warns(PerceptionWarning, match="o3 never interacts .* in 2 of 2 demos"):
+        sd = task_skills(data, parts="extracted")["place"]  # o3: the distractor
     assert sd.parts == "extracted" and sd.n_features > 0 and sd.labels.any()
 
 

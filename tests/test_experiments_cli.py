@@ -1,4 +1,9 @@
-"""The Hydra apps end to end (python -m skillprior.experiment / skillprior.train) on fake tasks."""
+"""The Hydra apps end to end (python -m skillprior.experiment / skillprior.train) on fake tasks.
+
+One run of each app is a real ``python -m`` process (the resume test's first run, the train
+test); the other runs call the same apps in this process (:func:`h1_hydra_inprocess.run_app`:
+the same command line, output and run directory, an error raised instead of exit status 1).
+"""
 
 from __future__ import annotations
 
@@ -10,10 +15,12 @@ from pathlib import Path
 
 import pytest
 import torch
+from h1_hydra_inprocess import AppRun, run_app
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import skillprior
+import skillprior.experiment
 from skillprior.experiments import fake
 from skillprior.experiments.curriculum import run_curriculum
 from skillprior.experiments.data import load_skills
@@ -26,23 +33,32 @@ TINY = ["ssvs.num_samples=60", "ssvs.warmup=15", "ssvs.num_chains=1", "progress=
 
 
 @pytest.fixture(scope="module")
-def data_dir(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("tasks")
-    fake.write_fake_tasks(d, seed=0, n_per_set=5)
-    return d
+def data_dir(fake_tasks) -> Path:
+    return fake_tasks()  # the six tasks, 5 demos per object set (shared: read only)
 
 
-def _run(module: str, *args: str, check: bool = True) -> subprocess.CompletedProcess:
+def _cli(module: str, *args: str) -> subprocess.CompletedProcess:
+    """``python -m module args`` in a new interpreter; it must succeed."""
     proc = subprocess.run([sys.executable, "-m", module, *args], capture_output=True,
                           text=True, timeout=300)
-    if check and proc.returncode != 0:
+    if proc.returncode != 0:
         raise AssertionError(f"{module} failed ({proc.returncode}):\n{proc.stdout}\n"
                              f"{proc.stderr[-4000:]}")
     return proc
 
 
-def _last_json(proc) -> dict:
+def _last_json(proc: subprocess.CompletedProcess) -> dict:
     return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _experiment(*args: str, check: bool = True) -> AppRun:
+    """``python -m skillprior.experiment args``, run in this process."""
+    return run_app(skillprior.experiment.main, *args, check=check)
+
+
+def _fails(run: AppRun, error: type[BaseException], message: str) -> None:
+    """The run raised ``error`` with ``message`` in it (the app's exit status 1 and stderr)."""
+    assert isinstance(run.error, error) and message in str(run.error), (run.error, run.out)
 
 
 @pytest.fixture(scope="module")
@@ -109,11 +125,12 @@ def test_configs_compose_for_every_experiment_prior_and_launcher():
                 assert cfg.sim.n_per_set == n_per_set and cfg.sim.demonstrator.rate_hz == 30.0
 
 
+@pytest.mark.slow  # 10.4 s: its first run is a new interpreter (6.5 s of imports alone)
 def test_experiment_app_prints_json_last_and_resumes(data_dir, all_skills, tmp_path):
     run = tmp_path / "run"
     args = ["experiment=feature_selection", f"data_dir={data_dir}",
             "experiment.repetitions=1", *TINY, f"hydra.run.dir={run}"]
-    out = _last_json(_run("skillprior.experiment", *args))
+    out = _last_json(_cli("skillprior.experiment", *args))
     for prior in ("meta", "uniform"):
         assert {"precision", "recall", "accuracy", "accuracy_none", "power"} <= set(out[prior])
         assert set(out[prior]["power"]) == {"relevant_minus_prior", "irrelevant_minus_prior"}
@@ -130,22 +147,23 @@ def test_experiment_app_prints_json_last_and_resumes(data_dir, all_skills, tmp_p
     assert metrics["status"] == "complete" and metrics["config"]["data_dir"] == str(data_dir)
 
     # the same command again: skipped, same numbers
-    again = _run("skillprior.experiment", *args)
-    assert "skipping" in again.stdout
-    assert _last_json(again)["skipped"] is True
-    assert _last_json(again)["meta"] == out["meta"]
+    again = _experiment(*args)
+    assert "skipping" in again.out
+    assert again.last_json()["skipped"] is True
+    assert again.last_json()["meta"] == out["meta"]
 
     # a corrupt metrics.json is recomputed
     (run / "metrics.json").write_text('{"format": "skillprior.metrics/1", "status": "compl')
-    redo = _run("skillprior.experiment", *args)
-    assert "skipping" not in redo.stdout and _last_json(redo)["skipped"] is False
-    assert _last_json(redo)["meta"] == out["meta"]  # seeded: the same result
+    redo = _experiment(*args)
+    assert "skipping" not in redo.out and redo.last_json()["skipped"] is False
+    assert redo.last_json()["meta"] == out["meta"]  # seeded: the same result
     json.loads((run / "metrics.json").read_text())
 
 
+@pytest.mark.slow  # 10.4 s, in a new interpreter
 def test_train_writes_loadable_skills(data_dir, tmp_path):
     run = tmp_path / "train"
-    out = _last_json(_run("skillprior.train", "task=cut", "prior=meta", "seed=3",
+    out = _last_json(_cli("skillprior.train", "task=cut", "prior=meta", "seed=3",
                           f"data_dir={data_dir}", *TINY, f"hydra.run.dir={run}"))
     assert set(out["skills"]) == {"cut_prep", "cut"} and "meta" in out
     for skill_name, path in out["skills"].items():
@@ -161,13 +179,16 @@ def test_train_writes_loadable_skills(data_dir, tmp_path):
         ["cut_prep/skill.pt", "cut/skill.pt"]
 
 
+# under python -m the app's import (skillprior.experiments.app) hides this warning; pytest
+# resets the filters for each test
+@pytest.mark.filterwarnings("ignore:(?s).*validated against ConfigStore schema:UserWarning")
+@pytest.mark.slow  # 20 s: two submitit job processes
 def test_submitit_local_multirun_end_to_end(data_dir, tmp_path):
     sweep = tmp_path / "sweep"
-    proc = _run("skillprior.experiment", "-m", "hydra/launcher=submitit_local",
-                "experiment=feature_selection", "experiment.skills=[place,pour]",
-                "experiment.repetitions=1", f"data_dir={data_dir}", *TINY, "seed=0,1",
-                f"hydra.sweep.dir={sweep}")
-    assert "Submitit 'local' sweep" in proc.stdout + proc.stderr
+    run = _experiment("-m", "hydra/launcher=submitit_local", "experiment=feature_selection",
+                      "experiment.skills=[place,pour]", "experiment.repetitions=1",
+                      f"data_dir={data_dir}", *TINY, "seed=0,1", f"hydra.sweep.dir={sweep}")
+    assert "Submitit 'local' sweep" in run.out + run.err
     assert list((sweep / ".submitit").glob("*/*_result.pkl"))  # jobs ran as submitit jobs
     seeds = set()
     for job in ("0", "1"):
@@ -185,9 +206,9 @@ def test_submitit_local_multirun_end_to_end(data_dir, tmp_path):
 def test_a_prior_sweep_runs_each_prior_alone_and_aggregates_them_side_by_side(data_dir,
                                                                                tmp_path):
     sweep = tmp_path / "sweep"
-    _run("skillprior.experiment", "-m", "experiment=feature_selection", "prior=meta,uniform",
-         "experiment.skills=[place]", "experiment.repetitions=1", f"data_dir={data_dir}", *TINY,
-         f"hydra.sweep.dir={sweep}")
+    _experiment("-m", "experiment=feature_selection", "prior=meta,uniform",
+                "experiment.skills=[place]", "experiment.repetitions=1", f"data_dir={data_dir}",
+                *TINY, f"hydra.sweep.dir={sweep}")
     for job, prior in (("0", "meta"), ("1", "uniform")):
         metrics = json.loads((sweep / job / "metrics.json").read_text())
         assert set(metrics["summary"]) == {prior, "world"}
@@ -197,9 +218,9 @@ def test_a_prior_sweep_runs_each_prior_alone_and_aggregates_them_side_by_side(da
     assert group["runs_complete"] == 2 and not agg["partial"]
     assert {r["prior"] for r in agg["rows"]} == {"meta", "uniform"}
     # the curriculum grows the meta prior only
-    proc = _run("skillprior.experiment", "experiment=curriculum", "prior=uniform",
-                f"data_dir={data_dir}", *TINY, f"hydra.run.dir={tmp_path / 'cur'}", check=False)
-    assert proc.returncode != 0 and "the curriculum grows the meta prior" in proc.stderr
+    run = _experiment("experiment=curriculum", "prior=uniform", f"data_dir={data_dir}", *TINY,
+                      f"hydra.run.dir={tmp_path / 'cur'}", check=False)
+    _fails(run, ValueError, "the curriculum grows the meta prior")
 
 
 def test_a_one_task_run_learns_its_meta_prior_from_the_pool_tasks(data_dir, all_skills,
@@ -208,7 +229,7 @@ def test_a_one_task_run_learns_its_meta_prior_from_the_pool_tasks(data_dir, all_
     and the numbers are the library's for the same targets, as with task=all."""
     args = ["experiment=feature_selection", "task=push", f"data_dir={data_dir}",
             "experiment.repetitions=1", "seed=2", *TINY]
-    out = _last_json(_run("skillprior.experiment", *args, f"hydra.run.dir={tmp_path / 'fs'}"))
+    out = _experiment(*args, f"hydra.run.dir={tmp_path / 'fs'}").last_json()
     metrics = json.loads((tmp_path / "fs" / "metrics.json").read_text())
     assert set(metrics["per_skill"]["meta"]) == {"push_prep", "push"}
     lib = run_feature_selection(all_skills, targets=["push_prep", "push"], repetitions=1,
@@ -216,17 +237,17 @@ def test_a_one_task_run_learns_its_meta_prior_from_the_pool_tasks(data_dir, all_
     _same(out, _lib(lib["summary"]))
     assert out["world"]["n_skills"] == 2 and set(out["world"]["per_task"]) == {"push"}
     # without the pool there is nothing to learn the meta prior from
-    proc = _run("skillprior.experiment", *args, "pool_tasks=[]",
-                f"hydra.run.dir={tmp_path / 'nopool'}", check=False)
-    assert proc.returncode != 0 and "no skills of other tasks" in proc.stderr
+    run = _experiment(*args, "pool_tasks=[]", f"hydra.run.dir={tmp_path / 'nopool'}",
+                      check=False)
+    _fails(run, ValueError, "no skills of other tasks")
     # a pool task whose file is missing is named
-    proc = _run("skillprior.experiment", *args, f"pool_dir={tmp_path / 'nowhere'}",
-                f"hydra.run.dir={tmp_path / 'missing'}", check=False)
-    assert proc.returncode != 0 and "nowhere/place.h5 not found" in proc.stderr
+    run = _experiment(*args, f"pool_dir={tmp_path / 'nowhere'}",
+                      f"hydra.run.dir={tmp_path / 'missing'}", check=False)
+    _fails(run, FileNotFoundError, "nowhere/place.h5 not found")
     # the curriculum of one task: its pool never holds the task's own skills
     cur = ["experiment=curriculum", "task=push", f"data_dir={data_dir}",
            "experiment.repetitions=1", *TINY]
-    out = _last_json(_run("skillprior.experiment", *cur, f"hydra.run.dir={tmp_path / 'cur'}"))
+    out = _experiment(*cur, f"hydra.run.dir={tmp_path / 'cur'}").last_json()
     metrics = json.loads((tmp_path / "cur" / "metrics.json").read_text())
     assert {t["skill"] for t in metrics["trials"]} == {"push_prep", "push"}
     assert all(t["pool_skills"] == [] and t["fallback"] for t in metrics["trials"]
@@ -241,9 +262,9 @@ def test_a_failed_run_in_a_sweep_is_reported_and_a_relaunch_skips_finished_runs(
     sweep = tmp_path / "sweep"
     common = ["-m", "experiment.skills=[place]", "experiment.repetitions=1",
               f"data_dir={data_dir}", *TINY, f"hydra.sweep.dir={sweep}"]
-    proc = _run("skillprior.experiment", *common, "experiment.n_demos=5,99", check=False)
-    assert proc.returncode != 0  # Hydra reports the failed job
-    assert "fewer than n_demos=99" in proc.stdout + proc.stderr
+    run = _experiment(*common, "experiment.n_demos=5,99", check=False)
+    _fails(run, ValueError, "fewer than n_demos=99")  # Hydra re-raises the failed job's error
+    assert f"run {sweep / '1'} failed: ValueError: " in run.out  # the job's log line
     assert (sweep / "0" / "metrics.json").is_file()
     failure = json.loads((sweep / "1" / "failure.json").read_text())
     assert failure["status"] == "failed" and "n_demos=99" in failure["error"]
@@ -255,8 +276,8 @@ def test_a_failed_run_in_a_sweep_is_reported_and_a_relaunch_skips_finished_runs(
     first = (sweep / "0" / "metrics.json").read_text()
 
     # relaunch (the failing job fixed): the finished job is skipped, the other one runs
-    again = _run("skillprior.experiment", *common, "experiment.n_demos=5,6")
-    assert again.stdout.count("skipping") == 1 and f"skipping {sweep / '0'}" in again.stdout
+    again = _experiment(*common, "experiment.n_demos=5,6")
+    assert again.out.count("skipping") == 1 and f"skipping {sweep / '0'}" in again.out
     assert (sweep / "0" / "metrics.json").read_text() == first
     assert not (sweep / "1" / "failure.json").exists()
     assert json.loads((sweep / "1" / "metrics.json").read_text())["config"]["experiment"][

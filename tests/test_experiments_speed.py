@@ -21,9 +21,9 @@ TINY = {"num_samples": 60, "warmup": 15, "num_chains": 2}
 
 
 @pytest.fixture(scope="module")
-def files(tmp_path_factory):
-    d = tmp_path_factory.mktemp("tasks")
-    return {t: p for t, p in fake.write_fake_tasks(d, seed=0, n_per_set=3).items()}
+def files(fake_tasks):
+    d = fake_tasks(n_per_set=3, seed=0)
+    return {t: d / f"{t}.h5" for t in fake.TASK_NAMES}
 
 
 def _counting_reads(monkeypatch) -> list:

@@ -56,9 +56,8 @@ def test_imputed_puts_the_training_demos_observed_mean_in_every_unobserved_value
 
 
 @pytest.fixture(scope="module")
-def skills(tmp_path_factory):
-    d = tmp_path_factory.mktemp("tasks")
-    fake.write_fake_tasks(d, seed=0, n_per_set=5)
+def skills(fake_tasks):
+    d = fake_tasks(n_per_set=5, seed=0)
     return load_skills({t: d / f"{t}.h5" for t in fake.TASK_NAMES})
 
 

@@ -1,10 +1,14 @@
 """The head Kinect during a demonstration: frames, segmentation, single-view models, tracking.
 
 One real demonstration (place, object set 0: a cup in the hand put on a large can, a knife
-beside) is recorded with the teacher's perception on (SAPIEN rendering on lavapipe).
+beside) is recorded with the teacher's perception on (SAPIEN rendering on lavapipe). The same
+teacher's next demonstration and both again with perception off show that the demos are the
+same either way: what lets the other tests render without it (conftest's ``rendered_task``).
 """
 
 from __future__ import annotations
+
+import dataclasses
 
 import numpy as np
 import pytest
@@ -24,12 +28,15 @@ def recorded():
     task = get_task("place")
     teacher = Demonstrator(task, 0)
     demo, info = teacher.demonstrate(1)
-    plain, _ = Demonstrator(task, 0, DemonstratorConfig(perceive=False)).demonstrate(1)
-    return task, teacher, demo, info, plain
+    plain_teacher = Demonstrator(task, 0, DemonstratorConfig(perceive=False))
+    plain, _ = plain_teacher.demonstrate(1)
+    # a teacher's later demos too (generate_task records several per teacher)
+    later = teacher.demonstrate(2)[0], plain_teacher.demonstrate(2)[0]
+    return task, teacher, demo, info, plain, later
 
 
 def test_frames_are_at_1_hz_and_at_the_segments_ends(recorded):
-    _, teacher, demo, info, _ = recorded
+    _, teacher, demo, info, _, _ = recorded
     index = demo.kinect.frame_index
     T = len(demo.time)
     assert index[0] == 0 and index[-1] == T - 1
@@ -44,7 +51,7 @@ def test_frames_are_at_1_hz_and_at_the_segments_ends(recorded):
 def test_segmentation_of_the_first_frame(recorded):
     """Objects on the table: IoU >= 0.9. The cup in the hand loses the pixels next to the
     fingers to the self filter's 2 px dilation (0.89 when this was written)."""
-    _, _, demo, _, _ = recorded
+    _, _, demo, _, _, _ = recorded
     for slot, o in demo.objects.items():
         seen = o.perceived
         assert seen.visible[0] > 200
@@ -54,7 +61,7 @@ def test_segmentation_of_the_first_frame(recorded):
 def test_single_view_models_lie_on_the_objects(recorded):
     """Each model, in the object's frame, lies on the object: near the fused 4-view model (the
     reference, from perfect segmentation), and its bottom reaches the object's bottom."""
-    _, teacher, demo, _, _ = recorded
+    _, teacher, demo, _, _, _ = recorded
     for slot, o in demo.objects.items():
         seen = o.perceived
         d = cKDTree(o.points).query(seen.model_points)[0]
@@ -68,7 +75,7 @@ def test_single_view_models_lie_on_the_objects(recorded):
 
 
 def test_tracked_poses(recorded):
-    _, _, demo, _, _ = recorded
+    _, _, demo, _, _, _ = recorded
     k = demo.kinect.frame_index
     # the held object moves with the hand from its grasp: the true pose (forward kinematics)
     o1 = demo.objects["o1"]
@@ -89,17 +96,35 @@ def test_tracked_poses(recorded):
     assert np.median(mm) <= 5 and np.median(deg) <= 3, (mm, deg)
 
 
-def test_the_demo_is_the_same_without_perception(recorded):
-    _, _, demo, _, plain = recorded
+def _fields(obj, leave_out: str) -> dict:
+    return {f.name: getattr(obj, f.name) for f in dataclasses.fields(obj) if f.name != leave_out}
+
+
+def _assert_same_but_perception(demo, plain):
+    """Every field of the two demos equal (arrays exactly), the perception records aside."""
     assert plain.kinect is None and all(o.perceived is None for o in plain.objects.values())
-    assert np.array_equal(plain.hand_pos, demo.hand_pos)
+    a, b = _fields(demo, "kinect"), _fields(plain, "kinect")
+    assert a.keys() == b.keys() and a.pop("objects").keys() == b.pop("objects").keys()
+    for key, value in a.items():
+        assert np.array_equal(value, b[key]) if isinstance(value, np.ndarray) \
+            else value == b[key], key
     for slot in demo.objects:
-        assert np.array_equal(plain.objects[slot].pose, demo.objects[slot].pose)
-        assert np.array_equal(plain.objects[slot].points, demo.objects[slot].points)
+        a, b = _fields(demo.objects[slot], "perceived"), _fields(plain.objects[slot], "perceived")
+        for key, value in a.items():
+            assert np.array_equal(value, b[key]) if isinstance(value, np.ndarray) \
+                else value == b[key], (slot, key)
+
+
+def test_the_demo_is_the_same_without_perception(recorded):
+    _, _, demo, _, plain, (later, later_plain) = recorded
+    assert demo.objects["o1"].perceived is not None and later.kinect is not None
+    _assert_same_but_perception(demo, plain)
+    _assert_same_but_perception(later, later_plain)
+    assert not np.array_equal(later.objects["o2"].pose, demo.objects["o2"].pose)  # another demo
 
 
 def test_the_file_holds_it_and_inputs_can_be_chosen(recorded, tmp_path):
-    task, _, demo, _, plain = recorded
+    task, _, demo, _, plain, _ = recorded
     data = TaskData(task=task.name, skills=list(task.skills), demos=[demo],
                     relevance=task.relevance(), seed=0)
     back = read_task(write_task(tmp_path / "place.h5", data))

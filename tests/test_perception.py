@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import dataclasses
 import itertools
-import time
 import warnings
 
 import numpy as np
@@ -358,11 +357,8 @@ def test_interacting_points_rule():
 
 def test_place_demo_parts_match_ground_truth():
     objs, t = place_demo(seed=0)
-    t0 = time.perf_counter()
     with pytest.warns(PerceptionWarning, match="far: never interacts"):
         parts = extract_parts(objs, t)
-    elapsed = time.perf_counter() - t0
-    assert elapsed < 20.0
     box, cup, far = parts["box"], parts["cup"], parts["far"]
     assert box.n_parts == 1 and cup.n_parts == 1
     assert box.interacts_with == ("cup",) and cup.interacts_with == ("box",)

@@ -53,35 +53,18 @@ def test_strip_rows_pick_the_first_allowed_contact():
     assert strip_rows(_run([set()] * 5), ALLOWED)["contact"] == 2
 
 
-@pytest.fixture(scope="module")
-def place_scene():
-    pytest.importorskip("sapien")
-    from skillprior.experiments.execution import execution_seed
-    from skillprior.sim.executor import ExecutionConfig, Executor
-
-    ex = Executor("place", ExecutionConfig(clouds="mesh", png=False, physics=True))
-    return ex, ex.prepare(execution_seed(0, "place", 0), 0)
-
-
-@pytest.mark.parametrize("displace, succeeds", [(False, True), (True, False)])
-def test_place_rule_rests_on_can_displaced_goal_does_not(place_scene, displace, succeeds,
-                                                         tmp_path):
-    from skillprior.skill_plan import SkillPlan, displace_goal, rule_skill
-
-    ex, scene = place_scene
-    plan = SkillPlan(rule_skill(ex.task, "place"), 2.6)
-    if displace:
-        plan = displace_goal(plan)  # 5 cm along x: the cup's centre off the can's top
-    result = ex.execute(scene, {"place": plan})
-    (outcome,) = result.outcomes
+@pytest.mark.parametrize("plan, succeeds", [("rule", True), ("displaced", False)])
+def test_place_rule_rests_on_can_displaced_goal_does_not(place_physx, plan, succeeds):
+    """The rule's place and the same with the goal 5 cm along x (the cup's centre off the can's
+    top), executed in PhysX (conftest's place_physx, which test_execution.py reads too)."""
+    outcome, physics_steps, png = place_physx[plan]
     assert outcome.success == succeeds, (outcome.reason, outcome.details, outcome.detail)
     assert outcome.details["rests_on_target"] == float(succeeds)
-    assert result.physics_steps == outcome.physics_steps > 0
+    assert physics_steps == outcome.physics_steps > 0
     kinds = {e["kind"] for e in outcome.contacts}
     assert "object-table" in kinds  # the objects rest on the table throughout
     if succeeds:  # the cup rests on the can
         assert any({e["a"], e["b"]} == {"o1", "o2"} for e in outcome.contacts)
-    png = ex.save_strip(result, 0, tmp_path / "strip.png", "place")
     assert png.is_file() and png.stat().st_size > 10_000
 
 
@@ -99,7 +82,6 @@ any failure, push_prep's tool runs into the block)."""
 def control_runs(request):
     """One new scene of the task in PhysX, executed by the rules and by the rules with the goal
     displaced by 5 cm along x (the sabotaged control); orientation from the task's schedule."""
-    pytest.importorskip("sapien")
     from skillprior.experiments.execution import execution_seed
     from skillprior.sim.executor import ExecutionConfig, Executor
     from skillprior.skill_plan import SkillPlan, displace_goal, rule_skill
@@ -134,7 +116,6 @@ def test_an_execution_does_not_depend_on_the_strips_drawn_before_it(tmp_path):
     (issue 10: after a strip the fingers started 1e-5 to 1e-4 rad off, and the ground-truth
     wipe followed the same joint path up to 0.2 rad apart and failed). The same scene and
     plans give the same PhysX rows bit for bit, before and after a strip."""
-    pytest.importorskip("sapien")
     from skillprior.experiments.execution import execution_seed
     from skillprior.sim.executor import ExecutionConfig, Executor
     from skillprior.sim.physics import ARM_JOINTS

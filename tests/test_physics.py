@@ -25,8 +25,6 @@ from skillprior.sim.physics import (
 from skillprior.sim.scene import DEFAULT_JOINTS, SceneObject, TableScene, place_on_table
 from skillprior.sim.tasks.base import quat_wxyz
 
-pytest.importorskip("sapien")
-
 TABLE_Z = 0.65
 
 
@@ -218,7 +216,7 @@ def test_tracking_and_rates(kin):
     fk = kin.matrix(torch.as_tensor(arr["q_target"])).numpy()[:, :3, 3]
     tool_err = np.linalg.norm(arr["tool"][:, :3, 3] - fk, axis=1).max()
     assert tool_err < 0.003, (tool_err, lag)
-    assert np.linalg.norm(arr["tool"][-1, :3, 3] - p1) < 0.002
+    assert np.linalg.norm(arr["tool"][-1, :3, 3] - p1) < 0.001  # measured 0.30 mm (2 runs)
 
 
 def test_config_and_input_errors():

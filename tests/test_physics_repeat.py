@@ -20,8 +20,6 @@ from skillprior.sim.physics import ARM_JOINTS
 from skillprior.sim.scene import DEFAULT_JOINTS, place_on_table
 from skillprior.sim.tasks.base import quat_wxyz
 
-pytest.importorskip("sapien")
-
 TABLE_Z = 0.65
 
 

@@ -128,7 +128,8 @@ def test_sampler_matches_exact_enumeration_under_each_scaling(scaling):
     phi, y, prior = small_problem(7, m=7)
     exact = exact_inclusion_probs(phi, y, prior, scaling=scaling)
     res = select_features(phi, y, prior, scaling=scaling, num_chains=8, num_samples=1500, seed=1)
-    assert np.abs(res.inclusion_prob.numpy() - exact).max() < 0.02, (res.inclusion_prob, exact)
+    # Monte Carlo error over sampler seeds 0-9: at most 0.0008 (physical), 0.0035 (column)
+    assert np.abs(res.inclusion_prob.numpy() - exact).max() < 0.01, (res.inclusion_prob, exact)
 
 
 @pytest.mark.parametrize("scaling", ["physical", "raw"])
@@ -181,8 +182,9 @@ def test_power_n15_finds_planted_features_and_not_permuted_ones():
     fig = _power(15, 16, scaling="centimetre", seed=3)
     assert fig["recall"] >= 0.5 and fig["false_positive_rate"] < 0.02, fig
     sabotaged = _power(15, 16, scaling="centimetre", seed=3, permute=True)
-    assert sabotaged["recall"] < 0.2, sabotaged
-    assert sabotaged["relevant_minus_prior"] < fig["relevant_minus_prior"] - 0.2
+    # measured: recall 0.02 (1 of 48) sabotaged; relevant shift -0.03 against +0.48
+    assert sabotaged["recall"] < 0.1, sabotaged
+    assert sabotaged["relevant_minus_prior"] < fig["relevant_minus_prior"] - 0.4
 
 
 @pytest.mark.xfail(strict=True, reason="known: under the default 'physical' scaling the paper's "

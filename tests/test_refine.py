@@ -428,17 +428,6 @@ def test_in_a_real_scene_the_reward_ranks_the_rule_above_displaced_goals():
     assert out[0.10][1] < out[0.05][1], out
 
 
-@pytest.fixture(scope="module")
-def place_file(tmp_path_factory):
-    from skillprior.sim.dataset import write_task
-    from skillprior.sim.generate import generate_task
-
-    d = tmp_path_factory.mktemp("refine_data")
-    write_task(d / "place.h5", generate_task("place", seed=0, n_per_set=1, object_sets=[0, 1],
-                                             progress=False))
-    return d
-
-
 def test_refinement_is_a_registered_experiment():
     from skillprior.experiments.refinement import run_from_config
     from skillprior.experiments.registry import get_experiment
@@ -446,31 +435,33 @@ def test_refinement_is_a_registered_experiment():
     assert get_experiment("refinement") is run_from_config
 
 
-@pytest.mark.slow  # renders two demos, trains and runs 4 executions (about 70 s here)
-def test_app_refinement_last_line(place_file, tmp_path):
+# renders two demos, trains, executes in PhysX: ~14 s alone on 2 cores (44 and 62 s measured at
+# load 7-8, scaled by two reference tests run beside it, 5.8 + 4.5 s quiet)
+@pytest.mark.slow
+def test_app_refinement_last_line(rendered_task, tmp_path):
     """experiment=refinement end to end on one task (two rendered place demos, the
     ground-truth prior, 2 candidates × 1 generation, 1 held-out scene, mesh clouds)."""
     import json
-    import subprocess
-    import sys
 
+    from h1_hydra_inprocess import run_app
+
+    import skillprior.experiment
     from skillprior.skill import load_skill
 
     run = tmp_path / "run"
-    args = ["experiment=refinement", "task=place", f"data_dir={place_file}",
+    # the demos' perception is not read (oracle parts, mesh clouds at execution)
+    data_dir = rendered_task("place", seed=0, n_per_set=1, object_sets=[0, 1]).parent
+    args = ["experiment=refinement", "task=place", f"data_dir={data_dir}",
             "prior@priors.meta=ground_truth", "experiment.clouds=mesh",
             "experiment.refinement.population=2", "experiment.refinement.generations=1",
             "experiment.refinement.evaluations=1", "progress=false", f"hydra.run.dir={run}"]
-    proc = subprocess.run([sys.executable, "-m", "skillprior.experiment", *args],
-                          capture_output=True, text=True, timeout=600)
-    assert proc.returncode == 0, proc.stderr[-4000:]
-    out = json.loads(proc.stdout.strip().splitlines()[-1])
+    out = run_app(skillprior.experiment.main, *args).last_json()  # in this process
     # 2 candidates x 1 generation, then the start and the final mean in that scene
     assert out["experiment"] == "refinement" and out["executions"] == 4
     accepted = out["accepted"]["place"]
     # one scene, before and after (and the unchecked mean where it was refused)
     assert out["evaluation_executions"] == (2 if accepted else 3)
-    assert out["physics_steps"] >= 0 and out["seconds_per_execution"] > 0
+    assert out["physics_steps"] > 0 and out["seconds_per_execution"] > 0  # PhysX, the default
     for phase in ("before", "after"):
         assert set(out[phase]) == {"overall", "place"} and 0 <= out[phase]["place"] <= 1
     metrics = json.loads((run / "metrics.json").read_text())

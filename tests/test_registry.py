@@ -3,6 +3,7 @@ experiments; the app reaches the experiments through the registry only)."""
 
 from __future__ import annotations
 
+import json
 import subprocess
 import sys
 
@@ -22,31 +23,61 @@ def test_an_unknown_experiment_is_named():
         get_experiment("nope")
 
 
-def _modules_after(statement: str) -> list[str]:
-    code = (f"{statement}\nimport sys\n"
-            "print('\\n'.join(m for m in sys.modules if m.startswith('skillprior')))")
-    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True,
-                         timeout=120, check=True)
-    return out.stdout.split()
+FRESH_IMPORTS = {
+    "sim": "import skillprior.sim.executor, skillprior.sim.collisions, skillprior.skill_plan",
+    "perception": "from skillprior.perception.task_parts import part_workers\n"
+                  "assert part_workers() >= 1",
+    "app": "import skillprior.experiments.app",
+}
+
+_REPORT = """
+import json, sys
+out = {}
+for name, statement in json.loads(sys.argv[1]).items():
+    for m in [m for m in sys.modules if m.startswith("skillprior")]:
+        del sys.modules[m]
+    try:
+        exec(statement, {})
+        out[name] = [m for m in sys.modules if m.startswith("skillprior")]
+    except Exception as e:
+        out[name] = f"{type(e).__name__}: {e}"
+print(json.dumps(out))
+"""
 
 
-def test_sim_does_not_import_experiments():
-    mods = _modules_after("import skillprior.sim.executor, skillprior.sim.collisions, "
-                          "skillprior.skill_plan")
+@pytest.fixture(scope="module")
+def fresh_imports() -> dict:
+    """The skillprior modules each statement of FRESH_IMPORTS imports, all measured in ONE new
+    interpreter: before each statement skillprior's modules are dropped from sys.modules, so it
+    imports the skillprior modules a fresh interpreter would (the third-party modules an earlier
+    statement loaded stay; they import nothing of skillprior: one interpreter per statement gave
+    the same lists)."""
+    proc = subprocess.run([sys.executable, "-c", _REPORT, json.dumps(FRESH_IMPORTS)],
+                          capture_output=True, text=True, timeout=300, check=True)
+    return json.loads(proc.stdout.strip().splitlines()[-1])
+
+
+def _modules_after(fresh_imports: dict, name: str) -> list[str]:
+    mods = fresh_imports[name]
+    assert isinstance(mods, list), f"{FRESH_IMPORTS[name]!r} failed: {mods}"
+    return mods
+
+
+def test_sim_does_not_import_experiments(fresh_imports):
+    mods = _modules_after(fresh_imports, "sim")
     assert "skillprior.sim.executor" in mods
     assert not [m for m in mods if m.startswith("skillprior.experiments")]
 
 
-def test_perception_does_not_import_experiments():
+def test_perception_does_not_import_experiments(fresh_imports):
     """The part pool reads the job's cores from skillprior.cores, not the experiments."""
-    mods = _modules_after("from skillprior.perception.task_parts import part_workers\n"
-                          "assert part_workers() >= 1")
+    mods = _modules_after(fresh_imports, "perception")
     assert "skillprior.perception.task_parts" in mods and "skillprior.cores" in mods
     assert not [m for m in mods if m.startswith("skillprior.experiments")]
 
 
-def test_the_app_does_not_import_the_experiments_until_one_runs():
-    mods = _modules_after("import skillprior.experiments.app")
+def test_the_app_does_not_import_the_experiments_until_one_runs(fresh_imports):
+    mods = _modules_after(fresh_imports, "app")
     assert "skillprior.experiments.registry" in mods
     assert "skillprior.experiments.execution" not in mods
     assert "skillprior.sim.executor" not in mods

@@ -145,7 +145,8 @@ def test_missing_package_is_a_clear_error(monkeypatch):
 
 
 def test_sapien_loads_the_cleaned_urdf():
-    sapien = pytest.importorskip("sapien")
+    import sapien
+
     loader = sapien.Scene().create_urdf_loader()
     loader.fix_root_link = True
     robot = loader.load(str(urdf.pr2_urdf_path()))
@@ -208,7 +209,8 @@ def test_fk_matches_numpy_chaining_of_the_urdf(arm):
 
 
 def test_fk_matches_sapien():
-    sapien = pytest.importorskip("sapien")
+    import sapien
+
     loader = sapien.Scene().create_urdf_loader()
     loader.fix_root_link = True
     robot = loader.load(str(urdf.pr2_urdf_path()))

@@ -1,14 +1,13 @@
 """The sabotaged control's direction sweep (skillprior.skill_plan.sabotage_directions,
 skillprior.experiments.sabotage, experiment.sabotage_directions of the execution experiment).
 
-The run test executes two freshly generated place demos' rules kinematically
-(``physics=False``, mesh clouds, one execution, no pictures).
+The run test executes the rules of two rendered place demos (conftest's ``rendered_task``)
+kinematically (``physics=False``, mesh clouds, one execution, no pictures).
 """
 
 from __future__ import annotations
 
 from dataclasses import replace
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -99,20 +98,11 @@ def test_sweep_summary_counts_failures_and_reasons_per_direction_and_skill():
         sweep_summary(trials, ["pour"], {"+w": "sabotaged+w"})
 
 
-@pytest.fixture(scope="module")
-def place_file(tmp_path_factory) -> Path:
-    from skillprior.sim.dataset import write_task
-    from skillprior.sim.generate import generate_task
-
-    d = tmp_path_factory.mktemp("sweep_data")
-    write_task(d / "place.h5", generate_task("place", seed=0, n_per_set=1,
-                                             object_sets=[0, 1], progress=False))
-    return d / "place.h5"
-
-
-def test_the_sweep_option_reports_every_direction_on_a_tiny_kinematic_run(place_file, tmp_path):
+def test_the_sweep_option_reports_every_direction_on_a_tiny_kinematic_run(rendered_task,
+                                                                          tmp_path):
     from skillprior.experiments.execution import run_execution
 
+    place_file = rendered_task("place", seed=0, n_per_set=1, object_sets=[0, 1])
     res = run_execution({"place": place_file}, None, {"meta": "ground_truth"}, tmp_path / "on",
                         config=KINEMATIC, sabotage_directions=True)
     summary = res["summary"]

@@ -2,12 +2,12 @@
 
 These tests render (on the CPU through Mesa's lavapipe where there is no GPU). Without a Vulkan
 device they fail with RendererUnavailableError, whose message says to run scripts/setup_system.sh.
+The render's seconds are scripts/bench_render.py's.
 """
 
 from __future__ import annotations
 
 import os
-import time
 
 import numpy as np
 import pytest
@@ -46,13 +46,7 @@ def box_scene():
         SceneObject("can", cylinder, place_on_table(cylinder, 0.65, 0.28), rgba=(0.8, 0.2, 0.2, 1)),
     ]
     scene = TableScene(objects)
-    times = []
-    for _ in range(6):
-        start = time.perf_counter()
-        frame = scene.render()
-        times.append(time.perf_counter() - start)
-    scene.render_times = times
-    return scene, frame
+    return scene, scene.render()
 
 
 def test_box_cloud_matches_known_size(box_scene):
@@ -158,13 +152,6 @@ def test_png_is_written(box_scene, tmp_path):
     data = path.read_bytes()
     assert data[:8] == b"\x89PNG\r\n\x1a\n"
     assert len(data) > 20_000
-
-
-def test_render_time(box_scene):
-    scene, _ = box_scene
-    first, later = scene.render_times[0], float(np.median(scene.render_times[1:]))
-    print(f"\nrender: first frame {first:.2f} s, later frames median {1000 * later:.0f} ms")
-    assert later < 2.0
 
 
 def test_missing_renderer_error_is_clear(monkeypatch):

@@ -44,10 +44,12 @@ def test_collapsed_kernel_matches_exact_enumeration(seed, kernel):
     exact = exact_inclusion_probs(phi, y, prior)
     res = select_features(phi, y, prior, kernel=kernel, num_chains=16, num_samples=1500,
                           seed=seed)
+    # Monte Carlo error (sampler seeds 0-19, either sweep): at most 0.013 for the
+    # Rao-Blackwellised estimate and 0.017 for the vote's frequencies (problem 1 the worst)
     err = np.abs(res.inclusion_prob.numpy() - exact).max()
     assert err < 0.02, (res.inclusion_prob, exact)
     # the vote's frequencies are unbiased too, only noisier
-    assert np.abs(res.inclusion_freq.numpy() - exact).max() < 0.04
+    assert np.abs(res.inclusion_freq.numpy() - exact).max() < 0.03
 
 
 @pytest.mark.parametrize("seed", [0, 3])
@@ -190,7 +192,8 @@ def test_kernels_run_under_pyro_mcmc(kernel_cls):
     exact = torch.tensor(np.stack([exact_inclusion_probs(phi[i], y[i], prior[i])
                                    for i in range(3)]))
     if kernel_cls is CollapsedGibbs:  # the paper's kernel mixes too slowly for 2 short chains
-        assert (rb - exact).abs().max() < 0.12  # a loose check of the wiring
+        # measured 0.010 here (pyro seed 0), at most 0.021 over pyro seeds 0-9
+        assert (rb - exact).abs().max() < 0.05
 
 
 def test_collapsed_kernel_with_weights_is_exact_too():

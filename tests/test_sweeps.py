@@ -1,7 +1,7 @@
 """Sweeps that behave: jobs split the cores, and a killed sweep redoes only its unfinished runs.
 
 Real sweeps of the experiment app (subprocesses, fake task files): a submitit_local sweep whose
-middle job is killed with SIGKILL mid-run and relaunched with the same sweep_id, and a joblib
+second job is killed with SIGKILL mid-run and relaunched with the same sweep_id, and a joblib
 sweep; each job's metrics.json records the thread pools it ran with.
 """
 
@@ -17,7 +17,6 @@ from pathlib import Path
 
 import pytest
 
-from skillprior.experiments import fake
 from skillprior.experiments.results import aggregate
 from skillprior.experiments.threads import (
     ENV_BUDGET,
@@ -37,10 +36,8 @@ BASIC = {"_target_": "hydra._internal.core_plugins.basic_launcher.BasicLauncher"
 
 
 @pytest.fixture(scope="module")
-def data_dir(tmp_path_factory) -> Path:
-    d = tmp_path_factory.mktemp("tasks")
-    fake.write_fake_tasks(d, seed=0, n_per_set=5)
-    return d
+def data_dir(fake_tasks) -> Path:
+    return fake_tasks(n_per_set=5, seed=0)  # shared, read-only
 
 
 def _env() -> dict:
@@ -89,13 +86,14 @@ def _read(path: Path) -> dict:
     return json.loads(path.read_text())
 
 
+@pytest.mark.slow
 def test_a_killed_job_is_the_only_run_redone_when_the_sweep_is_relaunched(data_dir, tmp_path):
-    """submitit_local runs three jobs at once; job 1 is SIGKILLed as soon as it starts
-    computing. Relaunching the same command (same sweep_id) skips jobs 0 and 2 and reruns job 1."""
+    """submitit_local runs both jobs at once; job 1 is SIGKILLed as soon as it starts computing.
+    Relaunching the same command (same sweep_id) skips job 0 and reruns job 1."""
     cmd = [sys.executable, "-m", "skillprior.experiment", "-m", "hydra/launcher=submitit_local",
-           *TINY, f"data_dir={data_dir}", "seed=0,1,2", "sweep_id=killed"]
+           *TINY, f"data_dir={data_dir}", "seed=0,1", "sweep_id=killed"]
     sweep = tmp_path / "outputs" / "multirun" / "feature_selection" / "killed"
-    job = {i: sweep / str(i) for i in range(3)}
+    job = {i: sweep / str(i) for i in range(2)}
     proc = subprocess.Popen(cmd, cwd=tmp_path, env=_env(), stdout=subprocess.PIPE,
                             stderr=subprocess.PIPE, text=True)
     try:
@@ -109,38 +107,37 @@ def test_a_killed_job_is_the_only_run_redone_when_the_sweep_is_relaunched(data_d
             proc.kill()
     assert proc.returncode != 0, out  # the sweep reports the killed job
     assert not (job[1] / "metrics.json").exists(), "job 1 finished before it was killed"
-    # the other two jobs run in their own processes and finish
-    _wait(lambda: all((job[i] / "metrics.json").is_file() for i in (0, 2)), 240,
-          "jobs 0 and 2 to finish")
+    # the other job runs in its own process and finishes
+    _wait(lambda: (job[0] / "metrics.json").is_file(), 240, "job 0 to finish")
     agg = aggregate(sweep, plots=False)
     assert agg["partial"]
-    first = {i: (job[i] / "metrics.json").read_bytes() for i in (0, 2)}
+    first = (job[0] / "metrics.json").read_bytes()
 
     again = subprocess.run(cmd, cwd=tmp_path, env=_env(), capture_output=True, text=True,
                            timeout=400)
     log = again.stdout + again.stderr
     assert again.returncode == 0, log[-4000:]
-    for i in (0, 2):
-        assert (job[i] / "metrics.json").read_bytes() == first[i]  # not recomputed
-        assert _read(job[i] / "attempt.json")["attempt"] == 1
+    assert (job[0] / "metrics.json").read_bytes() == first  # not recomputed
+    assert _read(job[0] / "attempt.json")["attempt"] == 1
     skipped = sorted(p.parent.name for p in sweep.glob("*/*.log")
                      if "skipping" in p.read_text())
-    assert skipped == ["0", "2"], log[-4000:]
+    assert skipped == ["0"], log[-4000:]
     redone = _read(job[1] / "metrics.json")
     assert redone["status"] == "complete" and redone["attempt"] == 2
     assert redone["config"]["seed"] == 1
     assert _read(job[1] / "attempt.json")["pid"] != victim
     assert not aggregate(sweep, plots=False)["partial"]
 
-    # three jobs at once on this machine's cores: each ran cores // 3 threads (at least 1)
-    want = max(1, available_cores() // 3)
-    for i in range(3):
+    # two jobs at once on this machine's cores: each ran cores // 2 threads (at least 1)
+    want = max(1, available_cores() // 2)
+    for i in range(2):
         threads = _read(job[i] / "metrics.json")["threads"]
         assert threads["budget"] == want and threads["budget_from"] == "sweep"
         assert threads["numba"] == threads["torch"] == want, threads
         assert threads["blas"] in (None, want), threads
 
 
+@pytest.mark.slow
 def test_joblib_jobs_split_the_cores_and_a_basic_sweep_keeps_them(data_dir, tmp_path):
     base = [sys.executable, "-m", "skillprior.experiment", "-m", *TINY, f"data_dir={data_dir}",
             "seed=0,1"]

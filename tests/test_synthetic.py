@@ -1,13 +1,13 @@
 """The synthetic main job: the learning core end to end, and its Hydra entry point."""
 
 import json
-import subprocess
-import sys
 
 import numpy as np
 import torch
+from h1_hydra_inprocess import run_app
 
 import skillprior
+import skillprior.synthetic
 from skillprior.synthetic import make_skill_demos, random_rules, run
 
 
@@ -39,12 +39,11 @@ def test_run_learns_a_skill_and_the_meta_prior_helps(tmp_path):
 
 
 def test_cli_writes_its_run_directory(tmp_path):
-    proc = subprocess.run(
-        [sys.executable, "-m", "skillprior.synthetic", "ssvs.num_samples=100", "ssvs.warmup=20",
-         f"hydra.run.dir={tmp_path}/run"],
-        capture_output=True, text=True, timeout=300, check=True)
-    last = json.loads(proc.stdout.strip().splitlines()[-1])
+    """``python -m skillprior.synthetic ...``, run in this process (tests/h1_hydra_inprocess)."""
+    app = run_app(skillprior.synthetic.main, "ssvs.num_samples=100", "ssvs.warmup=20",
+                  f"hydra.run.dir={tmp_path}/run")
+    last = app.last_json()
     assert set(last) == {"meta", "uniform", "skill_path"}
     assert (tmp_path / "run" / "skill.pt").is_file()
     assert (tmp_path / "run" / ".hydra" / "config.yaml").is_file()
-    assert "true relevant" in proc.stdout
+    assert "true relevant" in app.out

@@ -1,7 +1,8 @@
 """The six tasks and the kinaesthetic teacher: declarations, rules, paths, recorded demos.
 
-The module fixture records one demo per object set of every task (18 demos; it renders the
-head Kinect on the CPU, ~1 min on 2 cores) and every recorded-demo test checks all of them.
+The recorded-demo tests check every demo of conftest's rendered task files: seed 0, two demos
+per object set of every task (36 demos), without the head Kinect (none of these tests reads
+it); tests/test_world_priors.py and tests/test_demo_shapes.py read the same files.
 """
 
 from __future__ import annotations
@@ -25,7 +26,6 @@ from skillprior.sim.demonstrator import (
     rule_residuals,
     skill_features,
 )
-from skillprior.sim.generate import generate_task
 from skillprior.sim.tasks import (
     TASK_NAMES,
     WHOLE,
@@ -273,10 +273,13 @@ def test_pivot_path_turns_about_the_pivot():
 # --------------------------------------------------------------------------------------------
 
 
+N_PER_SET = 2  # the world of tests/test_world_priors.py: one data set for both
+
+
 @pytest.fixture(scope="module")
-def recorded():
-    """One demo per object set of every task: name → TaskData."""
-    return {name: generate_task(name, seed=11, n_per_set=1, progress=False)
+def recorded(rendered_task):
+    """Two demos per object set of every task: name → TaskData."""
+    return {name: read_task(rendered_task(name, seed=0, n_per_set=N_PER_SET))
             for name in TASK_NAMES}
 
 
@@ -288,8 +291,8 @@ def _all_demos(recorded):
 
 def test_every_task_generates_and_writes(recorded, tmp_path):
     for name, data in recorded.items():
-        assert len(data.demos) == 3
-        assert [d.object_set for d in data.demos] == [0, 1, 2]
+        assert [d.object_set for d in data.demos] == [0] * N_PER_SET + [1] * N_PER_SET \
+            + [2] * N_PER_SET
         back = read_task(write_task(tmp_path / f"{name}.h5", data))
         assert back.task == name and back.skills == list(get_task(name).skills)
         assert back.relevance == get_task(name).relevance()
@@ -453,8 +456,12 @@ def test_thin_parts_have_edge_normals(recorded):
             e = edge_normals(tool.points)
             on = (tool.gt_part == tool.part_names.index(part)) & (np.abs(e).sum(1) > 0)
             if name == "cut":  # standing on its edge at z = 0, tip at +x
+                # off the tip (e_x < 0.5) and facing down: e_z < -0.85 (-0.87 allows e_x = 0.5,
+                # where the edge curves up to the tip). Measured on seed 0's demos and set 2's of
+                # seeds 1-4 and 11: e_z <= -0.876; 4-11 points on set 2's small knife, 11-20 on
+                # the others
                 low = on & (tool.points[:, 2] < 0.002) & (e[:, 0] < 0.5)
-                assert low.sum() >= 6 and np.all(e[low, 2] < -0.9), (demo.object_set, low.sum())
+                assert low.sum() >= 3 and np.all(e[low, 2] < -0.85), (demo.object_set, low.sum())
                 assert not np.any(tool.normals[low, 2] < -0.5)  # the model's own normals: across
             else:  # lying along x, tip at +x
                 assert on.sum() >= 3 and np.all(e[on, 0] > 0.9), demo.object_set

@@ -5,17 +5,15 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillprior.experiments import fake
 from skillprior.experiments.core import PriorSpec
 from skillprior.experiments.data import load_skills
 from skillprior.experiments.training import train_from_skills
 
 
 @pytest.fixture(scope="module")
-def skills(tmp_path_factory):
-    d = tmp_path_factory.mktemp("tasks")
-    files = fake.write_fake_tasks(d, tasks=["cut", "tilt"], seed=0, n_per_set=2)
-    return load_skills(files)
+def skills(fake_tasks):
+    d = fake_tasks(n_per_set=2, seed=0, tasks=["cut", "tilt"])
+    return load_skills({t: d / f"{t}.h5" for t in ("cut", "tilt")})
 
 
 @pytest.mark.parametrize(

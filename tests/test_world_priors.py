@@ -21,16 +21,19 @@ import pytest
 
 from skillprior.experiments.data import load_skills
 from skillprior.experiments.feature_selection import run_feature_selection
-from skillprior.sim.generate import write_tasks
+from skillprior.sim.tasks import TASK_NAMES
 
 SSVS = {"num_samples": 400, "warmup": 100, "num_chains": 2}
 
 
 @pytest.fixture(scope="module")
-def world_skills(tmp_path_factory):
-    out = tmp_path_factory.mktemp("world")
-    files = write_tasks("all", seed=0, out=out, n_per_set=2, progress=False)
-    return load_skills(files, parts="oracle")
+def world_skills(rendered_task):
+    """The oracle parts' skills of conftest's rendered world (the files tests/test_tasks.py
+    checks; no head Kinect: the oracle's fused models and true poses do not need it)."""
+    # asked for last task first: a worker rendering test_tasks.py's files at the same time
+    # starts at the first, so the two build different files until they meet
+    files = {name: rendered_task(name, seed=0, n_per_set=2) for name in reversed(TASK_NAMES)}
+    return load_skills({name: files[name] for name in TASK_NAMES}, parts="oracle")
 
 
 @pytest.fixture(scope="module")
