@@ -63,6 +63,18 @@ def pytest_configure(config):
         _compile_numba_sweeps()
 
 
+# Test files that take longest under `make test` (measured with --junitxml), started first so
+# that the workers finish together (`--dist loadfile` hands out files in collection order).
+# test_tasks and test_world_priors render the six tasks' shared files in opposite orders.
+LONGEST_FIRST = ("test_tasks.py", "test_world_priors.py", "test_physical.py", "test_generate.py",
+                 "test_bench_pipeline.py", "test_skill_program.py")
+
+
+def pytest_collection_modifyitems(config, items):
+    rank = {name: i for i, name in enumerate(LONGEST_FIRST)}
+    items.sort(key=lambda item: rank.get(item.path.name, len(LONGEST_FIRST)))  # stable
+
+
 # --------------------------------------------------------------------------------------------
 # data sets built once per run
 # --------------------------------------------------------------------------------------------

@@ -1,4 +1,10 @@
-"""The dataset generator: seeds, output paths, the Hydra app end to end (a subprocess)."""
+"""The dataset generator: seeds, output paths, the Hydra app end to end (in this process, and
+once as ``python -m`` in its own).
+
+The tests that only read a rendered file take conftest's ``rendered_task`` (tilt, seed 5, object
+set 0, one demo; without the head Kinect's perception unless the test reads it); those of the
+generation itself (the same seed gives the same file, two jobs, a full-size task) generate.
+"""
 
 from __future__ import annotations
 
@@ -10,13 +16,22 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
+from h1_hydra_inprocess import run_app
 from hydra import compose, initialize_config_dir
 
 from skillprior.sim.dataset import read_task, write_task
+from skillprior.sim.demonstrator import DemonstratorConfig
 from skillprior.sim.generate import _targets, demo_seed, generate_task, write_tasks
+from skillprior.sim.generate import main as generate_main
 from skillprior.sim.tasks import TASK_NAMES
 
 ROOT = Path(__file__).resolve().parents[1]
+PLAIN = DemonstratorConfig(perceive=False)
+TILT5 = {"seed": 5, "n_per_set": 1, "object_sets": [0]}
+"""The rendered file the tests share: ``rendered_task("tilt", **TILT5)``."""
+TILT5_APP = ["task=tilt", "seed=5", "sim.n_per_set=1", "sim.object_sets=[0]",
+             "sim.demonstrator.perceive=false", "progress=false"]
+"""The generate app's arguments for that file."""
 
 
 def _contents(path: Path) -> dict:
@@ -71,35 +86,32 @@ def test_task_group_composes():
     assert list(every.task.tasks) == list(TASK_NAMES)
 
 
-@pytest.fixture(scope="module")
-def tilt_seed5(tmp_path_factory):
-    """Object set 0 of tilt, one demo, seed 5, written to a file."""
-    data = generate_task("tilt", seed=5, n_per_set=1, object_sets=[0], progress=False)
-    return data, write_task(tmp_path_factory.mktemp("gen") / "tilt.h5", data)
-
-
-def test_same_seed_same_file(tilt_seed5, tmp_path):
-    _, first = tilt_seed5
-    again = generate_task("tilt", seed=5, n_per_set=1, object_sets=[0], progress=False)
+def test_same_seed_same_file(rendered_task, tmp_path):
+    """Every dataset and attribute, the head Kinect's frames, models and tracks included (that
+    another seed gives other demos: the main job's test below, which generates seed 6)."""
+    first = rendered_task("tilt", **TILT5, perceive=True)
+    again = generate_task("tilt", **TILT5, progress=False)
     second = write_task(tmp_path / "tilt.h5", again)
     _assert_same(_contents(first), _contents(second))
-    other = generate_task("tilt", seed=6, n_per_set=1, object_sets=[0], progress=False)
-    assert not np.array_equal(other.demos[0].hand_pos[:5], again.demos[0].hand_pos[:5])
 
 
-def test_made_with_compares_the_seed_and_the_sim_settings(tilt_seed5):
+def test_made_with_compares_the_seed_and_the_sim_settings(rendered_task):
     from skillprior.experiments.fake import fake_task
     from skillprior.sim.generate import made_with, sim_settings, simulated
 
-    data = read_task(tilt_seed5[1])  # as the pipeline sees a file on disk
+    data = read_task(rendered_task("tilt", **TILT5))  # as the pipeline sees a file on disk
     assert simulated(data) and not simulated(fake_task("tilt", n_per_set=1, n_sets=1))
-    same = sim_settings({"n_per_set": 1, "object_sets": [0]})
+    plain = {"perceive": False}
+    same = sim_settings({"n_per_set": 1, "object_sets": [0], "demonstrator": plain})
     assert made_with(data, 5, same)
     assert not made_with(data, 6, same)
-    assert not made_with(data, 5, sim_settings({"n_per_set": 2, "object_sets": [0]}))
-    assert not made_with(data, 5, sim_settings({"n_per_set": 1}))  # all three object sets
+    assert not made_with(data, 5, sim_settings({"n_per_set": 2, "object_sets": [0],
+                                                "demonstrator": plain}))
+    assert not made_with(data, 5, sim_settings({"n_per_set": 1,  # all three object sets
+                                                "demonstrator": plain}))
+    assert not made_with(data, 5, sim_settings({"n_per_set": 1, "object_sets": [0]}))  # Kinect on
     assert not made_with(data, 5, sim_settings({"n_per_set": 1, "object_sets": [0],
-                                                "demonstrator": {"wobble_sd": 0.0}}))
+                                                "demonstrator": {**plain, "wobble_sd": 0.0}}))
     for bad, match in (({"n_per_set": 0}, "n_per_set must be an integer >= 1"),
                        ({"object_sets": [7]}, "distinct indices in 0..2"),
                        ({"object_sets": [0, 0]}, "distinct indices")):
@@ -109,60 +121,69 @@ def test_made_with_compares_the_seed_and_the_sim_settings(tilt_seed5):
         sim_settings({"n_demos": 3})
 
 
-def test_the_main_job_reuses_matching_files_and_regenerates_the_others(tilt_seed5, tmp_path):
+def test_the_main_job_reuses_matching_files_and_regenerates_the_others(rendered_task, tmp_path):
     import shutil
 
     from skillprior.pipeline import ensure_task_files
 
     path = tmp_path / "tilt.h5"
-    shutil.copy(tilt_seed5[1], path)
-    sim = {"n_per_set": 1, "object_sets": [0]}
+    seed5 = read_task(shutil.copy(rendered_task("tilt", **TILT5), path))
+    sim = {"n_per_set": 1, "object_sets": [0], "demonstrator": {"perceive": False}}
     stamp = path.stat().st_mtime_ns
     assert ensure_task_files(tmp_path, 5, ["tilt"], sim, progress=False) == {"tilt": path}
     assert path.stat().st_mtime_ns == stamp  # same seed and settings: reused
     ensure_task_files(tmp_path, 6, ["tilt"], sim, progress=False)
-    assert read_task(path).seed == 6  # another seed: generated anew
+    seed6 = read_task(path)  # another seed: generated anew, other demos
+    assert seed6.seed == 6
+    assert not np.array_equal(seed6.demos[0].hand_pos[:5], seed5.demos[0].hand_pos[:5])
     path.write_bytes(b"not a task file")
     ensure_task_files(tmp_path, 5, ["tilt"], sim, progress=False)
     assert read_task(path).seed == 5  # an invalid file is kept aside, not overwritten
     assert (tmp_path / "tilt.invalid.h5").read_bytes() == b"not a task file"
 
 
-def test_cli_end_to_end(tilt_seed5, tmp_path):
-    """``python -m skillprior.sim.generate`` writes the same file as the library call."""
+def test_app_writes_the_library_file(rendered_task, tmp_path):
+    """The Hydra app (run in this process) writes the library call's file and its log."""
+    out = tmp_path / "app" / "tilt.h5"
+    run = run_app(generate_main, *TILT5_APP, f"out={out}", f"hydra.run.dir={tmp_path / 'run'}")
+    assert str(out) in run.out.splitlines()
+    data = read_task(out)
+    assert data.task == "tilt" and len(data.demos) == 1 and data.seed == 5
+    assert (tmp_path / "run" / "generate.log").exists()
+    _assert_same(_contents(rendered_task("tilt", **TILT5)), _contents(out))
+
+
+@pytest.mark.slow
+def test_cli_end_to_end(rendered_task, tmp_path):
+    """``python -m skillprior.sim.generate`` in its own process writes the same file."""
     out = tmp_path / "cli" / "tilt.h5"
-    cmd = [sys.executable, "-m", "skillprior.sim.generate", "task=tilt", "seed=5",
-           f"out={out}", "sim.n_per_set=1", "sim.object_sets=[0]", "progress=false",
+    cmd = [sys.executable, "-m", "skillprior.sim.generate", *TILT5_APP, f"out={out}",
            f"hydra.run.dir={tmp_path / 'run'}"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
     assert res.returncode == 0, res.stderr[-3000:]
-    assert str(out) in res.stdout
-    data = read_task(out)
-    assert data.task == "tilt" and len(data.demos) == 1 and data.seed == 5
+    assert str(out) in res.stdout.splitlines()
     assert (tmp_path / "run" / "generate.log").exists()
-    _, library = tilt_seed5
-    _assert_same(_contents(library), _contents(out))
+    _assert_same(_contents(rendered_task("tilt", **TILT5)), _contents(out))
 
 
 @pytest.mark.slow
 def test_one_task_full_size(tmp_path):
     """A task's 15 demonstrations (3 object sets × 5), as ``make`` generates them."""
-    (path,) = write_tasks("place", seed=0, out=tmp_path / "place.h5", progress=False)
+    (path,) = write_tasks("place", seed=0, out=tmp_path / "place.h5", config=PLAIN,
+                          progress=False)
     data = read_task(path)
     assert len(data.demos) == 15
     assert sorted({d.object_set for d in data.demos}) == [0, 1, 2]
     assert len({d.seed for d in data.demos}) == 15
 
 
-def test_the_table_is_recorded_as_the_environment(tilt_seed5):
+def test_the_table_is_recorded_as_the_environment(rendered_task):
     """attrs["environment"]: the table box in base_link, its top at the task's table height."""
-    data, path = tilt_seed5
-    for attrs in (data.attrs, read_task(path).attrs):
-        table = attrs["environment"]["table"]
-        assert table["shape"] == "box" and table["frame"] == "base_link"
-        assert table["centre"][2] + table["size"][2] / 2 == pytest.approx(0.65)
-        assert "+z" in table["faces"] and "-z" not in table["faces"]
+    table = read_task(rendered_task("tilt", **TILT5)).attrs["environment"]["table"]
+    assert table["shape"] == "box" and table["frame"] == "base_link"
+    assert table["centre"][2] + table["size"][2] / 2 == pytest.approx(0.65)
+    assert "+z" in table["faces"] and "-z" not in table["faces"]
 
 
 # --- bad input (issue 13) ------------------------------------------------------------------
@@ -226,10 +247,11 @@ def test_sim_settings_name_bad_values():
 
 
 def test_cli_rejects_a_bad_seed_naming_it(tmp_path):
-    proc = subprocess.run([sys.executable, "-m", "skillprior.sim.generate", "task=tilt",
-                           "seed=-1", f"out={tmp_path / 'tilt.h5'}", "progress=false"],
-                          capture_output=True, text=True, timeout=300, cwd=ROOT)
-    assert proc.returncode != 0 and "seed must be an integer >= 0, got -1" in proc.stderr
+    """The app (run in this process) raises the seed's error before it writes anything."""
+    run = run_app(generate_main, "task=tilt", "seed=-1", f"out={tmp_path / 'tilt.h5'}",
+                  "progress=false", f"hydra.run.dir={tmp_path / 'run'}", check=False)
+    assert isinstance(run.error, ValueError)
+    assert str(run.error) == "seed must be an integer >= 0, got -1"
     assert not (tmp_path / "tilt.h5").exists()
 
 
@@ -241,11 +263,10 @@ def test_jobs_must_be_a_positive_integer(jobs, tmp_path):
 
 
 @pytest.mark.slow
-def test_two_jobs_write_the_files_of_one(tilt_seed5, tmp_path):
+def test_two_jobs_write_the_files_of_one(rendered_task, tmp_path):
     """Tasks in two processes (one thread each) give the sequential run's file, bit for bit."""
     paths = write_tasks(["tilt", "place"], seed=5, out=tmp_path, jobs=2, n_per_set=1,
-                        object_sets=[0], progress=False)
+                        object_sets=[0], config=PLAIN, progress=False)
     assert [p.name for p in paths] == ["tilt.h5", "place.h5"]
-    _, library = tilt_seed5
-    _assert_same(_contents(library), _contents(tmp_path / "tilt.h5"))
+    _assert_same(_contents(rendered_task("tilt", **TILT5)), _contents(tmp_path / "tilt.h5"))
     assert len(read_task(tmp_path / "place.h5").demos) == 1

@@ -119,27 +119,25 @@ def test_oracle_mode_is_perfect(task_file, tmp_path):
 
 
 def test_the_task_declares_its_own_ground_truth():
-    """Without an explicit ground truth the evaluation takes the task's affordance parts."""
+    """Without an explicit ground truth the evaluation takes the task's affordance parts: for
+    place, those of :data:`PLACE` (the cup's bottom, the box's top)."""
     from skillprior.perception.evaluate import task_affordance
     from skillprior.sim.tasks import get_task
 
     task = get_task("place")
-    if not hasattr(task, "affordance_labels"):
-        pytest.skip("the tasks declare no affordance parts yet")
     data = fake_task(1)
     aff = task_affordance("place")
     for key, track in data.demos[0].objects.items():
         lab, names = aff(key, track)
         assert lab.shape == track.gt_part.shape
         assert names == tuple(task.affordance_parts.get(key, {}))
+        np.testing.assert_array_equal(lab, PLACE(key, track)[0], err_msg=key)
 
 
 def test_cli_prints_json_last(task_file, tmp_path):
     proc = subprocess.run(
         [sys.executable, "-m", "skillprior.perception.evaluate", f"data={task_file}",
          f"hydra.run.dir={tmp_path}/run"], capture_output=True, text=True, timeout=300)
-    if proc.returncode and "declares no affordance parts" in proc.stderr:
-        pytest.skip("the tasks declare no affordance parts yet")
     assert proc.returncode == 0, proc.stderr[-2000:]
     last = json.loads(proc.stdout.strip().splitlines()[-1])
     assert {"mean_part_iou", "mean_part_precision", "mean_part_recall", "per_task",

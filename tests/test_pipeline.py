@@ -1,4 +1,5 @@
-"""The main job end to end on small fake task files (reused, not regenerated)."""
+"""The main job end to end on small fake task files (reused, not regenerated) and their part
+cache: its Hydra app in this process, and once as ``python -m skillprior.pipeline`` in its own."""
 
 import json
 import subprocess
@@ -7,11 +8,12 @@ import warnings
 from pathlib import Path
 
 import pytest
+from h1_hydra_inprocess import run_app
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 from skillprior.experiments.data import load_skills
-from skillprior.experiments.fake import TASK_NAMES, write_fake_tasks
+from skillprior.experiments.fake import TASK_NAMES
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.experiments.results import RunRecord, aggregate_records
 from skillprior.experiments.runs import clean_json
@@ -64,17 +66,22 @@ def test_world_lines_put_the_structure_beside_the_papers():
     assert "extracted" not in text and world_lines({"oracle": {}}) == ""
 
 
-def test_pipeline_cli_on_fake_tasks(tmp_path):
-    data = tmp_path / "data"
-    write_fake_tasks(data, n_per_set=2)
+def _job(data: Path, run: Path) -> list[str]:
+    """The main job's arguments: oracle parts, feature selection, one short repetition."""
+    return [f"data_dir={data}", "parts=[oracle]", "experiments=[feature_selection]",
+            "overrides=['experiment.repetitions=1','ssvs.num_samples=100','ssvs.warmup=20']",
+            f"hydra.run.dir={run}"]
+
+
+def test_pipeline_on_fake_tasks(tmp_path, fake_tasks, fake_part_cache, monkeypatch):
+    """The main job (its Hydra app, run in this process): the library's numbers, the results
+    table, the charts, the timings; the task files reused."""
+    import skillprior.pipeline as pipeline
+
+    data = fake_tasks(n_per_set=2)
+    monkeypatch.setenv("SKILLPRIOR_CACHE_DIR", str(fake_part_cache(2)))  # the parts are read
     stamps = {p.name: p.stat().st_mtime_ns for p in data.glob("*.h5")}
-    proc = subprocess.run(
-        [sys.executable, "-m", "skillprior.pipeline", f"data_dir={data}", "parts=[oracle]",
-         "experiments=[feature_selection]",
-         "overrides=['experiment.repetitions=1','ssvs.num_samples=100','ssvs.warmup=20']",
-         f"hydra.run.dir={tmp_path}/run"],
-        capture_output=True, text=True, timeout=600, check=True)
-    last = json.loads(proc.stdout.strip().splitlines()[-1])
+    last = run_app(pipeline.main, *_job(data, tmp_path / "run")).last_json()
     assert set(last["results"]) == {"feature_selection/oracle"}
     # the numbers are the library's for the same seed and settings
     with warnings.catch_warnings(), initialize_config_dir(config_dir=str(CONF),
@@ -104,3 +111,19 @@ def test_pipeline_cli_on_fake_tasks(tmp_path):
     assert set(last["timings_s"]) >= {"parts_s", "feature_selection-oracle_s", "total_s"}
     # the task files were reused, not regenerated
     assert {p.name: p.stat().st_mtime_ns for p in data.glob("*.h5")} == stamps
+
+
+@pytest.mark.slow
+def test_pipeline_runs_as_a_program(tmp_path, fake_tasks, fake_part_cache, monkeypatch):
+    """``python -m skillprior.pipeline`` in its own process: it exits 0, its last stdout line is
+    the summary it wrote to metrics.json, and Hydra's job log is in the run directory."""
+    run = tmp_path / "run"
+    monkeypatch.setenv("SKILLPRIOR_CACHE_DIR", str(fake_part_cache(2)))
+    proc = subprocess.run([sys.executable, "-m", "skillprior.pipeline",
+                           *_job(fake_tasks(n_per_set=2), run)],
+                          capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    last = json.loads(proc.stdout.strip().splitlines()[-1])
+    assert set(last["results"]) == {"feature_selection/oracle"}
+    assert last == json.loads((run / "metrics.json").read_text())
+    assert (run / "pipeline.log").is_file()

@@ -1,10 +1,10 @@
 """Skills as plain torch programs (issue 13 item 3): ``skill.pt2`` runs where skillprior is not.
 
-The program is loaded by ``torch.export.load`` in a subprocess started with ``python -I -S``
+The programs are loaded by ``torch.export.load`` in a subprocess started with ``python -I -S``
 (no site-packages processing, so neither the editable install's finder nor PYTHONPATH applies)
 whose ``sys.path`` holds only torch's site-packages folder and whose working directory is outside
 the repository; the subprocess asserts that ``skillprior`` cannot be found, then runs the
-program. Its outputs must equal the :class:`~skillprior.skill.Skill` module's.
+programs. Their outputs must equal the :class:`~skillprior.skill.Skill` modules'.
 """
 
 from __future__ import annotations
@@ -16,9 +16,9 @@ from pathlib import Path
 
 import pytest
 import torch
+from h1_hydra_inprocess import run_app
 
 from skillprior.dmp import DMPConstants
-from skillprior.experiments import fake
 from skillprior.skill import PROGRAM_FORMAT, PROGRAM_INFO, Skill
 
 F64 = torch.float64
@@ -28,34 +28,33 @@ REPO = str(Path(__file__).resolve().parents[1])
 CONTROLLER = r'''
 import importlib.util, json, sys
 sys.path.append(sys.argv[1])              # torch's site-packages; -S: the stdlib and nothing else
-assert sys.argv[5] not in sys.path and "" not in sys.path, sys.path  # not the repository root
+assert sys.argv[4] not in sys.path and "" not in sys.path, sys.path  # not the repository root
 assert importlib.util.find_spec("skillprior") is None, "skillprior is importable"
 import torch
 
-extra = {"skill.json": ""}
-program = torch.export.load(sys.argv[2], extra_files=extra)
-info = json.loads(extra["skill.json"])
-controller = program.module()
-cases = torch.load(sys.argv[3], weights_only=True)
-outputs = [tuple(controller(*case)) for case in cases]
-torch.save({"info": info, "outputs": outputs, "skillprior_loaded": "skillprior" in sys.modules},
-           sys.argv[4])
+runs = []
+for program, cases in torch.load(sys.argv[2], weights_only=True):
+    extra = {"skill.json": ""}
+    controller = torch.export.load(program, extra_files=extra).module()
+    runs.append({"info": json.loads(extra["skill.json"]),
+                 "outputs": [tuple(controller(*case)) for case in cases]})
+torch.save({"runs": runs, "skillprior_loaded": "skillprior" in sys.modules}, sys.argv[3])
 '''
 
 
-def run_without_skillprior(program: Path, cases: list[tuple], work: Path) -> dict:
-    """Run ``program`` on each case in a clean interpreter; its info and outputs."""
+def run_without_skillprior(programs: list[tuple[Path, list[tuple]]], work: Path) -> list[dict]:
+    """Run each (program, cases) in one clean interpreter; per program its info and outputs."""
     work.mkdir(parents=True, exist_ok=True)
     (work / "controller.py").write_text(CONTROLLER)
-    torch.save(cases, work / "cases.pt")
+    torch.save([(str(p), cases) for p, cases in programs], work / "jobs.pt")
     proc = subprocess.run(
-        [sys.executable, "-I", "-S", str(work / "controller.py"), SITE, str(program),
-         str(work / "cases.pt"), str(work / "out.pt"), REPO],
+        [sys.executable, "-I", "-S", str(work / "controller.py"), SITE, str(work / "jobs.pt"),
+         str(work / "out.pt"), REPO],
         cwd=work, capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-3000:]
     out = torch.load(work / "out.pt", weights_only=True)
-    assert out["skillprior_loaded"] is False
-    return out
+    assert out["skillprior_loaded"] is False and len(out["runs"]) == len(programs)
+    return out["runs"]
 
 
 def make_skill(seed: int, m: int = 7) -> Skill:
@@ -85,7 +84,7 @@ def test_exported_skill_runs_without_skillprior_and_matches_the_module(tmp_path)
     path = skill.export(tmp_path / "out" / "skill.pt2")
     assert path.is_file() and not list(path.parent.glob(".*.tmp"))
     cases = cases_for(7)
-    out = run_without_skillprior(path, cases, tmp_path / "clean")
+    (out,) = run_without_skillprior([(path, cases)], tmp_path / "clean")
     info = out["info"]
     assert info["format"] == PROGRAM_FORMAT and info["feature_names"] == skill.feature_names
     assert info["components"] == ["x", "y", "z"] and info["num_steps"] == 25
@@ -100,30 +99,30 @@ def test_exported_skill_runs_without_skillprior_and_matches_the_module(tmp_path)
         assert not torch.allclose(got[0], expected(other, case)[0])
 
 
-def test_trained_skills_are_written_as_programs(tmp_path):
-    """``python -m skillprior.train`` writes skill.pt2 beside every skill.pt; each runs without
-    skillprior and gives the saved skill's outputs."""
+def test_trained_skills_are_written_as_programs(tmp_path, fake_tasks):
+    """The training app (``skillprior.train``, run in this process) writes skill.pt2 beside
+    every skill.pt; each runs without skillprior and gives the saved skill's outputs."""
     import skillprior
+    import skillprior.train
 
-    data = tmp_path / "tasks"
-    fake.write_fake_tasks(data, seed=0, n_per_set=5)
     run = tmp_path / "train"
-    proc = subprocess.run(
-        [sys.executable, "-m", "skillprior.train", "task=cut", "prior=uniform", "seed=1",
-         f"data_dir={data}", "ssvs.num_samples=60", "ssvs.warmup=15", "ssvs.num_chains=1",
-         "progress=false", f"hydra.run.dir={run}"],
-        capture_output=True, text=True, timeout=300)
-    assert proc.returncode == 0, proc.stderr[-3000:]
+    run_app(skillprior.train.main, "task=cut", "prior=uniform", "seed=1",
+            f"data_dir={fake_tasks(n_per_set=5, seed=0)}", "ssvs.num_samples=60",
+            "ssvs.warmup=15", "ssvs.num_chains=1", "progress=false", f"hydra.run.dir={run}")
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["per_skill"]["cut"]["program"] == "cut/skill.pt2"
     assert {"cut_prep/skill.pt2", "cut/skill.pt2"} <= set(metrics["artefacts"])
-    for name in ("cut_prep", "cut"):
-        skill = skillprior.load_skill(run / name / "skill.pt")
-        cases = cases_for(len(skill.feature_names), seed=len(name))
-        out = run_without_skillprior(run / name / "skill.pt2", cases, tmp_path / f"clean_{name}")
+    names = ("cut_prep", "cut")
+    skills = [skillprior.load_skill(run / name / "skill.pt") for name in names]
+    cases = [cases_for(len(skill.feature_names), seed=len(name))
+             for name, skill in zip(names, skills, strict=True)]
+    outs = run_without_skillprior([(run / name / "skill.pt2", c)
+                                   for name, c in zip(names, cases, strict=True)],
+                                  tmp_path / "clean")
+    for name, skill, cs, out in zip(names, skills, cases, outs, strict=True):
         assert out["info"]["feature_names"] == skill.feature_names
         assert out["info"]["metadata"]["skill"] == name
-        for case, got in zip(cases, out["outputs"], strict=True):
+        for case, got in zip(cs, out["outputs"], strict=True):
             for g, w in zip(got, expected(skill, case), strict=True):
                 torch.testing.assert_close(g, w, rtol=0, atol=1e-12)
 
