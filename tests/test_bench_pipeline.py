@@ -16,7 +16,7 @@ from pathlib import Path
 from types import SimpleNamespace
 
 import pytest
-from h1_hydra_inprocess import run_app
+from app_in_process import run_app
 from script_modules import load_script
 
 ROOT = Path(__file__).resolve().parents[1]

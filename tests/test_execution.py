@@ -196,9 +196,9 @@ def test_failed_prep_hands_over_a_teacher_prep_state():
 @pytest.mark.slow  # 22.6 s, 5-10 s of it rendering the demos (rendered_task)
 def test_app_last_line_is_json_with_the_priors_and_controls(rendered_task, tmp_path):
     """``python -m skillprior.experiment experiment=execution ...``, run in this process
-    (tests/h1_hydra_inprocess), on two place demos without perception (the oracle parts and
+    (tests/app_in_process), on two place demos without perception (the oracle parts and
     the rules read none of it)."""
-    from h1_hydra_inprocess import run_app
+    from app_in_process import run_app
 
     import skillprior.experiment
 

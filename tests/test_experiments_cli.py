@@ -1,7 +1,7 @@
 """The Hydra apps end to end (python -m skillprior.experiment / skillprior.train) on fake tasks.
 
 One run of each app is a real ``python -m`` process (the resume test's first run, the train
-test); the other runs call the same apps in this process (:func:`h1_hydra_inprocess.run_app`:
+test); the other runs call the same apps in this process (:func:`app_in_process.run_app`:
 the same command line, output and run directory, an error raised instead of exit status 1).
 """
 
@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from h1_hydra_inprocess import AppRun, run_app
+from app_in_process import AppRun, run_app
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 

@@ -16,7 +16,7 @@ from pathlib import Path
 import h5py
 import numpy as np
 import pytest
-from h1_hydra_inprocess import run_app
+from app_in_process import run_app
 from hydra import compose, initialize_config_dir
 
 from skillprior.sim.dataset import read_task, write_task

@@ -8,7 +8,7 @@ import warnings
 from pathlib import Path
 
 import pytest
-from h1_hydra_inprocess import run_app
+from app_in_process import run_app
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 

@@ -443,7 +443,7 @@ def test_app_refinement_last_line(rendered_task, tmp_path):
     ground-truth prior, 2 candidates × 1 generation, 1 held-out scene, mesh clouds)."""
     import json
 
-    from h1_hydra_inprocess import run_app
+    from app_in_process import run_app
 
     import skillprior.experiment
     from skillprior.skill import load_skill

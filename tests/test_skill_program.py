@@ -16,7 +16,7 @@ from pathlib import Path
 
 import pytest
 import torch
-from h1_hydra_inprocess import run_app
+from app_in_process import run_app
 
 from skillprior.dmp import DMPConstants
 from skillprior.skill import PROGRAM_FORMAT, PROGRAM_INFO, Skill

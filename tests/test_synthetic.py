@@ -4,7 +4,7 @@ import json
 
 import numpy as np
 import torch
-from h1_hydra_inprocess import run_app
+from app_in_process import run_app
 
 import skillprior
 import skillprior.synthetic
@@ -39,7 +39,7 @@ def test_run_learns_a_skill_and_the_meta_prior_helps(tmp_path):
 
 
 def test_cli_writes_its_run_directory(tmp_path):
-    """``python -m skillprior.synthetic ...``, run in this process (tests/h1_hydra_inprocess)."""
+    """``python -m skillprior.synthetic ...``, run in this process (tests/app_in_process)."""
     app = run_app(skillprior.synthetic.main, "ssvs.num_samples=100", "ssvs.warmup=20",
                   f"hydra.run.dir={tmp_path}/run")
     last = app.last_json()
