@@ -39,7 +39,7 @@ system: $(STAMP)
 	scripts/setup_system.sh
 
 run: system
-	$(PY) -m skillprior.pipeline
+	$(PY) -m skillprior.apps.pipeline
 
 # The suite runs in WORKERS pytest-xdist processes (default: the cores this process may use), a
 # test file per worker at a time (module fixtures are built once); the 25 slowest are listed.

@@ -1,12 +1,12 @@
-# The paper's benchmarks (python -m skillprior.experiment experiment=<name>):
+# The paper's benchmarks (python -m skillprior.apps.experiment experiment=<name>):
 #   feature_selection (Sec. V-B, Figs. 8–10), goal_prediction (Sec. V-C, Fig. 11),
 #   curriculum (beyond the paper). Sweep with -m, e.g.
-#   python -m skillprior.experiment -m experiment=feature_selection seed='range(5)' sweep_id=fig8
+#   python -m skillprior.apps.experiment -m experiment=feature_selection seed='range(5)' sweep_id=fig8
 # A run writes .hydra/ (config, overrides, config.resolved.yaml), metrics.json (atomic),
 # summary.json and trials.csv into its run directory; an existing complete metrics.json with
 # the same config is reused ("skipping ..."), so relaunching a killed sweep with the same
 # sweep_id redoes only the unfinished runs. Aggregate a sweep with
-#   python -m skillprior.experiments.results outputs/multirun/<experiment>/<sweep_id>
+#   python -m skillprior.reports.results outputs/multirun/<experiment>/<sweep_id>
 defaults:
   - task: all
   - ssvs: collapsed
@@ -19,7 +19,7 @@ defaults:
 
 seed: 0
 parts: oracle            # oracle: ground-truth parts | extracted: skillprior.perception (hook)
-data_dir: outputs/data   # the task files <data_dir>/<task>.h5 (python -m skillprior.sim.generate)
+data_dir: outputs/data   # the task files <data_dir>/<task>.h5 (python -m skillprior.sim.teach.generate)
 # The meta prior's pool and the uniform prior's c: the skills of these tasks' files
 # (<pool_dir>/<task>.h5) besides those of task.tasks, a skill's own task always left out (as
 # train and execution). So task=<one> runs, e.g. task=push scores push_prep and push with a
@@ -39,5 +39,5 @@ hydra:
   job:
     chdir: false
   callbacks:
-    threads:  # sweep jobs split the cores (skillprior.experiments.threads)
-      _target_: skillprior.experiments.threads.ThreadBudget
+    threads:  # sweep jobs split the cores (skillprior.runs.threads)
+      _target_: skillprior.runs.threads.ThreadBudget

@@ -1,5 +1,5 @@
 # The main job (`make run`): demonstrations → parts → feature selection and goal prediction,
-# with extracted and oracle parts, at the paper's scale (python -m skillprior.pipeline).
+# with extracted and oracle parts, at the paper's scale (python -m skillprior.apps.pipeline).
 defaults:
   - sim: default                  # conf/sim/: how the demonstrations are generated
   - _self_

@@ -1,4 +1,4 @@
-# The learning core on a built-in synthetic problem (python -m skillprior.synthetic).
+# The learning core on a built-in synthetic problem (python -m skillprior.apps.synthetic).
 seed: 0
 n_demos: 5        # N demonstrations of the new skill (and of each earlier skill)
 n_earlier: 8      # earlier skills the meta prior is trained on

@@ -1,9 +1,9 @@
-# Learn the skills of a task (python -m skillprior.train task=pour prior=meta seed=3):
+# Learn the skills of a task (python -m skillprior.apps.train task=pour prior=meta seed=3):
 # every skill of task.tasks is learned from n_demos of its demonstrations with the chosen prior
 # (meta | uniform | ground_truth | all) and saved as <run dir>/<skill>/skill.pt
 # (skillprior.load_skill). The meta prior / uniform c learn from the ground-truth relevance of
 # the OTHER tasks in pool_tasks (files <pool_dir>/<task>.h5). Sweep with -m, e.g.
-#   python -m skillprior.train -m prior=meta,uniform seed='range(10)'
+#   python -m skillprior.apps.train -m prior=meta,uniform seed='range(10)'
 defaults:
   - task: pour
   - prior: meta
@@ -16,7 +16,7 @@ data_dir: outputs/data
 n_demos: null            # null: all demos of the task file (paper Sec. V-D: 15); else a subset
 pool_tasks: [place, push, tilt, cut, pour, wipe]   # the task being trained is left out
 pool_dir: ${data_dir}
-# The skill's regression on the selected features (skillprior.experiments.core.regress); 0 and
+# The skill's regression on the selected features (skillprior.learn.core.regress); 0 and
 # null give the plain least squares that select_features ends with:
 min_feature_std: 0.001   # m: selected features varying less across the demos are left out
 pinv_rtol: 0.01          # singular values of the standardised design below 1 % are dropped
@@ -32,5 +32,5 @@ hydra:
   job:
     chdir: false
   callbacks:
-    threads:  # sweep jobs split the cores (skillprior.experiments.threads)
-      _target_: skillprior.experiments.threads.ThreadBudget
+    threads:  # sweep jobs split the cores (skillprior.runs.threads)
+      _target_: skillprior.runs.threads.ThreadBudget

@@ -3,7 +3,7 @@
     .venv/bin/python scripts/bench_demos.py [--tasks all] [--n-per-set 5] [--seed 0]
         [--src DIR] [--data DIR] [--compare DIR] [--out outputs/bench/demos.json]
 
-Runs the main job's demonstrations stage (``skillprior.pipeline.ensure_task_files``, one task
+Runs the main job's demonstrations stage (``skillprior.apps.pipeline.ensure_task_files``, one task
 after another, as ``make run`` does) in a fresh Python process, into an empty data directory
 (``--data``, default a temporary one), and times each task (wall seconds, generation and the
 HDF5 write, the shader compilation of the process's first picture included); ``--jobs N``: the
@@ -28,16 +28,16 @@ import tempfile
 import time
 from pathlib import Path
 
-from skillprior.experiments.runs import write_json_atomic
+from skillprior.runs.folders import write_json_atomic
 
 _CHILD = """
 import json, sys, time
-from skillprior.pipeline import ensure_task_files
+from skillprior.apps.pipeline import ensure_task_files
 data, seed, n_per_set, jobs = sys.argv[1], int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4])
 tasks = sys.argv[5:]
 out = {}
-if jobs > 1:  # all tasks at once, `jobs` processes (skillprior.sim.generate.write_tasks)
-    from skillprior.sim.generate import write_tasks
+if jobs > 1:  # all tasks at once, `jobs` processes (skillprior.sim.teach.generate.write_tasks)
+    from skillprior.sim.teach.generate import write_tasks
     t = time.perf_counter()
     write_tasks(tasks, seed, out=data, jobs=jobs, n_per_set=n_per_set, progress=False)
     out["all"] = time.perf_counter() - t

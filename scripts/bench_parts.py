@@ -9,7 +9,7 @@ GrabCut re-fit named by ``--refit`` (``PartConfig.refit``; default: the default 
 extraction the evaluation and the experiments run (`skillprior.perception.task_parts.task_parts`:
 every demo's `extract_parts` with the file's environment, then `match_parts`) is timed from an
 empty part cache (a fresh temporary directory per run), ``--repeats`` times, on the models and
-poses named by ``--inputs`` (default the pipeline's, `skillprior.perception.inputs.DEFAULT_INPUTS`;
+poses named by ``--inputs`` (default the pipeline's, `skillprior.data.views.DEFAULT_INPUTS`;
 files without head-Kinect records fall back to the fused models and true poses) and with
 ``--workers`` processes over the demos (default: the extraction's own default,
 `skillprior.perception.task_parts.part_workers`; the JSON records the number used). The JSON
@@ -36,12 +36,12 @@ import time
 import warnings
 from pathlib import Path
 
-from skillprior.experiments.runs import write_json_atomic
+from skillprior.data.task_file import read_task
+from skillprior.data.views import DEFAULT_INPUTS, INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.evaluate import evaluate_task
-from skillprior.perception.inputs import DEFAULT_INPUTS, INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.parts import PartConfig
 from skillprior.perception.task_parts import CACHE_ENV, task_parts
-from skillprior.sim.dataset import read_task
+from skillprior.runs.folders import write_json_atomic
 
 
 def time_task(data, repeats: int, config: PartConfig, inputs: str,

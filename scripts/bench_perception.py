@@ -25,12 +25,12 @@ import time
 
 import numpy as np
 
-from skillprior.experiments.runs import write_json_atomic
 from skillprior.perception.tracking import error_summary, pose_errors
-from skillprior.sim.demonstrator import Demonstrator, DemonstratorConfig
-from skillprior.sim.generate import demo_seed
+from skillprior.runs.folders import write_json_atomic
 from skillprior.sim.tasks import TASK_NAMES, get_task
 from skillprior.sim.tasks.base import xyzwxyz_to_poses
+from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig
+from skillprior.sim.teach.generate import demo_seed
 
 
 def bench_task(name: str, n_demos: int) -> dict:

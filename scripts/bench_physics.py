@@ -26,13 +26,13 @@ import time
 import numpy as np
 import torch
 
-from skillprior.experiments.runs import write_json_atomic
 from skillprior.robot import solve_ik, track_ik
-from skillprior.sim.demonstrator import arm_kinematics
-from skillprior.sim.objects import make_object
-from skillprior.sim.physics import PhysicsConfig, PhysicsRunner
-from skillprior.sim.scene import DEFAULT_JOINTS, SceneObject, TableScene, place_on_table
+from skillprior.runs.folders import write_json_atomic
+from skillprior.sim.execute.physx_arm import PhysicsConfig, PhysicsRunner
 from skillprior.sim.tasks.base import quat_wxyz
+from skillprior.sim.teach.demonstrator import arm_kinematics
+from skillprior.sim.world.objects import make_object
+from skillprior.sim.world.scene import DEFAULT_JOINTS, SceneObject, TableScene, place_on_table
 
 TABLE_Z = 0.65
 
@@ -89,7 +89,7 @@ def one_run(kin, spheres: int, seconds: float, config: PhysicsConfig) -> dict:
 def pour_runs(task_file: str, seeds, executions: int, controls=("ground_truth",)) -> list[dict]:
     """The controls' pours in PhysX: one row per execution (seed, index, objects, wall s, ...)."""
     from skillprior.experiments.execution import control_plans, execution_seed, read_task_files
-    from skillprior.sim.executor import ExecutionConfig, Executor
+    from skillprior.sim.execute.executor import ExecutionConfig, Executor
     from skillprior.sim.tasks import get_task
 
     data = read_task_files({"pour": task_file})["pour"]

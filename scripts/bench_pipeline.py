@@ -4,7 +4,7 @@
     .venv/bin/python scripts/bench_pipeline.py --experiments-only --data-dir outputs/data \\
         [--cache-dir DIR] [--baseline-src DIR] [--repeats 1] [-- overrides]
 
-From nothing (the default): runs ``python -m skillprior.pipeline`` as a fresh process with a
+From nothing (the default): runs ``python -m skillprior.apps.pipeline`` as a fresh process with a
 new, empty data directory and an empty part cache (both in a temporary folder, removed
 afterwards unless ``--keep``), then reads the run's ``metrics.json`` (``timings_s``:
 demonstrations, parts, each experiment run, total). Set-up (the venv, Mesa) is excluded: run it
@@ -41,11 +41,19 @@ import tempfile
 import time
 from pathlib import Path
 
-from skillprior.experiments.runs import write_json_atomic
+from skillprior.runs.folders import write_json_atomic
 
 TASKS = ("place", "push", "tilt", "cut", "pour", "wipe")
 RUN_KEYS = ("summary", "per_skill", "trials")
 """What ``identical_results`` compares in every experiment run's metrics.json."""
+
+
+def pipeline_module(src: Path | None) -> str:
+    """The main job's module in ``src``'s tree (None: this one): ``skillprior.apps.pipeline``, or
+    ``skillprior.pipeline`` in a tree from before the apps had their own package."""
+    if src is not None and (Path(src) / "skillprior" / "pipeline.py").is_file():
+        return "skillprior.pipeline"
+    return "skillprior.apps.pipeline"
 
 
 def run_pipeline(run_dir: Path, data_dir: Path, overrides: list[str], cache_dir: Path | None,
@@ -57,7 +65,7 @@ def run_pipeline(run_dir: Path, data_dir: Path, overrides: list[str], cache_dir:
         env["SKILLPRIOR_CACHE_DIR"] = str(cache_dir)
     if src is not None:
         env["PYTHONPATH"] = os.pathsep.join([str(src), *filter(None, [env.get("PYTHONPATH")])])
-    cmd = [sys.executable, "-m", "skillprior.pipeline", f"data_dir={data_dir}",
+    cmd = [sys.executable, "-m", pipeline_module(src), f"data_dir={data_dir}",
            f"hydra.run.dir={run_dir}", *overrides]
     tic = time.perf_counter()
     proc = subprocess.run(cmd, env=env, cwd=src, check=False)
@@ -104,8 +112,10 @@ def experiments_only(args, work: Path) -> dict:
     sources = {"current": None}
     if args.baseline_src:
         base = Path(args.baseline_src).resolve()
-        if not (base / "skillprior" / "pipeline.py").is_file() or not (base / "conf").is_dir():
-            raise SystemExit(f"--baseline-src {base}: no skillprior/pipeline.py and conf/ there")
+        module = base / (pipeline_module(base).replace(".", "/") + ".py")
+        if not module.is_file() or not (base / "conf").is_dir():
+            raise SystemExit(f"--baseline-src {base}: no skillprior/apps/pipeline.py (or "
+                             "skillprior/pipeline.py) and conf/ there")
         sources = {"baseline": base, "current": None}
     runs: dict[str, list[dict]] = {k: [] for k in sources}
     for i in range(args.repeats):

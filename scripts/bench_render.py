@@ -20,8 +20,8 @@ import time
 
 import trimesh
 
-from skillprior.experiments.runs import write_json_atomic
-from skillprior.sim.scene import SceneObject, TableScene, place_on_table
+from skillprior.runs.folders import write_json_atomic
+from skillprior.sim.world.scene import SceneObject, TableScene, place_on_table
 
 
 def render_seconds(frames: int) -> list[float]:

@@ -6,7 +6,7 @@
 
 Runs the feature-selection benchmark's trials (:mod:`skillprior.experiments.feature_selection`:
 the same config, files, skill order, random streams, priors and one SSVS batch, through the
-functions of :mod:`skillprior.experiments.core`) and keeps what its trials drop: per held-out
+functions of :mod:`skillprior.learn.core`) and keeps what its trials drop: per held-out
 skill, repetition, component and feature the meta prior's p(γ = 1), the SSVS posterior inclusion
 probability and the vote, and the fitted θ. ``--compare-trials`` checks that the selections
 equal a stored run's ``trials.csv`` (same data and seed).
@@ -83,8 +83,10 @@ import numpy as np
 import torch
 from sklearn.metrics import roc_auc_score
 
-from skillprior.experiments.app import job_config
-from skillprior.experiments.core import (
+from skillprior.experiments.config_files import experiment_files
+from skillprior.experiments.feature_selection import DEFAULT_PRIORS
+from skillprior.experiments.runner import job_config
+from skillprior.learn.core import (
     PoolCache,
     SSVSBatch,
     add_skill_problems,
@@ -95,18 +97,16 @@ from skillprior.experiments.core import (
     skill_priors,
     ssvs_kwargs,
 )
-from skillprior.experiments.data import (
+from skillprior.learn.scores import confusion, scores_from_counts
+from skillprior.learn.task_skills import (
     COMPONENTS,
     SkillData,
     load_skills,
     names_by_component,
     one_torch_thread,
 )
-from skillprior.experiments.feature_selection import DEFAULT_PRIORS
-from skillprior.experiments.inputs import experiment_files
-from skillprior.experiments.metrics import confusion, scores_from_counts
-from skillprior.experiments.runs import dumps, write_json_atomic
 from skillprior.prior import MetaPrior
+from skillprior.runs.folders import dumps, write_json_atomic
 
 ROOT = Path(__file__).resolve().parents[1]
 CONF = ROOT / "conf"

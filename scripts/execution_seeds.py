@@ -6,7 +6,7 @@
         -- 'task.tasks=[place,push]' experiment.executions=1            # Hydra overrides
     .venv/bin/python scripts/execution_seeds.py --collect               # the table only
 
-Each seed runs as its own process, ``python -m skillprior.experiment experiment=execution
+Each seed runs as its own process, ``python -m skillprior.apps.experiment experiment=execution
 seed=<s> hydra.run.dir=<root>/seed<s> progress=false <overrides>``; a seed whose run directory
 holds a complete ``metrics.json`` (status ``complete``) is not started again (the app itself
 would also skip it when the config is the same). ``--jobs 2`` runs two seeds at once (each
@@ -38,8 +38,8 @@ import numpy as np
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from skillprior.experiments.runs import write_json_atomic, write_text_atomic  # noqa: E402
-from skillprior.experiments.threads import ENV_BUDGET, THREAD_VARS  # noqa: E402
+from skillprior.runs.folders import write_json_atomic, write_text_atomic  # noqa: E402
+from skillprior.runs.threads import ENV_BUDGET, THREAD_VARS  # noqa: E402
 
 DEFAULT_ROOT = Path("outputs/execution_seeds/default")
 PAPER = 0.778  # the paper's execution success (Sec. V-D) beside the meta prior
@@ -79,10 +79,10 @@ def read_seed(root: Path, seed: int) -> dict[str, Any]:
 def run_seed(root: Path, seed: int, overrides: Sequence[str], threads: int | None) -> int:
     """Run one seed in a fresh process (stdout/stderr to ``<root>/seed<s>.log``); its rc."""
     d = seed_dir(root, seed)
-    cmd = [sys.executable, "-m", "skillprior.experiment", "experiment=execution",
+    cmd = [sys.executable, "-m", "skillprior.apps.experiment", "experiment=execution",
            f"seed={seed}", f"hydra.run.dir={d}", "progress=false", *overrides]
     env = dict(os.environ)
-    if threads is not None:  # the app's job budget (skillprior.experiments.threads)
+    if threads is not None:  # the app's job budget (skillprior.runs.threads)
         env.update({v: str(threads) for v in (ENV_BUDGET, *THREAD_VARS)})
     root.mkdir(parents=True, exist_ok=True)
     with open(root / f"seed{seed}.log", "a") as log:

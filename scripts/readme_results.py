@@ -9,7 +9,8 @@
 execution experiment's table over seeds, failure reasons, wall time per execution).
 
 The block between ``<!-- pipeline-results:begin -->`` and ``<!-- pipeline-results:end -->`` is
-replaced by the run's ``results.md`` (the table ``python -m skillprior.pipeline`` printed), under
+replaced by the run's ``results.md`` (the table ``python -m skillprior.apps.pipeline`` printed),
+under
 a line that names the run, its wall time per stage and the machine. The README is written
 atomically; a run without a complete ``metrics.json`` is refused.
 """
@@ -57,7 +58,7 @@ def render(run: Path) -> str:
     parts = metrics.get("parts") or {}
     overrides = run / ".hydra" / "overrides.yaml"
     given = (yaml.safe_load(overrides.read_text()) or []) if overrides.is_file() else []
-    command = " ".join(["python -m skillprior.pipeline", *map(str, given)])
+    command = " ".join(["python -m skillprior.apps.pipeline", *map(str, given)])
     lines = [f"From `{run}` (`{command}`, {os.cpu_count()} CPUs, {platform.machine()}); "
              f"wall time: {'; '.join(stages)}.", ""]
     if parts.get("mean_part_iou") is not None:

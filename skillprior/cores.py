@@ -1,6 +1,6 @@
 """The cores a job may use: its affinity mask, and the thread budget a sweep or SLURM gave it.
 
-Shared by the sweeps' thread budget (:mod:`skillprior.experiments.threads`) and the part
+Shared by the sweeps' thread budget (:mod:`skillprior.runs.threads`) and the part
 extraction's worker pool (:func:`skillprior.perception.task_parts.part_workers`), so both read
 the job's limits the same way, and perception need not import the experiments.
 """

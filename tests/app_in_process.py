@@ -83,7 +83,7 @@ def _restored_process_state() -> Iterator[None]:
 
 
 def run_app(main: Callable[[], object], *args: str, check: bool = True) -> AppRun:
-    """Run the Hydra app ``main`` (e.g. ``skillprior.experiment.main``) with command-line
+    """Run the Hydra app ``main`` (e.g. ``skillprior.apps.experiment.main``) with command-line
     ``args``; ``check``: an app that raised fails the test, with its output."""
     out, err = io.StringIO(), io.StringIO()
     error = None

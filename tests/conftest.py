@@ -2,7 +2,7 @@
 
 * Part extractions are cached under a temporary directory, not the user's ``~/.cache``.
 * Under pytest-xdist (``make test`` runs ``-n`` workers): each worker gets ``cores // workers``
-  threads in numba, torch and BLAS (:func:`skillprior.experiments.threads.limit_threads`), so
+  threads in numba, torch and BLAS (:func:`skillprior.runs.threads.limit_threads`), so
   two workers do not run four busy threads on two cores; and the controller compiles the
   numba sweeps once before the workers start (numba's on-disk cache), instead of every worker
   compiling them at once.
@@ -56,7 +56,7 @@ def pytest_configure(config):
     worker_count = os.environ.get("PYTEST_XDIST_WORKER_COUNT")
     if worker_count:  # in a worker
         from skillprior.cores import available_cores
-        from skillprior.experiments.threads import limit_threads
+        from skillprior.runs.threads import limit_threads
 
         limit_threads(max(1, available_cores() // int(worker_count)))
     elif _xdist_workers(config) > 0 and not config.option.collectonly:
@@ -145,10 +145,10 @@ def _part_cache_in_tmp(tmp_path_factory):
 @pytest.fixture(scope="session")
 def fake_tasks(shared_data) -> Callable[..., Path]:
     """``fake_tasks(n_per_set=5, seed=0, tasks=None) -> directory`` of fake task files
-    (``<task>.h5``, :func:`skillprior.experiments.fake.write_fake_tasks`; all six by default)."""
+    (``<task>.h5``, :func:`skillprior.sim.fake.write_fake_tasks`; all six by default)."""
 
     def get(n_per_set: int = 5, seed: int = 0, tasks: Sequence[str] | None = None) -> Path:
-        from skillprior.experiments import fake
+        from skillprior.sim import fake
 
         names = tuple(tasks or fake.TASK_NAMES)
         key = f"fake-n{n_per_set}-s{seed}-{'-'.join(names)}"
@@ -161,15 +161,15 @@ def fake_tasks(shared_data) -> Callable[..., Path]:
 @pytest.fixture(scope="session")
 def rendered_task(shared_data) -> Callable[..., Path]:
     """``rendered_task(task, seed=0, n_per_set=1, object_sets=None, perceive=False) -> file``:
-    a task file rendered in SAPIEN by the demonstrator (:func:`skillprior.sim.generate.
+    a task file rendered in SAPIEN by the demonstrator (:func:`skillprior.sim.teach.generate.
     generate_task`). ``perceive``: with the head Kinect's frames, models and tracked poses
     (the demonstrations are the same either way)."""
 
     def get(task: str, seed: int = 0, n_per_set: int = 1,
             object_sets: Sequence[int] | None = None, perceive: bool = False) -> Path:
-        from skillprior.sim.dataset import write_task
-        from skillprior.sim.demonstrator import DemonstratorConfig
-        from skillprior.sim.generate import generate_task
+        from skillprior.data.task_file import write_task
+        from skillprior.sim.teach.demonstrator import DemonstratorConfig
+        from skillprior.sim.teach.generate import generate_task
 
         sets = "all" if object_sets is None else "-".join(map(str, object_sets))
         key = f"render-{task}-s{seed}-n{n_per_set}-sets{sets}-{'kinect' if perceive else 'plain'}"
@@ -193,19 +193,20 @@ def rendered_task(shared_data) -> Callable[..., Path]:
 @pytest.fixture(scope="session")
 def place_physx(shared_data) -> dict[str, tuple]:
     """``{"rule" | "displaced": (outcome, physics_steps, strip)}``: the place rule (2.6 s) and
-    the rule with its goal 5 cm further along x (:func:`skillprior.skill_plan.displace_goal`)
+    the rule with its goal 5 cm further along x (:func:`skillprior.skill.plan.displace_goal`)
     executed in PhysX (mesh clouds) in the first new place scene of seed 0: the skill's
-    :class:`~skillprior.sim.executor.SkillOutcome`, the execution's physics steps and its strip
-    PNG (:meth:`~skillprior.sim.executor.Executor.save_strip`)."""
+    :class:`~skillprior.sim.execute.executor.SkillOutcome`, the execution's physics steps and its
+    strip
+    PNG (:meth:`~skillprior.sim.execute.executor.Executor.save_strip`)."""
     import dataclasses
     import json
 
-    from skillprior.sim.executor import SkillOutcome
+    from skillprior.sim.execute.executor import SkillOutcome
 
     def build(d: Path) -> None:
         from skillprior.experiments.execution import execution_seed
-        from skillprior.sim.executor import ExecutionConfig, Executor
-        from skillprior.skill_plan import SkillPlan, displace_goal, rule_skill
+        from skillprior.sim.execute.executor import ExecutionConfig, Executor
+        from skillprior.skill.plan import SkillPlan, displace_goal, rule_skill
 
         ex = Executor("place", ExecutionConfig(clouds="mesh", png=False, physics=True))
         scene = ex.prepare(execution_seed(0, "place", 0), 0)

@@ -1,7 +1,8 @@
 """scripts/bench_pipeline.py --experiments-only: the main job on an existing data dir, timed
 against another source tree, with the check that both give the same numbers.
 
-The script starts each pipeline as ``python -m skillprior.pipeline``; here those commands run in
+The script starts each pipeline as ``python -m skillprior.apps.pipeline``; here those commands run
+in
 this process instead (:func:`pipeline_in_process`, after checking the command, its environment
 and its working directory), on the shared fake task files and their part cache.
 """
@@ -31,13 +32,13 @@ SMALL = ["parts=[oracle]", "experiments=[feature_selection]",
 @pytest.fixture
 def pipeline_in_process(monkeypatch, fake_part_cache):
     """The script's ``subprocess.run`` of a pipeline, run in this process; the commands run."""
-    import skillprior.pipeline as pipeline
+    import skillprior.apps.pipeline as pipeline
 
     cache = str(fake_part_cache(2))
     commands = []
 
     def run(cmd, env, cwd, check):
-        assert cmd[:3] == [sys.executable, "-m", "skillprior.pipeline"] and not check
+        assert cmd[:3] == [sys.executable, "-m", "skillprior.apps.pipeline"] and not check
         assert env["SKILLPRIOR_CACHE_DIR"] == cache
         if cwd is not None:  # --baseline-src: its tree first on the path, run from there
             assert Path(cwd) == ROOT  # this tree: its pipeline is the one imported here

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 
-from skillprior.experiments.results import aggregate
+from skillprior.reports.results import aggregate
 
 pytestmark = pytest.mark.cluster
 
@@ -100,7 +100,8 @@ def test_the_scheduler_runs_a_batch_job(slurm, tmp_path):
 
 def _sweep_cmd(slurm: dict, *overrides: str) -> list[str]:
     """A feature-selection sweep on SLURM; ``overrides`` name its jobs (e.g. ``seed=0,1``)."""
-    return [sys.executable, "-m", "skillprior.experiment", "-m", "hydra/launcher=submitit_slurm",
+    return [sys.executable, "-m", "skillprior.apps.experiment", "-m",
+            "hydra/launcher=submitit_slurm",
             f"hydra.launcher.partition={slurm['SLURM_LOCAL_PARTITION']}",
             "hydra.launcher.cpus_per_task=1", "hydra.launcher.mem_gb=1",
             "hydra.launcher.timeout_min=15",

@@ -5,9 +5,9 @@ import warnings
 
 import pytest
 
-from skillprior.experiments.console import NO_TASK, WarningLog, quiet_console, task_of
 from skillprior.features import UnmatchedTermWarning
 from skillprior.perception import PerceptionWarning
+from skillprior.runs.console import NO_TASK, WarningLog, quiet_console, task_of
 
 TASKS = {"place": ("place",), "push": ("push_prep", "push"), "pour": ("pour",)}
 
@@ -116,7 +116,7 @@ def test_quiet_console_keeps_info_in_the_file_only(tmp_path, capsys):
 
 
 def test_console_table_keeps_headings_and_rows_only():
-    from skillprior.pipeline import console_table
+    from skillprior.apps.pipeline import console_table
 
     table = ("#### A\n\n| h |\n|---|\n| 1 |\n\nnote a\n- world\n#### B\n\n| h |\n| 2 |\n\n"
              "note b\n")
@@ -129,7 +129,7 @@ def test_the_pipeline_drives_its_stages_through_the_warning_log():
     import ast
     import inspect
 
-    import skillprior.pipeline as pipeline
+    import skillprior.apps.pipeline as pipeline
 
     def names(node):
         return {c.func.id if isinstance(c.func, ast.Name) else c.func.attr
@@ -152,7 +152,7 @@ def test_the_pipeline_drives_its_stages_through_the_warning_log():
 
 
 def _records(experiment, priors, keys, n=3):
-    from skillprior.experiments.results import RunRecord
+    from skillprior.reports.results import RunRecord
 
     trials = [{"prior": p, "skill": f"s{i}", **{k: 0.5 for k in keys}}
               for p in priors for i in range(n)]
@@ -166,8 +166,8 @@ def test_the_main_jobs_console_fits_in_40_lines(tmp_path, monkeypatch, capsys):
     import json
     import sys
 
-    import skillprior.pipeline as pipeline
-    from skillprior.experiments.results import aggregate_records
+    import skillprior.apps.pipeline as pipeline
+    from skillprior.reports.results import aggregate_records
     from skillprior.sim.tasks import TASK_NAMES, get_task
 
     fs = ("precision", "recall", "accuracy", "accuracy_none", "relevant_minus_prior",

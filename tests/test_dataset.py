@@ -1,4 +1,4 @@
-"""Tests of the dataset file (skillprior.sim.dataset)."""
+"""Tests of the dataset file (skillprior.data.task_file)."""
 
 from __future__ import annotations
 
@@ -14,8 +14,8 @@ import h5py
 import numpy as np
 import pytest
 
-from skillprior.sim import dataset as ds
-from skillprior.sim.dataset import (
+from skillprior.data import task_file as ds
+from skillprior.data.task_file import (
     DatasetError,
     Demo,
     ObjectTrack,
@@ -607,7 +607,7 @@ def test_files_of_older_versions_are_refused_with_a_clear_error(good: Path, vers
     assert validate(good) == [
         f"{good}: data attribute 'format_version' is {version}: the file predates format "
         "version 3 (the head Kinect's frames, single-view models and tracked poses) and is no "
-        "longer read; generate it again (python -m skillprior.sim.generate)"]
+        "longer read; generate it again (python -m skillprior.sim.teach.generate)"]
     with pytest.raises(DatasetError, match="generate it again"):
         read_task(good)
 

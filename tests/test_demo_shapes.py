@@ -1,6 +1,7 @@
 """Demonstrations whose shape depends on the objects (issue 9, item 2).
 
-The statistic (:mod:`skillprior.sim.shape_check`): the leave-one-out R² of the standardised DMP
+The statistic (:mod:`skillprior.sim.teach.shape_check`): the leave-one-out R² of the standardised
+DMP
 shape parameters w̃_1..K on part features, against the same with the demos' features shuffled.
 Checked against explicit leave-one-out refits, on known answers, and with a sabotaged teacher
 whose via points ignore the objects (the statistic must then fall to the control's level).
@@ -11,18 +12,18 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillprior.sim.dataset import read_task
-from skillprior.sim.demonstrator import plan_path
-from skillprior.sim.shape_check import (
+from skillprior.data.task_file import read_task
+from skillprior.sim.tasks import Waypoint, get_task
+from skillprior.sim.tasks.base import pose
+from skillprior.sim.tasks.motion import FINE_SPEED, REACTION, Manner, move_time
+from skillprior.sim.teach.demonstrator import plan_path
+from skillprior.sim.teach.shape_check import (
     loo_r2,
     planned_shapes,
     shape_report,
     shuffled_r2,
     standardise_columns,
 )
-from skillprior.sim.tasks import Waypoint, get_task
-from skillprior.sim.tasks.base import pose
-from skillprior.sim.tasks.motion import FINE_SPEED, REACTION, Manner, move_time
 
 MARGIN = 0.3
 """Rule stated before any result: the features must explain at least 30 % of the variance of

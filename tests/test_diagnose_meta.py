@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from script_modules import load_script
 
-from skillprior.experiments.data import load_skills
+from skillprior.experiments.config_files import experiment_files
 from skillprior.experiments.feature_selection import run_feature_selection
-from skillprior.experiments.inputs import experiment_files
+from skillprior.learn.task_skills import load_skills
 
 SMALL = ["ssvs.num_samples=60", "ssvs.warmup=10", "ssvs.num_chains=1"]
 

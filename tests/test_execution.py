@@ -1,4 +1,4 @@
-"""Executing skills in new SAPIEN scenes (skillprior.sim.executor, skillprior.skill_plan,
+"""Executing skills in new SAPIEN scenes (skillprior.sim.execute.executor, skillprior.skill.plan,
 skillprior.experiments.execution).
 
 The harness tests sample the object meshes (``clouds="mesh"``), so they need no renderer; the
@@ -22,12 +22,12 @@ from skillprior.experiments.execution import (
 from skillprior.features import ObjectParts as FeatureParts
 from skillprior.features import object_features
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
-from skillprior.sim.executor import ExecutionConfig, Executor, draw_objects
-from skillprior.sim.generate import demo_seed
+from skillprior.sim.execute.executor import ExecutionConfig, Executor, draw_objects
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import SLOTS, poses_to_xyzwxyz
+from skillprior.sim.teach.generate import demo_seed
 from skillprior.skill import Skill
-from skillprior.skill_plan import (
+from skillprior.skill.plan import (
     SABOTAGE_OFFSET,
     OrientationPath,
     SkillPlan,
@@ -195,12 +195,12 @@ def test_failed_prep_hands_over_a_teacher_prep_state():
 
 @pytest.mark.slow  # 22.6 s, 5-10 s of it rendering the demos (rendered_task)
 def test_app_last_line_is_json_with_the_priors_and_controls(rendered_task, tmp_path):
-    """``python -m skillprior.experiment experiment=execution ...``, run in this process
+    """``python -m skillprior.apps.experiment experiment=execution ...``, run in this process
     (tests/app_in_process), on two place demos without perception (the oracle parts and
     the rules read none of it)."""
     from app_in_process import run_app
 
-    import skillprior.experiment
+    import skillprior.apps.experiment
 
     task_file = rendered_task("place", seed=0, n_per_set=1, object_sets=[0, 1])
     run = tmp_path / "run"
@@ -209,7 +209,7 @@ def test_app_last_line_is_json_with_the_priors_and_controls(rendered_task, tmp_p
             "experiment.executions=1", "progress=false", f"hydra.run.dir={run}"]
 
     def call():
-        return run_app(skillprior.experiment.main, *args).last_json()
+        return run_app(skillprior.apps.experiment.main, *args).last_json()
 
     out = call()
     assert {"meta", "ground_truth", "sabotaged", "physics_steps", "execution_parts"} <= set(out)
@@ -282,7 +282,7 @@ def _random_pose(rng) -> np.ndarray:
 
 
 def test_transferred_parts_on_a_new_pose_match_the_demo_labels():
-    from skillprior.sim.objects import make_object
+    from skillprior.sim.world.objects import make_object
 
     rng = np.random.default_rng(3)
     model = make_object("mug")
@@ -338,7 +338,7 @@ def test_an_object_no_demo_showed_has_no_parts_to_transfer():
 def test_part_library_groups_the_demos_by_instance(monkeypatch):
     from types import SimpleNamespace
 
-    import skillprior.experiments.data as data_module
+    import skillprior.learn.task_skills as data_module
     from skillprior.experiments.execution import part_library
     from skillprior.features import ObjectParts as DemoParts
 
@@ -364,7 +364,7 @@ def test_part_library_groups_the_demos_by_instance(monkeypatch):
 
 
 def test_failure_label_names_what_failed():
-    from skillprior.sim.executor import SkillOutcome, failure_label
+    from skillprior.sim.execute.executor import SkillOutcome, failure_label
 
     assert failure_label("check", (), ("edge_above_table",)) == "check: edge_above_table"
     assert failure_label("check") == "check"  # a check that names no term

@@ -10,8 +10,12 @@ import numpy as np
 import pytest
 import yaml
 
-from skillprior.experiments import core, fake
-from skillprior.experiments.core import (
+from skillprior.data.task_file import read_task
+from skillprior.experiments.curriculum import run_curriculum
+from skillprior.experiments.feature_selection import run_feature_selection
+from skillprior.experiments.goal_prediction import run_goal_prediction
+from skillprior.learn import core
+from skillprior.learn.core import (
     PoolCache,
     PriorSpec,
     SSVSBatch,
@@ -20,14 +24,11 @@ from skillprior.experiments.core import (
     ssvs_kwargs,
     world_structure,
 )
-from skillprior.experiments.curriculum import run_curriculum
-from skillprior.experiments.data import SkillData, load_skills, other_task_skills, same_task
-from skillprior.experiments.feature_selection import run_feature_selection
-from skillprior.experiments.goal_prediction import run_goal_prediction
-from skillprior.experiments.metrics import confusion, mean_std, power_shift, selection_scores
-from skillprior.experiments.results import aggregate, collect, readme_table
-from skillprior.experiments.runs import FAILURE_FILE, METRICS_FILE, finished_metrics, run_once
-from skillprior.sim.dataset import read_task
+from skillprior.learn.scores import confusion, mean_std, power_shift, selection_scores
+from skillprior.learn.task_skills import SkillData, load_skills, other_task_skills, same_task
+from skillprior.reports.results import aggregate, collect, readme_table
+from skillprior.runs.folders import FAILURE_FILE, METRICS_FILE, finished_metrics, run_once
+from skillprior.sim import fake
 
 TINY = {"num_samples": 150, "warmup": 40, "num_chains": 2}
 
@@ -497,7 +498,7 @@ def test_aggregate_writes_charts_and_readme_table(tmp_path):
 
 
 def test_the_accuracy_chart_marks_the_accuracy_of_selecting_nothing(tmp_path):
-    from skillprior.experiments.results import _pooled_mean, bar_chart
+    from skillprior.reports.results import _pooled_mean, bar_chart
 
     rows = [{"prior": p, "value": "s", "metric": m, "mean": v, "std": 0.01, "n": n}
             for p, n, acc, none in (("meta", 2, 0.85, 0.8), ("uniform", 6, 0.88, 0.9))
@@ -535,7 +536,7 @@ def test_aggregate_execution_runs_per_skill_with_success_in_percent(tmp_path):
 
 
 def test_extracted_parts_hook_runs_on_a_small_fake_task():
-    from skillprior.experiments.data import task_skills
+    from skillprior.learn.task_skills import task_skills
     from skillprior.perception.parts import PerceptionWarning
 
     data = fake.fake_task("place", n_per_set=2, n_sets=1)
@@ -545,7 +546,7 @@ def test_extracted_parts_hook_runs_on_a_small_fake_task():
 
 
 def test_chosen_prior_replaces_the_experiments_priors():
-    from skillprior.experiments.app import chosen_prior
+    from skillprior.experiments.runner import chosen_prior
 
     config = {"experiment": {"name": "execution", "priors": ["meta"]},
               "priors": {"meta": {"kind": "meta", "ridge": 0.01}}}

@@ -1,4 +1,5 @@
-"""The Hydra apps end to end (python -m skillprior.experiment / skillprior.train) on fake tasks.
+"""The Hydra apps end to end (python -m skillprior.apps.experiment / skillprior.apps.train) on fake
+tasks.
 
 One run of each app is a real ``python -m`` process (the resume test's first run, the train
 test); the other runs call the same apps in this process (:func:`app_in_process.run_app`:
@@ -20,13 +21,13 @@ from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
 import skillprior
-import skillprior.experiment
-from skillprior.experiments import fake
+import skillprior.apps.experiment
 from skillprior.experiments.curriculum import run_curriculum
-from skillprior.experiments.data import load_skills
 from skillprior.experiments.feature_selection import run_feature_selection
-from skillprior.experiments.results import aggregate
-from skillprior.experiments.runs import clean_json
+from skillprior.learn.task_skills import load_skills
+from skillprior.reports.results import aggregate
+from skillprior.runs.folders import clean_json
+from skillprior.sim import fake
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 TINY = ["ssvs.num_samples=60", "ssvs.warmup=15", "ssvs.num_chains=1", "progress=false"]
@@ -52,8 +53,8 @@ def _last_json(proc: subprocess.CompletedProcess) -> dict:
 
 
 def _experiment(*args: str, check: bool = True) -> AppRun:
-    """``python -m skillprior.experiment args``, run in this process."""
-    return run_app(skillprior.experiment.main, *args, check=check)
+    """``python -m skillprior.apps.experiment args``, run in this process."""
+    return run_app(skillprior.apps.experiment.main, *args, check=check)
 
 
 def _fails(run: AppRun, error: type[BaseException], message: str) -> None:
@@ -130,7 +131,7 @@ def test_experiment_app_prints_json_last_and_resumes(data_dir, all_skills, tmp_p
     run = tmp_path / "run"
     args = ["experiment=feature_selection", f"data_dir={data_dir}",
             "experiment.repetitions=1", *TINY, f"hydra.run.dir={run}"]
-    out = _last_json(_cli("skillprior.experiment", *args))
+    out = _last_json(_cli("skillprior.apps.experiment", *args))
     for prior in ("meta", "uniform"):
         assert {"precision", "recall", "accuracy", "accuracy_none", "power"} <= set(out[prior])
         assert set(out[prior]["power"]) == {"relevant_minus_prior", "irrelevant_minus_prior"}
@@ -163,7 +164,7 @@ def test_experiment_app_prints_json_last_and_resumes(data_dir, all_skills, tmp_p
 @pytest.mark.slow  # 10.4 s, in a new interpreter
 def test_train_writes_loadable_skills(data_dir, tmp_path):
     run = tmp_path / "train"
-    out = _last_json(_cli("skillprior.train", "task=cut", "prior=meta", "seed=3",
+    out = _last_json(_cli("skillprior.apps.train", "task=cut", "prior=meta", "seed=3",
                           f"data_dir={data_dir}", *TINY, f"hydra.run.dir={run}"))
     assert set(out["skills"]) == {"cut_prep", "cut"} and "meta" in out
     for skill_name, path in out["skills"].items():
@@ -179,7 +180,7 @@ def test_train_writes_loadable_skills(data_dir, tmp_path):
         ["cut_prep/skill.pt", "cut/skill.pt"]
 
 
-# under python -m the app's import (skillprior.experiments.app) hides this warning; pytest
+# under python -m the app's import (skillprior.experiments.runner) hides this warning; pytest
 # resets the filters for each test
 @pytest.mark.filterwarnings("ignore:(?s).*validated against ConfigStore schema:UserWarning")
 @pytest.mark.slow  # 20 s: two submitit job processes

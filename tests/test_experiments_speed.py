@@ -9,13 +9,13 @@ import warnings
 import numpy as np
 import pytest
 
-from skillprior.experiments import data as data_module
-from skillprior.experiments import fake
-from skillprior.experiments.data import load_skills, loaded_once, read_task_file
+from skillprior.data.task_file import read_task, write_task
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.experiments.goal_prediction import run_goal_prediction
-from skillprior.experiments.runs import clean_json
-from skillprior.sim.dataset import read_task, write_task
+from skillprior.learn import task_skills as data_module
+from skillprior.learn.task_skills import load_skills, loaded_once, read_task_file
+from skillprior.runs.folders import clean_json
+from skillprior.sim import fake
 
 TINY = {"num_samples": 60, "warmup": 15, "num_chains": 2}
 
@@ -115,7 +115,7 @@ def test_the_padded_features_prior_changes_no_result():
     """Padding with prior PAD_PRIOR (1e-6) instead of 1/2 only spares the sampler refactoring
     on flips of all-zero rows: every problem's selection, inclusion probabilities and weights
     are the same to the bit (a real feature's prior of 1/2 would change them: the control)."""
-    from skillprior.experiments.core import PAD_PRIOR, SSVSBatch
+    from skillprior.learn.core import PAD_PRIOR, SSVSBatch
 
     rng = np.random.default_rng(5)
     problems = []

@@ -19,11 +19,11 @@ import pytest
 from app_in_process import run_app
 from hydra import compose, initialize_config_dir
 
-from skillprior.sim.dataset import read_task, write_task
-from skillprior.sim.demonstrator import DemonstratorConfig
-from skillprior.sim.generate import _targets, demo_seed, generate_task, write_tasks
-from skillprior.sim.generate import main as generate_main
+from skillprior.data.task_file import read_task, write_task
 from skillprior.sim.tasks import TASK_NAMES
+from skillprior.sim.teach.demonstrator import DemonstratorConfig
+from skillprior.sim.teach.generate import _targets, demo_seed, generate_task, write_tasks
+from skillprior.sim.teach.generate import main as generate_main
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAIN = DemonstratorConfig(perceive=False)
@@ -96,8 +96,8 @@ def test_same_seed_same_file(rendered_task, tmp_path):
 
 
 def test_made_with_compares_the_seed_and_the_sim_settings(rendered_task):
-    from skillprior.experiments.fake import fake_task
-    from skillprior.sim.generate import made_with, sim_settings, simulated
+    from skillprior.sim.fake import fake_task
+    from skillprior.sim.teach.generate import made_with, sim_settings, simulated
 
     data = read_task(rendered_task("tilt", **TILT5))  # as the pipeline sees a file on disk
     assert simulated(data) and not simulated(fake_task("tilt", n_per_set=1, n_sets=1))
@@ -124,7 +124,7 @@ def test_made_with_compares_the_seed_and_the_sim_settings(rendered_task):
 def test_the_main_job_reuses_matching_files_and_regenerates_the_others(rendered_task, tmp_path):
     import shutil
 
-    from skillprior.pipeline import ensure_task_files
+    from skillprior.apps.pipeline import ensure_task_files
 
     path = tmp_path / "tilt.h5"
     seed5 = read_task(shutil.copy(rendered_task("tilt", **TILT5), path))
@@ -155,9 +155,9 @@ def test_app_writes_the_library_file(rendered_task, tmp_path):
 
 @pytest.mark.slow
 def test_cli_end_to_end(rendered_task, tmp_path):
-    """``python -m skillprior.sim.generate`` in its own process writes the same file."""
+    """``python -m skillprior.sim.teach.generate`` in its own process writes the same file."""
     out = tmp_path / "cli" / "tilt.h5"
-    cmd = [sys.executable, "-m", "skillprior.sim.generate", *TILT5_APP, f"out={out}",
+    cmd = [sys.executable, "-m", "skillprior.sim.teach.generate", *TILT5_APP, f"out={out}",
            f"hydra.run.dir={tmp_path / 'run'}"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)
@@ -208,7 +208,7 @@ def test_demo_seed_names_its_other_arguments():
 
 
 def test_an_unwritable_out_fails_before_any_demo_is_generated(tmp_path, monkeypatch):
-    import skillprior.sim.generate as gen
+    import skillprior.sim.teach.generate as gen
 
     calls = []
 
@@ -236,7 +236,7 @@ def test_an_unwritable_out_fails_before_any_demo_is_generated(tmp_path, monkeypa
 
 
 def test_sim_settings_name_bad_values():
-    from skillprior.sim.generate import sim_settings
+    from skillprior.sim.teach.generate import sim_settings
 
     assert sim_settings({"n_per_set": 2})["n_per_set"] == 2
     for bad in (2.5, "2", 0, None):

@@ -1,6 +1,6 @@
 """Goal prediction with features the perception did not observe, and its extrapolation guard
 (skillprior.experiments.goal_prediction: ``unobserved``, ``clip_range``;
-skillprior.experiments.data: ``SkillData.observed``, ``SkillData.imputed``)."""
+skillprior.learn.task_skills: ``SkillData.observed``, ``SkillData.imputed``)."""
 
 from __future__ import annotations
 
@@ -9,10 +9,10 @@ import dataclasses
 import numpy as np
 import pytest
 
-from skillprior.experiments import fake
-from skillprior.experiments.core import regress
-from skillprior.experiments.data import SkillData, load_skills
 from skillprior.experiments.goal_prediction import run_goal_prediction
+from skillprior.learn.core import regress
+from skillprior.learn.task_skills import SkillData, load_skills
+from skillprior.sim import fake
 
 TINY = {"num_samples": 150, "warmup": 40, "num_chains": 2}
 FIXED = ("ground_truth", "all")  # no sampling: the regression and prediction alone

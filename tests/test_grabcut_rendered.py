@@ -19,10 +19,10 @@ import numpy as np
 import pytest
 import trimesh
 
-from skillprior.perception.geometry import knn_graph, point_features
 from skillprior.perception.grabcut import grabcut, grabcut_features
-from skillprior.sim.render import estimate_normals, voxel_downsample
-from skillprior.sim.scene import SceneObject, TableScene, TableSpec, place_on_table
+from skillprior.perception.local_features import knn_graph, point_features
+from skillprior.sim.world.render import estimate_normals, voxel_downsample
+from skillprior.sim.world.scene import SceneObject, TableScene, TableSpec, place_on_table
 
 BOX = np.array([0.20, 0.12, 0.08])
 

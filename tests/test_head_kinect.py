@@ -14,16 +14,16 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from skillprior.data.task_file import TaskData, read_task, write_task
 from skillprior.perception.head_kinect import select_inputs
 from skillprior.perception.tracking import pose_errors
-from skillprior.sim.dataset import TaskData, read_task, write_task
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import xyzwxyz_to_poses
 
 
 @pytest.fixture(scope="module")
 def recorded():
-    from skillprior.sim.demonstrator import Demonstrator, DemonstratorConfig
+    from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig
 
     task = get_task("place")
     teacher = Demonstrator(task, 0)

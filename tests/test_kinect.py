@@ -21,7 +21,7 @@ from skillprior.perception.kinect import (
     noisy_depth,
     pixel_rays,
 )
-from skillprior.sim.render import Frame, KinectSpec
+from skillprior.sim.world.render import Frame, KinectSpec
 
 SPEC = KinectSpec()
 K = SPEC.intrinsics

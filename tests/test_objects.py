@@ -1,4 +1,4 @@
-"""Tests of the object catalogue (skillprior.sim.objects)."""
+"""Tests of the object catalogue (skillprior.sim.world.objects)."""
 
 from __future__ import annotations
 
@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import trimesh
 
-from skillprior.sim.objects import (
+from skillprior.sim.world.objects import (
     CATALOGUE,
     ObjectModel,
     list_objects,

@@ -1,4 +1,4 @@
-"""Oracle and extracted parts of task files in the experiments (skillprior.experiments.data):
+"""Oracle and extracted parts of task files in the experiments (skillprior.learn.task_skills):
 the whole object first, then the affordance parts; extracted parts matched to affordance parts."""
 
 from __future__ import annotations
@@ -8,15 +8,15 @@ import types
 import numpy as np
 import pytest
 
-from skillprior.experiments import data as data_mod
-from skillprior.experiments import fake
-from skillprior.experiments.data import (
+from skillprior.learn import task_skills as data_mod
+from skillprior.learn.task_skills import (
     affordance_definition,
     extracted_parts,
     gt_part_names,
     task_skills,
 )
-from skillprior.sim.tasks import WHOLE, get_task
+from skillprior.names import WHOLE
+from skillprior.sim import fake
 
 
 @pytest.fixture(scope="module")
@@ -24,21 +24,11 @@ def place():
     return fake.fake_task("place", n_per_set=2, n_sets=2)
 
 
-def test_definition_from_the_file_the_registry_or_identity(place):
+def test_definition_from_the_file_or_identity(place):
     assert affordance_definition(place) == {"o1": {"tip": ("tip",)}, "o2": {"top": ("top",)},
                                             "o3": {}}
     assert gt_part_names(place) == [(WHOLE, "tip"), (WHOLE, "top"), (WHOLE,)]
-    # a file written by the generator without the attribute: the task registry's definition
-    bare = types.SimpleNamespace(task="pour", demos=place.demos,
-                                 attrs={"generator": {"module": "skillprior.sim.generate"}})
-    assert affordance_definition(bare) == {k: dict(v) for k, v in
-                                           {"o1": {"opening": ("opening",)},
-                                            "o2": {"opening": ("outer_lip", "rim",
-                                                               "inner_lip")},
-                                            "o3": {}}.items()}
-    assert get_task("pour").affordance_parts["o2"]["opening"] == ("outer_lip", "rim",
-                                                                  "inner_lip")
-    # any other file: every catalogue part is an affordance part
+    # a file without the attribute: every catalogue part is an affordance part
     other = types.SimpleNamespace(task="place", demos=place.demos, attrs={})
     assert affordance_definition(other)["o2"] == {"top": ("top",), "body": ("body",)}
     with pytest.raises(ValueError, match="affordance_parts must map"):

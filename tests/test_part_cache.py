@@ -5,9 +5,9 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from skillprior.experiments import fake
 from skillprior.perception import PartConfig
 from skillprior.perception.task_parts import cache_dir, cache_key, task_parts
+from skillprior.sim import fake
 
 
 @pytest.fixture(scope="module")

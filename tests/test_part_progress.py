@@ -8,8 +8,8 @@ import time
 import pytest
 import tqdm
 
-from skillprior.experiments import fake
 from skillprior.perception.task_parts import extract_task_parts
+from skillprior.sim import fake
 
 
 @pytest.mark.filterwarnings("ignore:.*never interacts")

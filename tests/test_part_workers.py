@@ -9,8 +9,8 @@ import os
 import pytest
 from joblib import Parallel, delayed
 
-from skillprior.experiments.threads import ENV_BUDGET
 from skillprior.perception.task_parts import WORKERS_ENV, part_workers
+from skillprior.runs.threads import ENV_BUDGET
 
 
 @pytest.fixture

@@ -11,8 +11,8 @@ import pytest
 import trimesh
 from scipy.integrate import trapezoid
 
-from skillprior.perception.geometry import MIN_POINTS, knn_graph, point_features
 from skillprior.perception.grabcut import energy, grabcut, grabcut_features, min_cut
+from skillprior.perception.local_features import MIN_POINTS, knn_graph, point_features
 from skillprior.perception.parts import (
     PartConfig,
     PartSet,

@@ -9,7 +9,7 @@ import pytest
 import trimesh
 
 from skillprior.perception.environment import box_surface, environment_clouds
-from skillprior.perception.geometry import edge_normals
+from skillprior.perception.local_features import edge_normals
 from skillprior.perception.parts import (
     PartConfig,
     PerceptionWarning,

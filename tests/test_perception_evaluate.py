@@ -9,9 +9,9 @@ import numpy as np
 import pytest
 from test_perception import place_demo
 
+from skillprior.data.task_file import Demo, ObjectTrack, TaskData, read_task, write_task
 from skillprior.perception.evaluate import evaluate, evaluate_task, task_files
 from skillprior.perception.parts import per_part_iou
-from skillprior.sim.dataset import Demo, ObjectTrack, TaskData, read_task, write_task
 
 BOX_PARTS = ["top", "bottom", "side_xpos", "side_xneg", "side_ypos", "side_yneg"]
 CUP_PARTS = ["bottom", "side", "top"]

@@ -12,10 +12,10 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from skillprior.experiments import fake
-from skillprior.perception.geometry import edge_normals
+from skillprior.perception.local_features import edge_normals
 from skillprior.perception.parts import interacting_points
 from skillprior.perception.task_parts import WORKERS_ENV, extract_task_parts, part_workers
+from skillprior.sim import fake
 
 
 def _edge_normals_by_point(pts, radius=0.015, max_thickness=0.002, min_shift=0.3):

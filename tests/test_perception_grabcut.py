@@ -14,7 +14,6 @@ import numpy as np
 import pytest
 import trimesh
 
-from skillprior.perception.geometry import knn_graph, point_features
 from skillprior.perception.grabcut import (
     UnaryCache,
     _unaries,
@@ -23,6 +22,7 @@ from skillprior.perception.grabcut import (
     grabcut_features,
     min_cut,
 )
+from skillprior.perception.local_features import knn_graph, point_features
 from skillprior.perception.mixture import Mixture, fit_gmm, hard_em_step
 
 ROD_LENGTH, ROD_RADIUS = 0.2, 0.006  # m, a screwdriver's shaft

@@ -7,9 +7,9 @@ import numpy as np
 import pytest
 from test_perception_evaluate import fake_task
 
+from skillprior.data.task_file import KinectFrames, PerceivedObject
+from skillprior.data.views import has_perception, resolve_inputs, with_inputs
 from skillprior.perception.evaluate import perception_metrics, plot_demo_frames
-from skillprior.perception.inputs import has_perception, resolve_inputs, with_inputs
-from skillprior.sim.dataset import KinectFrames, PerceivedObject
 
 
 def _perceived(data, shift_mm=3.0, iou=0.95):

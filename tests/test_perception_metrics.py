@@ -6,8 +6,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillprior.perception.geometry import knn_graph, point_features
 from skillprior.perception.grabcut import grabcut, grabcut_features, potts_edges
+from skillprior.perception.local_features import knn_graph, point_features
 from skillprior.perception.metrics import as_masks, score_parts
 from skillprior.perception.parts import PartConfig
 
@@ -110,8 +110,8 @@ def voxel_bowl():
     the 4 mm wall, are left out), each voxel labelled by its nearest sample's part."""
     from scipy.spatial import cKDTree
 
-    from skillprior.sim.objects import make_object
-    from skillprior.sim.render import voxel_downsample
+    from skillprior.sim.world.objects import make_object
+    from skillprior.sim.world.render import voxel_downsample
 
     model = make_object("bowl")
     p, n, lab = model.sample_points(80_000, np.random.default_rng(0))

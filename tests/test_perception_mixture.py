@@ -11,8 +11,8 @@ from sklearn.cluster import KMeans
 from sklearn.exceptions import ConvergenceWarning
 from sklearn.mixture import GaussianMixture
 
-from skillprior.perception.geometry import point_features
 from skillprior.perception.grabcut import grabcut_features
+from skillprior.perception.local_features import point_features
 from skillprior.perception.mixture import fit_gmm, hard_em_step, kmeans_labels
 
 

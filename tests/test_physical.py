@@ -1,4 +1,5 @@
-"""Skills executed in PhysX and judged on simulated states (skillprior.sim.physical and the
+"""Skills executed in PhysX and judged on simulated states (skillprior.sim.execute.physx_world and
+the
 executor's physics mode): contact failures on hand-built runs, and a real place execution
 whose rule skill succeeds and whose goal displaced by 5 cm fails."""
 
@@ -7,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillprior.sim.physical import PhysicalRun, contact_failures, strip_rows
+from skillprior.sim.execute.physx_world import PhysicalRun, contact_failures, strip_rows
 
 TABLE_Z = 0.65
 
@@ -83,8 +84,8 @@ def control_runs(request):
     """One new scene of the task in PhysX, executed by the rules and by the rules with the goal
     displaced by 5 cm along x (the sabotaged control); orientation from the task's schedule."""
     from skillprior.experiments.execution import execution_seed
-    from skillprior.sim.executor import ExecutionConfig, Executor
-    from skillprior.skill_plan import SkillPlan, displace_goal, rule_skill
+    from skillprior.sim.execute.executor import ExecutionConfig, Executor
+    from skillprior.skill.plan import SkillPlan, displace_goal, rule_skill
 
     name = request.param
     ex = Executor(name, ExecutionConfig(clouds="mesh", png=False, physics=True,
@@ -117,9 +118,9 @@ def test_an_execution_does_not_depend_on_the_strips_drawn_before_it(tmp_path):
     wipe followed the same joint path up to 0.2 rad apart and failed). The same scene and
     plans give the same PhysX rows bit for bit, before and after a strip."""
     from skillprior.experiments.execution import execution_seed
-    from skillprior.sim.executor import ExecutionConfig, Executor
-    from skillprior.sim.physics import ARM_JOINTS
-    from skillprior.skill_plan import SkillPlan, rule_skill
+    from skillprior.sim.execute.executor import ExecutionConfig, Executor
+    from skillprior.sim.execute.physx_arm import ARM_JOINTS
+    from skillprior.skill.plan import SkillPlan, rule_skill
 
     ex = Executor("wipe", ExecutionConfig(clouds="mesh", png=False, physics=True,
                                           orientation="task"))

@@ -13,8 +13,7 @@ import pytest
 import torch
 import trimesh
 
-from skillprior.sim.objects import make_object
-from skillprior.sim.physics import (
+from skillprior.sim.execute.physx_arm import (
     ARM_JOINTS,
     PhysicsConfig,
     PhysicsRunner,
@@ -22,15 +21,16 @@ from skillprior.sim.physics import (
     in_cylinder,
     revolved_shell,
 )
-from skillprior.sim.scene import DEFAULT_JOINTS, SceneObject, TableScene, place_on_table
 from skillprior.sim.tasks.base import quat_wxyz
+from skillprior.sim.world.objects import make_object
+from skillprior.sim.world.scene import DEFAULT_JOINTS, SceneObject, TableScene, place_on_table
 
 TABLE_Z = 0.65
 
 
 @pytest.fixture(scope="module")
 def kin():
-    from skillprior.sim.demonstrator import arm_kinematics
+    from skillprior.sim.teach.demonstrator import arm_kinematics
 
     return arm_kinematics("right", 0.15)
 

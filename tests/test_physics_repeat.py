@@ -1,7 +1,8 @@
 """A pour played twice from the same state gives the same particles, bit for bit.
 
 The execution experiment plays every prior's and control's skills in one
-:class:`~skillprior.sim.physical.PhysicalWorld` per scene, one after another. A PhysX scene that
+:class:`~skillprior.sim.execute.physx_world.PhysicalWorld` per scene, one after another. A PhysX
+scene that
 has run carries state a pose reset does not clear (the spheres removed and re-added, contact
 caches, the articulation's): in one world the same ground-truth pour put 23, 21 and 25 of 30
 spheres in the bowl on three runs (seed 0, pour e1), so a pour's outcome depended on which
@@ -16,9 +17,9 @@ import numpy as np
 import pytest
 import torch
 
-from skillprior.sim.physics import ARM_JOINTS
-from skillprior.sim.scene import DEFAULT_JOINTS, place_on_table
+from skillprior.sim.execute.physx_arm import ARM_JOINTS
 from skillprior.sim.tasks.base import quat_wxyz
+from skillprior.sim.world.scene import DEFAULT_JOINTS, place_on_table
 
 TABLE_Z = 0.65
 
@@ -28,10 +29,10 @@ def pour():
     """(world, q0, poses, q_path): the pour task's world (a bottle of 30 spheres, a bowl, a
     knife), the arm's start (8,), the objects' poses and a 1.5 s wrist roll of 135° (N, 8)."""
     from skillprior.robot import solve_ik
-    from skillprior.sim.demonstrator import arm_kinematics
-    from skillprior.sim.objects import make_object
-    from skillprior.sim.physical import PhysicalWorld
+    from skillprior.sim.execute.physx_world import PhysicalWorld
     from skillprior.sim.tasks import get_task
+    from skillprior.sim.teach.demonstrator import arm_kinematics
+    from skillprior.sim.world.objects import make_object
 
     kin = arm_kinematics("right", 0.15)
     models = {"o1": make_object("bottle"), "o2": make_object("bowl"), "o3": make_object("knife")}

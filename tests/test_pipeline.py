@@ -1,5 +1,6 @@
 """The main job end to end on small fake task files (reused, not regenerated) and their part
-cache: its Hydra app in this process, and once as ``python -m skillprior.pipeline`` in its own."""
+cache: its Hydra app in this process, and once as ``python -m skillprior.apps.pipeline`` in its
+own."""
 
 import json
 import subprocess
@@ -12,12 +13,12 @@ from app_in_process import run_app
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from skillprior.experiments.data import load_skills
-from skillprior.experiments.fake import TASK_NAMES
+from skillprior.apps.pipeline import results_table, world_lines
 from skillprior.experiments.feature_selection import run_feature_selection
-from skillprior.experiments.results import RunRecord, aggregate_records
-from skillprior.experiments.runs import clean_json
-from skillprior.pipeline import results_table, world_lines
+from skillprior.learn.task_skills import load_skills
+from skillprior.reports.results import RunRecord, aggregate_records
+from skillprior.runs.folders import clean_json
+from skillprior.sim.fake import TASK_NAMES
 
 CONF = Path(__file__).resolve().parents[1] / "conf"
 
@@ -76,7 +77,7 @@ def _job(data: Path, run: Path) -> list[str]:
 def test_pipeline_on_fake_tasks(tmp_path, fake_tasks, fake_part_cache, monkeypatch):
     """The main job (its Hydra app, run in this process): the library's numbers, the results
     table, the charts, the timings; the task files reused."""
-    import skillprior.pipeline as pipeline
+    import skillprior.apps.pipeline as pipeline
 
     data = fake_tasks(n_per_set=2)
     monkeypatch.setenv("SKILLPRIOR_CACHE_DIR", str(fake_part_cache(2)))  # the parts are read
@@ -115,11 +116,12 @@ def test_pipeline_on_fake_tasks(tmp_path, fake_tasks, fake_part_cache, monkeypat
 
 @pytest.mark.slow
 def test_pipeline_runs_as_a_program(tmp_path, fake_tasks, fake_part_cache, monkeypatch):
-    """``python -m skillprior.pipeline`` in its own process: it exits 0, its last stdout line is
+    """``python -m skillprior.apps.pipeline`` in its own process: it exits 0, its last stdout line
+    is
     the summary it wrote to metrics.json, and Hydra's job log is in the run directory."""
     run = tmp_path / "run"
     monkeypatch.setenv("SKILLPRIOR_CACHE_DIR", str(fake_part_cache(2)))
-    proc = subprocess.run([sys.executable, "-m", "skillprior.pipeline",
+    proc = subprocess.run([sys.executable, "-m", "skillprior.apps.pipeline",
                            *_job(fake_tasks(n_per_set=2), run)],
                           capture_output=True, text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-3000:]

@@ -1,5 +1,5 @@
-"""The pour's hollow bottle and particles (skillprior.sim.physics.shell_profile /
-narrowest_passage, skillprior.sim.physical.particle_contact_offset): the wall's thickness
+"""The pour's hollow bottle and particles (skillprior.sim.execute.physx_arm.shell_profile /
+narrowest_passage, skillprior.sim.execute.physx_world.particle_contact_offset): the wall's thickness
 normal to the profile, the mouth's passage against a closed form, and contact offsets that
 cover a falling particle's step."""
 
@@ -10,9 +10,9 @@ import math
 import numpy as np
 import pytest
 
-from skillprior.sim.objects import make_object
-from skillprior.sim.physical import MAX_FALL, SHELL_THICKNESS, particle_contact_offset
-from skillprior.sim.physics import PhysicsConfig, narrowest_passage, shell_profile
+from skillprior.sim.execute.physx_arm import PhysicsConfig, narrowest_passage, shell_profile
+from skillprior.sim.execute.physx_world import MAX_FALL, SHELL_THICKNESS, particle_contact_offset
+from skillprior.sim.world.objects import make_object
 
 BOTTLES = {  # the pour's object sets (sim/tasks/pour.py): default, large, small bottle
     "bottle": {},

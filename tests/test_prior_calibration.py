@@ -22,7 +22,7 @@ import numpy as np
 import pytest
 import torch
 
-from skillprior.experiments.core import (
+from skillprior.learn.core import (
     PoolCache,
     PriorSpec,
     fit_meta_prior,
@@ -174,8 +174,8 @@ def test_default_is_the_plain_fit_bit_for_bit():
 
 @pytest.fixture(scope="module")
 def skills(tmp_path_factory):
-    from skillprior.experiments.data import load_skills
-    from skillprior.experiments.fake import write_fake_tasks
+    from skillprior.learn.task_skills import load_skills
+    from skillprior.sim.fake import write_fake_tasks
 
     return load_skills(write_fake_tasks(tmp_path_factory.mktemp("data"), n_per_set=2))
 
@@ -211,7 +211,7 @@ def test_skill_priors_default_unchanged_and_calibrated_lower(skills):
 def _compose(app: str, overrides):
     from hydra import compose, initialize_config_dir
 
-    from skillprior.experiments.app import chosen_prior, job_config
+    from skillprior.experiments.runner import chosen_prior, job_config
 
     with warnings.catch_warnings(), initialize_config_dir(config_dir=str(CONF),
                                                           version_base="1.3"):

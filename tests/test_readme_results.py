@@ -32,7 +32,7 @@ def test_the_block_is_replaced_and_the_rest_kept(tmp_path):
     assert "old table" not in text and "| parts | prior |" in text
     assert "part extraction and scoring 3.3 min" in text and "total 15.0 min" in text
     assert "feature selection, oracle 60 s" in text and "99.6 %" in text
-    assert "(`python -m skillprior.pipeline data_dir=/tmp/d`, " in text
+    assert "(`python -m skillprior.apps.pipeline data_dir=/tmp/d`, " in text
 
 
 def test_the_newest_finished_run_is_the_default(tmp_path):

@@ -1,10 +1,12 @@
-"""skillprior.refine: CMA-ES over a skill's selected weights, checked against closed forms."""
+"""skillprior.skill.policy_search: CMA-ES over a skill's selected weights, checked against closed
+forms."""
 
 import numpy as np
 import pytest
 import torch
 
-from skillprior.refine import (
+from skillprior.skill import Skill
+from skillprior.skill.policy_search import (
     BIAS,
     check_coordinates,
     coordinate_names,
@@ -14,7 +16,6 @@ from skillprior.refine import (
     search_coordinates,
     with_coordinates,
 )
-from skillprior.skill import Skill
 
 M = 6
 
@@ -367,7 +368,7 @@ def test_at_the_optimum_the_acceptance_rule_keeps_what_the_search_would_lose():
 def test_search_scenes_are_neither_demos_nor_evaluation_scenes():
     from skillprior.experiments.execution import execution_seed
     from skillprior.experiments.refinement import search_seed
-    from skillprior.sim.generate import demo_seed
+    from skillprior.sim.teach.generate import demo_seed
 
     search = {search_seed(0, "push", i, g, k) for i in range(2) for g in range(5)
               for k in range(2)}
@@ -409,8 +410,8 @@ def test_in_a_real_scene_the_reward_ranks_the_rule_above_displaced_goals():
         execution_reward,
         search_seed,
     )
-    from skillprior.sim.executor import ExecutionConfig, Executor
-    from skillprior.skill_plan import SkillPlan, rule_skill
+    from skillprior.sim.execute.executor import ExecutionConfig, Executor
+    from skillprior.skill.plan import SkillPlan, rule_skill
 
     ex = Executor("place", ExecutionConfig(clouds="mesh", png=False))
     scene = ex.prepare(search_seed(0, "place", 0, 0, 0), 0)
@@ -445,7 +446,7 @@ def test_app_refinement_last_line(rendered_task, tmp_path):
 
     from app_in_process import run_app
 
-    import skillprior.experiment
+    import skillprior.apps.experiment
     from skillprior.skill import load_skill
 
     run = tmp_path / "run"
@@ -455,7 +456,7 @@ def test_app_refinement_last_line(rendered_task, tmp_path):
             "prior@priors.meta=ground_truth", "experiment.clouds=mesh",
             "experiment.refinement.population=2", "experiment.refinement.generations=1",
             "experiment.refinement.evaluations=1", "progress=false", f"hydra.run.dir={run}"]
-    out = run_app(skillprior.experiment.main, *args).last_json()  # in this process
+    out = run_app(skillprior.apps.experiment.main, *args).last_json()  # in this process
     # 2 candidates x 1 generation, then the start and the final mean in that scene
     assert out["experiment"] == "refinement" and out["executions"] == 4
     accepted = out["accepted"]["place"]

@@ -24,10 +24,11 @@ def test_an_unknown_experiment_is_named():
 
 
 FRESH_IMPORTS = {
-    "sim": "import skillprior.sim.executor, skillprior.sim.collisions, skillprior.skill_plan",
+    "sim": ("import skillprior.sim.execute.executor, skillprior.sim.execute.collisions, "
+            "skillprior.skill.plan"),
     "perception": "from skillprior.perception.task_parts import part_workers\n"
                   "assert part_workers() >= 1",
-    "app": "import skillprior.experiments.app",
+    "app": "import skillprior.experiments.runner",
 }
 
 _REPORT = """
@@ -65,7 +66,7 @@ def _modules_after(fresh_imports: dict, name: str) -> list[str]:
 
 def test_sim_does_not_import_experiments(fresh_imports):
     mods = _modules_after(fresh_imports, "sim")
-    assert "skillprior.sim.executor" in mods
+    assert "skillprior.sim.execute.executor" in mods
     assert not [m for m in mods if m.startswith("skillprior.experiments")]
 
 
@@ -80,7 +81,7 @@ def test_the_app_does_not_import_the_experiments_until_one_runs(fresh_imports):
     mods = _modules_after(fresh_imports, "app")
     assert "skillprior.experiments.registry" in mods
     assert "skillprior.experiments.execution" not in mods
-    assert "skillprior.sim.executor" not in mods
+    assert "skillprior.sim.execute.executor" not in mods
 
 
 def test_goal_prediction_numbers_name_the_bad_key():

@@ -1,4 +1,4 @@
-"""The sabotaged control's direction sweep (skillprior.skill_plan.sabotage_directions,
+"""The sabotaged control's direction sweep (skillprior.skill.plan.sabotage_directions,
 skillprior.experiments.sabotage, experiment.sabotage_directions of the execution experiment).
 
 The run test executes the rules of two rendered place demos (conftest's ``rendered_task``)
@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
-from skillprior.sim.executor import ExecutionConfig
-from skillprior.skill_plan import (
+from skillprior.sim.execute.executor import ExecutionConfig
+from skillprior.skill.plan import (
     DIRECTIONS,
     SABOTAGE_OFFSET,
     SkillPlan,

@@ -14,8 +14,8 @@ import pytest
 import sapien
 import trimesh
 
-from skillprior.sim import render
-from skillprior.sim.render import (
+from skillprior.sim.world import render
+from skillprior.sim.world.render import (
     KinectSpec,
     ObjectView,
     RendererUnavailableError,
@@ -23,7 +23,7 @@ from skillprior.sim.render import (
     fuse_object_views,
     voxel_downsample,
 )
-from skillprior.sim.scene import (
+from skillprior.sim.world.scene import (
     DEFAULT_HEAD_TILT,
     FLOOR_BELOW_BASE,
     SceneObject,

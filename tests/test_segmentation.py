@@ -30,8 +30,8 @@ CUP = trimesh.creation.cylinder(radius=0.03, height=0.09, sections=32)
 @pytest.fixture(scope="module")
 def rendered():
     """Noisy head-Kinect frames of three separate objects and of the box touching the can."""
-    from skillprior.sim.demonstrator import TUCKED_RIGHT_ARM
-    from skillprior.sim.scene import SceneObject, TableScene, place_on_table
+    from skillprior.sim.teach.demonstrator import TUCKED_RIGHT_ARM
+    from skillprior.sim.world.scene import SceneObject, TableScene, place_on_table
 
     objects = [SceneObject("box", BOX, place_on_table(BOX, 0.70, 0.0, 0.3)),
                SceneObject("can", CAN, place_on_table(CAN, 0.65, 0.25), rgba=(0.8, 0.2, 0.2, 1)),

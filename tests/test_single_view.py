@@ -154,8 +154,8 @@ def test_a_cylinder_extruded_down_has_a_disc_footprint():
 def rendered_box():
     from skillprior.perception.kinect import KinectNoise, apply_noise
     from skillprior.perception.segmentation import segment_table_top
-    from skillprior.sim.demonstrator import TUCKED_RIGHT_ARM
-    from skillprior.sim.scene import SceneObject, TableScene, place_on_table
+    from skillprior.sim.teach.demonstrator import TUCKED_RIGHT_ARM
+    from skillprior.sim.world.scene import SceneObject, TableScene, place_on_table
 
     mesh = trimesh.creation.box(BOX_SIZE)
     scene = TableScene([SceneObject("box", mesh, place_on_table(mesh, 0.70, -0.05, YAW))],

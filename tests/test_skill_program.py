@@ -100,13 +100,13 @@ def test_exported_skill_runs_without_skillprior_and_matches_the_module(tmp_path)
 
 
 def test_trained_skills_are_written_as_programs(tmp_path, fake_tasks):
-    """The training app (``skillprior.train``, run in this process) writes skill.pt2 beside
+    """The training app (``skillprior.apps.train``, run in this process) writes skill.pt2 beside
     every skill.pt; each runs without skillprior and gives the saved skill's outputs."""
     import skillprior
-    import skillprior.train
+    import skillprior.apps.train
 
     run = tmp_path / "train"
-    run_app(skillprior.train.main, "task=cut", "prior=uniform", "seed=1",
+    run_app(skillprior.apps.train.main, "task=cut", "prior=uniform", "seed=1",
             f"data_dir={fake_tasks(n_per_set=5, seed=0)}", "ssvs.num_samples=60",
             "ssvs.warmup=15", "ssvs.num_chains=1", "progress=false", f"hydra.run.dir={run}")
     metrics = json.loads((run / "metrics.json").read_text())
@@ -147,7 +147,7 @@ def test_export_is_atomic_and_checks_its_argument(tmp_path, monkeypatch):
 def test_a_skill_made_from_views_exports_without_warnings(tmp_path):
     """`Skill.from_selection` passes the selection's weights permuted, and a batch's skill gets
     slices of it: those buffers were views, and torch.export.save warned "No complete tensor
-    found in the group! ... may cause issues" on every `python -m skillprior.train`."""
+    found in the group! ... may cause issues" on every `python -m skillprior.apps.train`."""
     import warnings
 
     base = make_skill(4)

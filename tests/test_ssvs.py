@@ -13,10 +13,10 @@ from skillprior.ssvs import (
     CollapsedGibbs,
     Hyperparameters,
     PaperGibbs,
-    _sweeps,
     exact_inclusion_probs,
     select_features,
     ssvs_model,
+    sweeps,
 )
 from skillprior.ssvs.gibbs import centred_basis
 from skillprior.ssvs.preprocess import standardise
@@ -122,7 +122,7 @@ def test_paper_conditional_equals_model_density_ratio():
         expected = (_model_log_joint(p.phi, p.w_target, p.prior, g1, w, sigma2)
                     - _model_log_joint(p.phi, p.w_target, p.prior, g0, w, sigma2))
         logit = float(torch.logit(p.prior[0, j]))
-        got = _sweeps.paper_log_odds(w[0, j].numpy(), logit, HYPER.spike_var, HYPER.slab_var)
+        got = sweeps.paper_log_odds(w[0, j].numpy(), logit, HYPER.spike_var, HYPER.slab_var)
         assert got == pytest.approx(expected, abs=1e-9)
 
 
@@ -150,7 +150,7 @@ def test_collapsed_conditional_equals_model_density_ratio():
         g1[0, j, 0], g0[0, j, 0] = 1.0, 0.0
         expected = (_log_marginal_over_w(p.phi, p.w_target, p.prior, g1, sigma2)
                     - _log_marginal_over_w(p.phi, p.w_target, p.prior, g0, sigma2))
-        got = _sweeps.collapsed_log_odds(
+        got = sweeps.collapsed_log_odds(
             p.phi[0].numpy(), p.w_target[0].T.contiguous().numpy(), gamma[0, :, 0].numpy().copy(),
             sigma2[0, 0].numpy().copy(), logit, HYPER.spike_var, HYPER.slab_var, j)
         assert got == pytest.approx(expected, abs=1e-8)
@@ -162,7 +162,7 @@ def test_pivoted_cholesky_factors_singular_matrices_like_numpy():
         g = rng.normal(size=(n, rank))
         a = g @ g.T  # PSD and singular, like Φᵀ D Φ after centring
         f, work = np.empty((n, n)), np.empty((n, n))
-        got = _sweeps.psd_factor(a, f, work)
+        got = sweeps.psd_factor(a, f, work)
         assert got == np.linalg.matrix_rank(a) == rank
         np.testing.assert_allclose(f @ f.T, a, atol=1e-12)
         assert float(np.abs(f[:, rank:]).max(initial=0.0)) == 0.0
@@ -351,7 +351,7 @@ def test_rank_one_conditionals_agree_with_dense_algebra():
     gamma = rng.integers(0, 2, 7).astype(float)
     sigma2 = rng.uniform(0.3, 2.0, yt.shape[0])
     k1, n = yt.shape
-    _, chol, dinv, zs = _sweeps._problem_factors(f, yt, gamma, sigma2, HYPER.spike_var,
+    _, chol, dinv, zs = sweeps._problem_factors(f, yt, gamma, sigma2, HYPER.spike_var,
                                                  HYPER.slab_var)
 
     def log_lik(var):
@@ -368,11 +368,11 @@ def test_rank_one_conditionals_agree_with_dense_algebra():
         delta = span if gamma[j] < 0.5 else -span
         moved = var.copy()
         moved[j] += delta
-        got = _sweeps.flip_log_lik_ratio(f[j], chol, dinv, zs, delta, np.empty((n, k1)),
+        got = sweeps.flip_log_lik_ratio(f[j], chol, dinv, zs, delta, np.empty((n, k1)),
                                          np.empty(k1), np.empty(k1))
         assert got == pytest.approx(log_lik(moved) - log_lik(var), abs=1e-10)
     # sabotage: the same formula with a wrong δ is far off
-    wrong = _sweeps.flip_log_lik_ratio(f[0], chol, dinv, zs, 0.5 * span, np.empty((n, k1)),
+    wrong = sweeps.flip_log_lik_ratio(f[0], chol, dinv, zs, 0.5 * span, np.empty((n, k1)),
                                        np.empty(k1), np.empty(k1))
     moved = var.copy()
     moved[0] += span if gamma[0] < 0.5 else -span
@@ -408,7 +408,7 @@ def test_collapsed_sigma2_step_has_the_exact_conditional_mean():
     n = yt.shape[1]
     expected = sigma2_conditional_mean(f, yt, gamma, sigma2)
     count = 40000
-    draws = _sweeps.collapsed_sigma2_draws(f, yt, gamma, sigma2, HYPER.a + n / 2, HYPER.b,
+    draws = sweeps.collapsed_sigma2_draws(f, yt, gamma, sigma2, HYPER.a + n / 2, HYPER.b,
                                            HYPER.spike_var, HYPER.slab_var, 12345, count)
     se = draws.std(0) / np.sqrt(count)
     assert np.all(np.abs(draws.mean(0) - expected) < 4 * se), (draws.mean(0), expected, se)
@@ -435,13 +435,13 @@ def test_centred_problems_run_in_n_minus_1_dimensions_with_the_same_conditionals
     full = (p.phi[0].numpy(), p.w_target[0].T.contiguous().numpy())
     for j in range(6):
         args = (gamma, sigma2, logit, HYPER.spike_var, HYPER.slab_var, j)
-        assert _sweeps.collapsed_log_odds(kernel._phi[0], kernel._y[0], *args) == pytest.approx(
-            _sweeps.collapsed_log_odds(*full, *args), abs=1e-10)
+        assert sweeps.collapsed_log_odds(kernel._phi[0], kernel._y[0], *args) == pytest.approx(
+            sweeps.collapsed_log_odds(*full, *args), abs=1e-10)
     # sabotage: dropping a direction the data does use changes the conditionals
     cut = (full[0][:, :4].copy(), full[1][:, :4].copy())
-    assert max(abs(_sweeps.collapsed_log_odds(*cut, gamma, sigma2, logit, HYPER.spike_var,
+    assert max(abs(sweeps.collapsed_log_odds(*cut, gamma, sigma2, logit, HYPER.spike_var,
                                               HYPER.slab_var, j)
-                   - _sweeps.collapsed_log_odds(*full, gamma, sigma2, logit, HYPER.spike_var,
+                   - sweeps.collapsed_log_odds(*full, gamma, sigma2, logit, HYPER.spike_var,
                                                 HYPER.slab_var, j)) for j in range(6)) > 1e-3
 
 
@@ -461,8 +461,8 @@ def test_parallel_and_serial_runs_are_distinct_compiled_functions():
     """numba caches compiled code per Python function, whatever the flags: a loop compiled both
     serially and with parallel=True shares one cache entry, and a later process loads whichever
     was compiled first. Each batch loop must therefore be a function of its own."""
-    pairs = [(_sweeps._collapsed_serial, _sweeps._collapsed_parallel),
-             (_sweeps._paper_serial, _sweeps._paper_parallel)]
+    pairs = [(sweeps._collapsed_serial, sweeps._collapsed_parallel),
+             (sweeps._paper_serial, sweeps._paper_parallel)]
     for serial, parallel in pairs:
         assert serial.py_func is not parallel.py_func
         assert serial.py_func.__qualname__ != parallel.py_func.__qualname__
@@ -489,8 +489,8 @@ def test_parallel_runs_give_the_serial_results(kernel):
     """Each problem draws from its own stream (keyed by its index in the batch): the parallel
     loop gives the serial loop's results exactly, and the first 35 problems of a batch of 70 get
     what they get as a batch of their own."""
-    serial = getattr(_sweeps, f"_{kernel}_serial")
-    parallel = getattr(_sweeps, f"_{kernel}_parallel")
+    serial = getattr(sweeps, f"_{kernel}_serial")
+    parallel = getattr(sweeps, f"_{kernel}_parallel")
     args_s, out_s = _run_args(kernel, 70)
     args_p, out_p = _run_args(kernel, 70)
     serial(*args_s)
@@ -503,8 +503,8 @@ def test_parallel_runs_give_the_serial_results(kernel):
                    for x in args_h)
     parallel(*args_h)
     np.testing.assert_array_equal(args_h[3], out_s[0][:35])  # γ after the run
-    assert _sweeps.runs_in_parallel(35, 30) and not _sweeps.runs_in_parallel(35, 1)
-    assert not _sweeps.runs_in_parallel(1, 10_000)
+    assert sweeps.runs_in_parallel(35, 30) and not sweeps.runs_in_parallel(35, 1)
+    assert not sweeps.runs_in_parallel(1, 10_000)
 
 
 def _sequential_sum(samples):
@@ -526,7 +526,7 @@ def test_pyro_mcmc_and_the_compiled_run_give_the_same_draws(kernel_cls, kw):
     phi, y, prior = make_problem(3, m=6, batch=(40,))
     p = standardise(phi, y, prior)
     args = (p.phi, p.w_target, p.prior)
-    assert not _sweeps.runs_in_parallel(40, 1) and _sweeps.runs_in_parallel(40, 75)
+    assert not sweeps.runs_in_parallel(40, 1) and sweeps.runs_in_parallel(40, 75)
     mcmc = MCMC(kernel_cls(ssvs_model, generator=torch.Generator().manual_seed(5), **kw),
                 num_samples=60, warmup_steps=15, disable_progbar=True)
     mcmc.run(*args)

@@ -1,4 +1,4 @@
-"""The lane sweep (skillprior.ssvs._lanes): its conditionals against the per-problem kernel's
+"""The lane sweep (skillprior.ssvs.sweeps_simd): its conditionals against the per-problem kernel's
 dense algebra, its draws independent of how problems are blocked and threaded, its N = 4 loops
 bit-equal to the generic ones, and SIMD code where the CPU has it. Exactness against enumeration
 is in tests/test_ssvs.py (both sweeps)."""
@@ -12,7 +12,7 @@ import pytest
 import torch
 from test_ssvs import sigma2_conditional_mean
 
-from skillprior.ssvs import CollapsedGibbs, Hyperparameters, _lanes, _sweeps, ssvs_model
+from skillprior.ssvs import CollapsedGibbs, Hyperparameters, ssvs_model, sweeps, sweeps_simd
 
 HYPER = Hyperparameters()
 
@@ -34,7 +34,7 @@ def _run(phi, y, logit, sweeps=40, warmup=5, **kw):
            "gamma_sum": np.zeros((b, m)), "prob_sum": np.zeros((b, m)),
            "flips": np.zeros(b, np.int64)}
     keys = np.random.default_rng(11).integers(0, 2**62, sweeps)
-    _lanes.lanes_run(phi, y, logit, out["gamma"], out["sigma2"], HYPER.spike_var,
+    sweeps_simd.lanes_run(phi, y, logit, out["gamma"], out["sigma2"], HYPER.spike_var,
                      HYPER.slab_var, HYPER.a + 2.5, HYPER.b, keys, warmup, out["prob"],
                      out["gamma_sum"], out["prob_sum"], out["flips"], **kw)
     return out
@@ -48,9 +48,9 @@ def test_lane_conditionals_equal_the_per_problem_kernels(n):
         gamma = (rng.random(phi.shape[1]) < 0.4).astype(float)
         sigma2 = rng.uniform(0.05, 3.0, y.shape[1])
         for j in range(phi.shape[1]):
-            want = _sweeps.collapsed_log_odds(phi[b], y[b], gamma, sigma2, logit[b],
+            want = sweeps.collapsed_log_odds(phi[b], y[b], gamma, sigma2, logit[b],
                                               HYPER.spike_var, HYPER.slab_var, j)
-            got = _lanes.lanes_log_odds(phi[b], y[b], gamma, sigma2, logit[b],
+            got = sweeps_simd.lanes_log_odds(phi[b], y[b], gamma, sigma2, logit[b],
                                         HYPER.spike_var, HYPER.slab_var, j)
             assert abs(got - want) <= 1e-9 * max(1.0, abs(want)), (b, j, got, want)
 
@@ -71,10 +71,10 @@ def test_draws_do_not_depend_on_blocks_or_threads(n):
     head = _run(phi[:35], y[:35], logit[:35])
     np.testing.assert_array_equal(head["gamma"], ref["gamma"][:35])
     np.testing.assert_array_equal(head["sigma2"], ref["sigma2"][:35])
-    assert _lanes.block_width(70) == 24 and _lanes.block_width(540) == 32
-    assert _lanes.block_width(1) == 1 and _lanes.block_width(5, lanes=2) == 2
+    assert sweeps_simd.block_width(70) == 24 and sweeps_simd.block_width(540) == 32
+    assert sweeps_simd.block_width(1) == 1 and sweeps_simd.block_width(5, lanes=2) == 2
     with pytest.raises(ValueError, match="lanes"):
-        _lanes.block_width(10, lanes=0)
+        sweeps_simd.block_width(10, lanes=0)
 
 
 def test_n4_loops_give_the_generic_loops_bits():
@@ -84,7 +84,7 @@ def test_n4_loops_give_the_generic_loops_bits():
     c = rng.normal(size=(n * (n + 1) // 2, kn))
     phk, ytk = rng.normal(size=(n, kn)), rng.normal(size=(n, kn))
     outs = []
-    for fn in (_lanes._lane_quadratics, _lanes._lane_quadratics4):
+    for fn in (sweeps_simd._lane_quadratics, sweeps_simd._lane_quadratics4):
         u, q, rr = np.empty((n, kn)), np.empty(kn), np.empty(kn)
         fn(c, phk, ytk, u, q, rr)
         outs.append((u, q, rr))
@@ -94,7 +94,7 @@ def test_n4_loops_give_the_generic_loops_bits():
     coef_l = np.where(rng.random(nl) < 0.5, 1.1, 0.0)
     dd = rng.uniform(0.5, 2.0, kn)
     down = []
-    for fn in (_lanes._lane_downdate, _lanes._lane_downdate4):
+    for fn in (sweeps_simd._lane_downdate, sweeps_simd._lane_downdate4):
         cc = c.copy()
         fn(cc, u, coef_l, dd, np.empty((n, kn)))
         down.append(cc)
@@ -103,7 +103,7 @@ def test_n4_loops_give_the_generic_loops_bits():
     gam = (rng.random((7, nl)) < 0.5).astype(float)
     gram0 = np.ascontiguousarray(np.einsum("jrl,jcl->rcl", ph, ph))
     grams = []
-    for fn in (_lanes._lane_gram, _lanes._lane_gram4):
+    for fn in (sweeps_simd._lane_gram, sweeps_simd._lane_gram4):
         a = np.empty((n, n, nl))
         fn(ph, gram0, gam, HYPER.spike_var, HYPER.slab_var - HYPER.spike_var, a)
         grams.append(a)
@@ -123,7 +123,7 @@ def test_inverses_are_inverses():
     a = np.ascontiguousarray(np.einsum("lik,ljk->ijl", x, x))
     s2 = rng.uniform(0.1, 2.0, k1 * nl)
     cinv = np.empty((n * (n + 1) // 2, k1 * nl))
-    _lanes._lane_inverses(a, s2, cinv, np.zeros((n, n, k1 * nl)), np.empty((n, k1 * nl)),
+    sweeps_simd._lane_inverses(a, s2, cinv, np.zeros((n, n, k1 * nl)), np.empty((n, k1 * nl)),
                           np.empty(k1 * nl))
     iu = np.triu_indices(n)
     for k in range(k1):
@@ -144,7 +144,7 @@ def test_the_lane_loops_compile_to_packed_double_arithmetic():
              "_lane_inverses": (np.zeros((n, n, nl)), vec + 1.0, np.zeros((10, kn)),
                                 np.zeros((n, n, kn)), mat, vec)}
     for name, args in cases.items():
-        fn = numba.njit(error_model="numpy")(getattr(_lanes, name).py_func)
+        fn = numba.njit(error_model="numpy")(getattr(sweeps_simd, name).py_func)
         fn(*args)
         asm = "\n".join(fn.inspect_asm(sig) for sig in fn.signatures)
         assert re.search(r"\bv?mulpd\s", asm), name
@@ -194,8 +194,9 @@ def test_lane_sigma2_step_has_the_exact_conditional_mean(singular):
     sigma2 = np.array([0.4, 0.9, 1.6, 0.7, 2.5])
     expected = sigma2_conditional_mean(f, yt, gamma, sigma2, HYPER)  # this module's
     count = 40000
-    draws, fallbacks = _lanes.lanes_sigma2_draws(f, yt, gamma, sigma2, HYPER.a + n / 2, HYPER.b,
-                                                 HYPER.spike_var, HYPER.slab_var, 12345, count)
+    draws, fallbacks = sweeps_simd.lanes_sigma2_draws(f, yt, gamma, sigma2, HYPER.a + n / 2,
+                                                      HYPER.b, HYPER.spike_var, HYPER.slab_var,
+                                                      12345, count)
     assert fallbacks == (count if singular else 0)
     se = draws.std(0) / np.sqrt(count)
     assert np.all(np.abs(draws.mean(0) - expected) < 4 * se), (draws.mean(0), expected, se)
@@ -208,14 +209,14 @@ def test_ziggurat_normals_are_standard_normal():
     from scipy import stats
 
     count = 1_000_000
-    x = _lanes.zig_normals(2024, count)
-    assert np.array_equal(x, _lanes.zig_normals(2024, count))  # the key decides the stream
+    x = sweeps_simd.zig_normals(2024, count)
+    assert np.array_equal(x, sweeps_simd.zig_normals(2024, count))  # the key decides the stream
     se = 1 / np.sqrt(count)
     assert abs(x.mean()) < 5 * se and abs(x.var() - 1) < 5 * np.sqrt(2) * se
     assert abs(stats.skew(x)) < 5 * np.sqrt(6) * se
     assert abs(stats.kurtosis(x)) < 5 * np.sqrt(24) * se
-    tail = 2 * stats.norm.sf(_lanes._ZIG_R)
-    assert abs((np.abs(x) > _lanes._ZIG_R).mean() - tail) < 5 * np.sqrt(tail / count)
+    tail = 2 * stats.norm.sf(sweeps_simd._ZIG_R)
+    assert abs((np.abs(x) > sweeps_simd._ZIG_R).mean() - tail) < 5 * np.sqrt(tail / count)
     assert stats.kstest(x, "norm").pvalue > 1e-3
     assert stats.kstest(0.97 * x, "norm").pvalue < 1e-6  # the test can tell a 3 % scale error
 

@@ -17,8 +17,8 @@ from pathlib import Path
 
 import pytest
 
-from skillprior.experiments.results import aggregate
-from skillprior.experiments.threads import (
+from skillprior.reports.results import aggregate
+from skillprior.runs.threads import (
     ENV_BUDGET,
     available_cores,
     concurrent_jobs,
@@ -90,7 +90,8 @@ def _read(path: Path) -> dict:
 def test_a_killed_job_is_the_only_run_redone_when_the_sweep_is_relaunched(data_dir, tmp_path):
     """submitit_local runs both jobs at once; job 1 is SIGKILLed as soon as it starts computing.
     Relaunching the same command (same sweep_id) skips job 0 and reruns job 1."""
-    cmd = [sys.executable, "-m", "skillprior.experiment", "-m", "hydra/launcher=submitit_local",
+    cmd = [sys.executable, "-m", "skillprior.apps.experiment", "-m",
+           "hydra/launcher=submitit_local",
            *TINY, f"data_dir={data_dir}", "seed=0,1", "sweep_id=killed"]
     sweep = tmp_path / "outputs" / "multirun" / "feature_selection" / "killed"
     job = {i: sweep / str(i) for i in range(2)}
@@ -139,7 +140,7 @@ def test_a_killed_job_is_the_only_run_redone_when_the_sweep_is_relaunched(data_d
 
 @pytest.mark.slow
 def test_joblib_jobs_split_the_cores_and_a_basic_sweep_keeps_them(data_dir, tmp_path):
-    base = [sys.executable, "-m", "skillprior.experiment", "-m", *TINY, f"data_dir={data_dir}",
+    base = [sys.executable, "-m", "skillprior.apps.experiment", "-m", *TINY, f"data_dir={data_dir}",
             "seed=0,1"]
     for launcher, jobs, want in (("joblib", 2, max(1, available_cores() // 2)),
                                  ("basic", 2, available_cores())):

@@ -7,8 +7,8 @@ import torch
 from app_in_process import run_app
 
 import skillprior
-import skillprior.synthetic
-from skillprior.synthetic import make_skill_demos, random_rules, run
+import skillprior.apps.synthetic
+from skillprior.apps.synthetic import make_skill_demos, random_rules, run
 
 
 def test_synthetic_demos_follow_their_rule():
@@ -39,8 +39,8 @@ def test_run_learns_a_skill_and_the_meta_prior_helps(tmp_path):
 
 
 def test_cli_writes_its_run_directory(tmp_path):
-    """``python -m skillprior.synthetic ...``, run in this process (tests/app_in_process)."""
-    app = run_app(skillprior.synthetic.main, "ssvs.num_samples=100", "ssvs.warmup=20",
+    """``python -m skillprior.apps.synthetic ...``, run in this process (tests/app_in_process)."""
+    app = run_app(skillprior.apps.synthetic.main, "ssvs.num_samples=100", "ssvs.warmup=20",
                   f"hydra.run.dir={tmp_path}/run")
     last = app.last_json()
     assert set(last) == {"meta", "uniform", "skill_path"}

@@ -6,10 +6,10 @@ import math
 import numpy as np
 import pytest
 
-from skillprior.sim.objects import make_object
 from skillprior.sim.tasks import TASK_NAMES, get_task
 from skillprior.sim.tasks.base import Band, Geometry, Ref, Rollout, band_terms, place_pose
 from skillprior.sim.tasks.place import PlaceTask
+from skillprior.sim.world.objects import make_object
 
 # The checks' comparisons as written before the bands (commit c167b28): an independent
 # statement of every term, to compare the declared bands with.

@@ -14,21 +14,14 @@ import numpy as np
 import pytest
 import torch
 
+from skillprior.data.task_file import read_task, write_task
+from skillprior.names import WHOLE
 from skillprior.perception.environment import environment_clouds
-from skillprior.perception.geometry import edge_normals
+from skillprior.perception.local_features import edge_normals
 from skillprior.perception.parts import PerceptionWarning, extract_parts
 from skillprior.robot import pr2_arm
-from skillprior.sim.dataset import read_task, write_task
-from skillprior.sim.demonstrator import (
-    DemonstratorConfig,
-    check_demo,
-    plan_path,
-    rule_residuals,
-    skill_features,
-)
 from skillprior.sim.tasks import (
     TASK_NAMES,
-    WHOLE,
     ObjectParts,
     PartFeatures,
     Waypoint,
@@ -48,6 +41,13 @@ from skillprior.sim.tasks.base import (
     xyzwxyz_to_poses,
 )
 from skillprior.sim.tasks.pour import PourTask
+from skillprior.sim.teach.demonstrator import (
+    DemonstratorConfig,
+    check_demo,
+    plan_path,
+    rule_residuals,
+    skill_features,
+)
 
 IK_SLACK = 1.5e-3  # the IK tolerance (0.5 mm) plus margin, on top of a rule's noise bound
 

@@ -24,9 +24,9 @@ from skillprior.perception.tracking import (
     track_object,
     track_objects,
 )
-from skillprior.sim.objects import make_object
-from skillprior.sim.render import transform_points
-from skillprior.sim.scene import SceneObject, TableScene, place_on_table
+from skillprior.sim.world.objects import make_object
+from skillprior.sim.world.render import transform_points
+from skillprior.sim.world.scene import SceneObject, TableScene, place_on_table
 
 NAMES = ("box", "mustard_bottle", "bowl")
 AWAY = (0.7, -3.0)  # off the table, out of view

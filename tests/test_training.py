@@ -5,9 +5,9 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillprior.experiments.core import PriorSpec
-from skillprior.experiments.data import load_skills
-from skillprior.experiments.training import train_from_skills
+from skillprior.learn.core import PriorSpec
+from skillprior.learn.task_skills import load_skills
+from skillprior.learn.training import train_from_skills
 
 
 @pytest.fixture(scope="module")

@@ -19,8 +19,8 @@ import dataclasses
 import numpy as np
 import pytest
 
-from skillprior.experiments.data import load_skills
 from skillprior.experiments.feature_selection import run_feature_selection
+from skillprior.learn.task_skills import load_skills
 from skillprior.sim.tasks import TASK_NAMES
 
 SSVS = {"num_samples": 400, "warmup": 100, "num_chains": 2}

@@ -4,9 +4,9 @@
 # (drawn slot by slot across the task's object sets), new layouts and grasps (seeds no demo
 # used) — 3 times each; a failed prep skill counts as failed and the skill after it starts from
 # the teacher's prep state. Success per skill and overall (paper: 77.8 % on the real PR2).
-#   python -m skillprior.experiment experiment=execution
-#   python -m skillprior.experiment experiment=execution task=place experiment.executions=1
-#   python -m skillprior.experiment experiment=execution parts=extracted seed=3
+#   python -m skillprior.apps.experiment experiment=execution
+#   python -m skillprior.apps.experiment experiment=execution task=place experiment.executions=1
+#   python -m skillprior.apps.experiment experiment=execution parts=extracted seed=3
 # The priors (meta, uniform) and the controls (ground_truth: the task's rules as skills;
 # sabotaged: the same with the goal displaced 5 cm along the task frame's x) run on the same
 # scenes (paired) (skillprior.experiments.execution). The run directory gets metrics.json,

@@ -2,12 +2,12 @@
 # Beyond the paper: self-improvement by policy search. Each skill of task.tasks is learned with
 # the meta prior from all its task's demos (as experiment=execution), then refined in task
 # order by CMA-ES over its goal biases (or its selected goal weights and biases) with
-# skillprior.refine, rewarded in new SAPIEN scenes by its check (2 x success plus the mean signed
+# skillprior.skill.policy_search, rewarded in new SAPIEN scenes by its check (2 x success plus the mean signed
 # distance of the check's numbers to their success bands), kept only if it is not worse than
 # the start on the search's own scenes (the acceptance rule), and evaluated before / after on
 # the execution experiment's held-out scenes (skillprior.experiments.refinement).
-#   python -m skillprior.experiment experiment=refinement task=tilt
-#   python -m skillprior.experiment experiment=refinement experiment.refinement.coordinates=selected
+#   python -m skillprior.apps.experiment experiment=refinement task=tilt
+#   python -m skillprior.apps.experiment experiment=refinement experiment.refinement.coordinates=selected
 # The last stdout line: {"before": {...}, "after": {...}, "executions": <search executions>,
 # ...}. The run directory gets metrics.json (per skill: the search's history), trials.csv (the
 # evaluation's rows), summary.json and skills/{meta,refined}/<skill>/skill.pt.
@@ -33,7 +33,7 @@ experiment:
     scope: task            # task: a prep skill is scored with the skills after it | skill: alone
     validation: 0          # 0: accept on the search's own scenes | n: on n fresh scenes
     coordinates: bias      # bias: the goal's 3 constants | selected: + the selected features' goal weights
-  # execution (skillprior.sim.executor.ExecutionConfig), as experiment=execution
+  # execution (skillprior.sim.execute.executor.ExecutionConfig), as experiment=execution
   new_combinations: true
   clouds: kinect
   orientation: demos

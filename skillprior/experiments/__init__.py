@@ -1,9 +1,9 @@
 """The paper's benchmarks, a curriculum, skill training, and their results — all without Hydra.
 
-Data: :func:`load_skills` reads task files (``skillprior.sim.dataset``) into one
+Data: :func:`load_skills` reads task files (``skillprior.data.task_file``) into one
 :class:`SkillData` per skill (Φ, meta features, ground-truth labels, W̃, start and goal);
 ``parts="oracle"`` uses the ground-truth parts, ``"extracted"`` is the hook to
-``skillprior.perception`` (:mod:`skillprior.experiments.data`). :mod:`~.fake` writes small fake
+``skillprior.perception`` (:mod:`skillprior.learn.task_skills`). :mod:`~.fake` writes small fake
 task files with clear relevance (tests, timing, trying things before the simulator's files).
 
 Experiments (each returns a JSON-ready dict with ``summary``, ``per_skill`` and raw ``trials``):
@@ -18,39 +18,39 @@ Experiments (each returns a JSON-ready dict with ``summary``, ``per_skill`` and 
 Runs and results: :func:`run_once` (atomic metrics.json, resume, failure.json),
 :func:`aggregate` (a sweep's run directories → CSV, Markdown, PNG bar charts; missing and failed
 runs listed, partial results marked), :func:`readme_table` (latest numbers beside the paper's).
-The Hydra apps are :mod:`skillprior.experiment` and :mod:`skillprior.train`
-(logic in :mod:`skillprior.experiments.app`).
+The Hydra apps are :mod:`skillprior.apps.experiment` and :mod:`skillprior.apps.train`
+(logic in :mod:`skillprior.experiments.runner`).
 """
 
 import importlib
 
 _EXPORTS = {
-    "PAPER": "paper",
-    "PARTS": "data",
-    "PriorSpec": "core",
-    "SSVSBatch": "core",
-    "SkillData": "data",
-    "aggregate": "results",
-    "collect": "results",
-    "load_skills": "data",
-    "read_metrics": "runs",
-    "readme_table": "results",
-    "regress": "core",
-    "run_curriculum": "curriculum",
-    "run_execution": "execution",
-    "run_feature_selection": "feature_selection",
-    "run_goal_prediction": "goal_prediction",
-    "run_once": "runs",
-    "selection_scores": "metrics",
-    "task_skills": "data",
-    "train_skills": "training",
+    "PAPER": "reports.paper",
+    "PARTS": "learn.task_skills",
+    "PriorSpec": "learn.core",
+    "SSVSBatch": "learn.core",
+    "SkillData": "learn.task_skills",
+    "aggregate": "reports.results",
+    "collect": "reports.results",
+    "load_skills": "learn.task_skills",
+    "read_metrics": "runs.folders",
+    "readme_table": "reports.results",
+    "regress": "learn.core",
+    "run_curriculum": "experiments.curriculum",
+    "run_execution": "experiments.execution",
+    "run_feature_selection": "experiments.feature_selection",
+    "run_goal_prediction": "experiments.goal_prediction",
+    "run_once": "runs.folders",
+    "selection_scores": "learn.scores",
+    "task_skills": "learn.task_skills",
+    "train_skills": "learn.training",
 }
 
 
 def __getattr__(name: str):
     """Lazy re-exports (so that ``python -m skillprior.experiments.<module>`` imports cleanly)."""
     if name in _EXPORTS:
-        return getattr(importlib.import_module(f"skillprior.experiments.{_EXPORTS[name]}"), name)
+        return getattr(importlib.import_module(f"skillprior.{_EXPORTS[name]}"), name)
     raise AttributeError(f"module 'skillprior.experiments' has no attribute {name!r}")
 
 

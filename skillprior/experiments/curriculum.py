@@ -38,7 +38,7 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from skillprior.experiments.core import (
+from skillprior.learn.core import (
     PriorSpec,
     SSVSBatch,
     clip_prob,
@@ -49,14 +49,14 @@ from skillprior.experiments.core import (
     rng_for,
     ssvs_kwargs,
 )
-from skillprior.experiments.data import (
+from skillprior.learn.scores import SCORES, flat_summary, selection_scores, summarise
+from skillprior.learn.task_skills import (
     COMPONENTS,
     SkillData,
     check_targets,
     names_by_component,
     one_torch_thread,
 )
-from skillprior.experiments.metrics import SCORES, flat_summary, selection_scores, summarise
 
 NAME = "curriculum"
 LABELS = ("selected", "ground_truth")

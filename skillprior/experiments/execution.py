@@ -1,8 +1,9 @@
 """The execution experiment (paper Sec. V-D, "Learning Manipulation Skills").
 
 The skills of each task are learned with each prior from all of the task's demonstrations
-(:func:`skillprior.experiments.training.train_from_skills`; the prior's pool is the other tasks)
-and executed in NEW SAPIEN scenes by :class:`skillprior.sim.executor.Executor` (its docstring
+(:func:`skillprior.learn.training.train_from_skills`; the prior's pool is the other tasks)
+and executed in NEW SAPIEN scenes by :class:`skillprior.sim.execute.executor.Executor` (its
+docstring
 says how scenes are drawn, skills followed and judged), ``executions`` times per task:
 
 * **New seeds.** Execution ``i`` of a task draws its scene from :func:`execution_seed`: a
@@ -13,7 +14,7 @@ says how scenes are drawn, skills followed and judged), ``executions`` times per
 * **Controls** (:func:`control_plans`), executed in the same scenes: ``ground_truth`` — the
   task's noise-free rules as skills (they should succeed nearly always: a failure is the
   executor's or the check's); ``sabotaged`` — the same skills with the goal displaced by 5 cm
-  along the task frame's x (:data:`skillprior.skill_plan.SABOTAGE_OFFSET`; they should fail:
+  along the task frame's x (:data:`skillprior.skill.plan.SABOTAGE_OFFSET`; they should fail:
   a check that passes them cannot tell a good skill from a bad one). With
   ``sabotage_directions`` also the direction sweep (:mod:`skillprior.experiments.sabotage`):
   the rules with the goal displaced 5 cm along each of the task frame's ±x, ±y, ±z
@@ -40,14 +41,14 @@ API
   ``trials`` one row per skill execution, ``artefacts``: skills, PNGs).
 * :func:`run_from_config` — the same from a composed Hydra config (the registry's entry).
 
-The Hydra app: ``python -m skillprior.experiment experiment=execution`` (``conf/experiment/
+The Hydra app: ``python -m skillprior.apps.experiment experiment=execution`` (``conf/experiment/
 execution.yaml``); the last stdout line is ``{<prior or control>: {"success": {"overall",
 <skill>: rate}, "failures", "failures_by_skill", "reasons": {<skill>: {<label>: count}},
 "wall_s_per_execution": {"median", "tasks": {<task>: median}, "n"}, ...}, "physics_steps": int,
 "wall_s": {"total", "train", "prepare", "prepare_median", "execute", "png"},
 "execution_parts": "oracle" | "extracted", "priors", "controls", "experiment", "run_dir",
 "skipped"}`` (the meta prior's entry has ``paper_overall``, the paper's 77.8 %). A reason's
-label names what failed (:func:`skillprior.sim.executor.failure_label`: ``"check: <term>"``,
+label names what failed (:func:`skillprior.sim.execute.executor.failure_label`: ``"check: <term>"``,
 ``"collision: arm-table"``, ...); a wall time per execution is the executor's time for one
 scene's run of a task's skills by one prior or control (the scene's preparation — drawing,
 the Kinect capture, the teacher's reference run — is ``wall_s.prepare``, once per scene for
@@ -68,22 +69,22 @@ from typing import Any
 
 import numpy as np
 
-from skillprior.experiments.core import PriorSpec, prior_specs
-from skillprior.experiments.data import PARTS, SkillData, task_skills
-from skillprior.experiments.inputs import task_files as config_task_files
-from skillprior.experiments.paper import PAPER
-from skillprior.experiments.runs import clean_json, write_json_atomic, write_text_atomic
+from skillprior.data.task_file import TaskData, read_task
+from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
-from skillprior.experiments.training import train_from_skills
 from skillprior.features.object import AXES
+from skillprior.learn.core import PriorSpec, prior_specs
+from skillprior.learn.task_skills import PARTS, SkillData, task_skills
+from skillprior.learn.training import train_from_skills
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
-from skillprior.sim.dataset import TaskData, read_task
-from skillprior.sim.demonstrator import DemonstratorConfig
-from skillprior.sim.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
+from skillprior.reports.paper import PAPER
+from skillprior.runs.folders import clean_json, write_json_atomic, write_text_atomic
+from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task
 from skillprior.sim.tasks.base import SLOTS, ObjectParts, Task
+from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
-from skillprior.skill_plan import (
+from skillprior.skill.plan import (
     SABOTAGE_OFFSET,
     SkillPlan,
     displace_goal,
@@ -107,7 +108,7 @@ def execution_seed(seed: int, task: str, index: int) -> int:
     """The layout seed of execution ``index`` of ``task`` (a non-negative int64).
 
     A ``SeedSequence`` of the run's seed with spawn key (EXECUTION_KEY, task, index): the demos'
-    seeds (:func:`skillprior.sim.generate.demo_seed`) use (task, object set, index), so the
+    seeds (:func:`skillprior.sim.teach.generate.demo_seed`) use (task, object set, index), so the
     streams differ.
     """
     ss = np.random.SeedSequence(entropy=int(seed),
@@ -118,14 +119,14 @@ def execution_seed(seed: int, task: str, index: int) -> int:
 def part_map_from_demos(data: TaskData, whole: float = 0.9) -> dict[str, list[int | None]]:
     """For a task trained on extracted parts: slot → per extracted part (the whole object, always
     feature part 1, not listed), the ground-truth affordance part it overlapped most in the
-    demos (:func:`skillprior.experiments.data.extracted_parts`; an index into ``("whole",
+    demos (:func:`skillprior.learn.task_skills.extracted_parts`; an index into ``("whole",
     *affordance parts)``), or None where the extracted part is (nearly) the whole object (it
     covers at least ``whole`` of the object's points on average) or matches nothing.
 
     This runs the part extraction over the task's demos once more (``task_skills`` does not
     return its part match).
     """
-    from skillprior.experiments.data import extracted_parts
+    from skillprior.learn.task_skills import extracted_parts
 
     per_demo, match = extracted_parts(data)
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))
@@ -148,7 +149,7 @@ def read_task_files(task_files: Mapping[str, str | os.PathLike],
     for t, p in files.items():
         if not p.is_file():
             raise FileNotFoundError(f"task file {p} not found (write it with "
-                                    f"`python -m skillprior.sim.generate task={t}`)")
+                                    f"`python -m skillprior.sim.teach.generate task={t}`)")
     data = {t: read_task(p) for t, p in files.items()}
     for t, d in data.items():
         if d.task != t:
@@ -174,16 +175,17 @@ def check_rules(data: TaskData, task: Task, path: str | os.PathLike = "the task 
                     for s in differ}
         raise ValueError(f"{path}: its demos followed other rules for {differ} than "
                          f"skillprior.sim.tasks.{task.name} has now (file, code): {formulas}; "
-                         f"regenerate it (python -m skillprior.sim.generate task={task.name})")
+                         "regenerate it (python -m skillprior.sim.teach.generate "
+                         f"task={task.name})")
 
 
 def part_library(data: TaskData, task: Task) -> PartLibrary:
     """The extracted parts of every object instance the task's demos showed, as prototypes to
     transfer onto new scenes: key (slot, object set k) → the union of the object-frame clouds
-    and matched part labels (:func:`skillprior.experiments.data.extracted_parts`, the same
+    and matched part labels (:func:`skillprior.learn.task_skills.extracted_parts`, the same
     extraction and cache as training) of the demos of object set k (which showed
     ``task.object_sets[k]``'s object in that slot; its catalogue name is checked)."""
-    from skillprior.experiments.data import extracted_parts
+    from skillprior.learn.task_skills import extracted_parts
 
     per_demo, _ = extracted_parts(data)
     clouds: dict[tuple[str, int], list] = {}
@@ -277,7 +279,7 @@ def summarise(trials: Sequence[Mapping], skills: Sequence[str],
     """``{"success": {"overall", <skill>...}, "tasks": {...}, "n_executions", "failures",
     "failures_by_skill": {<skill>: {reason: count}}, "reasons": {<skill>: {label: count}}}``
     over ``trials`` (one prior's rows); ``reasons`` counts each failed execution's
-    ``failure`` label (:func:`skillprior.sim.executor.failure_label`: the reason with what
+    ``failure`` label (:func:`skillprior.sim.execute.executor.failure_label`: the reason with what
     failed, e.g. ``"collision: arm-table"``, ``"check: edge_above_table"``). With ``seconds``
     (task, wall s per execution) also ``"wall_s_per_execution"`` (:func:`wall_times`)."""
     success = {"overall": _rate(trials)}
@@ -331,7 +333,7 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     tasks), execute each ``config.executions`` times in new scenes, return the results.
 
     ``skill_dir``: execute the skills saved there (``<skill_dir>/<skill>/skill.pt``, e.g. a
-    ``skillprior.train`` run) instead of training (then ``priors`` only names them). All priors
+    ``skillprior.apps.train`` run) instead of training (then ``priors`` only names them). All priors
     and ``controls`` (:func:`control_plans`: ``ground_truth``, the rules; ``sabotaged``, the
     rules with the goal displaced by ``sabotage_offset``) are executed in the same scenes
     (paired). ``parts="extracted"``: the learned skills see the scene's parts transferred from

@@ -14,10 +14,10 @@ For each target skill and repetition r (paper: 9 skills × 10 repetitions):
    in ONE batched :func:`skillprior.ssvs.select_features` call;
 5. precision, recall and accuracy against the ground truth, pooled over the three components,
    beside ``accuracy_none``, the accuracy of selecting nothing on the same trial
-   (:mod:`skillprior.experiments.metrics`);
+   (:mod:`skillprior.learn.scores`);
 6. for the sampled priors, the data's power: the mean over the trials of the mean (posterior
    inclusion probability − prior probability) over the relevant and over the irrelevant
-   (feature, component) pairs (:func:`~skillprior.experiments.metrics.power_shift`).
+   (feature, component) pairs (:func:`~skillprior.learn.scores.power_shift`).
 
 Every (repetition, skill) cell draws from its own generator ``default_rng([seed, r, i])``, so a
 result does not depend on which other skills or repetitions run with it.
@@ -26,7 +26,7 @@ result does not depend on which other skills or repetitions run with it.
 the overall summary ``{prior: {precision, recall, accuracy, accuracy_none, ..._std[, power:
 {relevant_minus_prior, irrelevant_minus_prior}]}, "world": {parts_per_scene,
 features_per_component, relevant_fraction, ...}}`` (fractions; ``world`` from the target skills'
-data, :func:`skillprior.experiments.core.world_structure`).
+data, :func:`skillprior.learn.core.world_structure`).
 """
 
 from __future__ import annotations
@@ -36,7 +36,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from tqdm.auto import tqdm
 
-from skillprior.experiments.core import (
+from skillprior.learn.core import (
     PoolCache,
     SSVSBatch,
     add_skill_problems,
@@ -46,8 +46,7 @@ from skillprior.experiments.core import (
     ssvs_kwargs,
     world_structure,
 )
-from skillprior.experiments.data import SkillData, check_targets, names_by_component
-from skillprior.experiments.metrics import (
+from skillprior.learn.scores import (
     POWER,
     SCORES,
     flat_summary,
@@ -56,6 +55,7 @@ from skillprior.experiments.metrics import (
     selection_scores,
     summarise,
 )
+from skillprior.learn.task_skills import SkillData, check_targets, names_by_component
 
 NAME = "feature_selection"
 DEFAULT_PRIORS = ("meta", "uniform")

@@ -10,7 +10,7 @@ w̃_0 to the demonstrated offset). ``min_std`` (config ``experiment.min_feature_
 leaves features that barely vary across the 5 training demos out of that regression (their
 standardised values are noise) and ``rtol`` (``experiment.pinv_rtol``, 0.01) truncates the
 pseudo-inverse's small singular values (nearly collinear selections), see
-:func:`skillprior.experiments.core.regress` — the same regression for every method;
+:func:`skillprior.learn.core.regress` — the same regression for every method;
 ``min_feature_std=0 pinv_rtol=null`` gives the plain least squares.
 
 Where the large errors came from (main job of 2026-12-15 on push files from before the held
@@ -34,7 +34,7 @@ all that is its rest, the whole object: in push, before af281d8, 4 of the 15 dem
 tool-block interaction was detected). ``"as_filled"`` (default) uses the filled values, as the
 paper does; ``"impute"`` replaces each of them, in the training and the test demo alike, by the
 mean of the feature's observed values over the training demos
-(:meth:`skillprior.experiments.data.SkillData.imputed`), for every method. Imputation is not the
+(:meth:`skillprior.learn.task_skills.SkillData.imputed`), for every method. Imputation is not the
 default: a filled part often carries its position (the whole's centre is near the part's), which
 the mean discards: on the fake tasks, with o2's top filled in by the whole in one place demo,
 ground truth's error went from 1.06 to 6.6 cm (12 repetitions); on the main job of 2026-12-15
@@ -69,7 +69,7 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from tqdm.auto import tqdm
 
-from skillprior.experiments.core import (
+from skillprior.learn.core import (
     PoolCache,
     SSVSBatch,
     add_skill_problems,
@@ -79,8 +79,8 @@ from skillprior.experiments.core import (
     skill_priors,
     ssvs_kwargs,
 )
-from skillprior.experiments.data import COMPONENTS, SkillData, check_targets, names_by_component
-from skillprior.experiments.metrics import SCORES, selection_scores, summarise
+from skillprior.learn.scores import SCORES, selection_scores, summarise
+from skillprior.learn.task_skills import COMPONENTS, SkillData, check_targets, names_by_component
 
 NAME = "goal_prediction"
 DEFAULT_PRIORS = ("ground_truth", "meta", "uniform", "all")
@@ -113,7 +113,7 @@ def run_goal_prediction(
 
     ``min_std`` (m): selected features varying less than this across the training demos are
     left out of the regression; ``rtol``: its pseudo-inverse's relative singular-value cutoff
-    (:func:`skillprior.experiments.core.regress`). ``0, None`` = the paper's plain least squares.
+    (:func:`skillprior.learn.core.regress`). ``0, None`` = the paper's plain least squares.
     ``unobserved``: ``"as_filled"`` or ``"impute"``; ``clip_range``: None or f ≥ 0, the test
     features clipped to f training ranges beyond the training demos (module docstring).
     """

@@ -4,14 +4,16 @@ The paper proposes refining executed skills by policy search. Here, for each tas
 
 1. **Learn.** Every skill is learned with the run's prior (default the meta prior) from all of
    the task's demonstrations, exactly as the execution experiment learns it
-   (:func:`skillprior.experiments.training.train_from_skills`; the prior's pool: the other
+   (:func:`skillprior.learn.training.train_from_skills`; the prior's pool: the other
    tasks).
 2. **Search.** The task's skills are refined in their order (a main skill is searched with its
-   prep skill already refined): CMA-ES (:func:`skillprior.refine.refine`) over the skill's
+   prep skill already refined): CMA-ES (:func:`skillprior.skill.policy_search.refine`) over the
+   skill's
    goal biases (``coordinates="bias"``, the default: the goal offset's three constants) or its
    selected features' goal weights and the biases (``"selected"``), ``population`` candidates
    a generation for ``generations`` generations, step sizes by
-   :func:`skillprior.refine.goal_step_scales` (one σ moves each goal component by ``step`` =
+   :func:`skillprior.skill.policy_search.goal_step_scales` (one σ moves each goal component by
+   ``step`` =
    1 cm at the demos' features). Every candidate of a generation is executed in the same
    ``scenes_per_generation`` new scenes (common random numbers), drawn from seeds with their
    own spawn key (:func:`search_seed`), never a demo's or an evaluation scene's.
@@ -61,7 +63,7 @@ search and the acceptance used (``population × generations × scenes_per_genera
 generations × scenes_per_generation`` per skill, or ``+ 2 × validation``),
 ``evaluation_executions`` those of the before/after evaluation.
 
-The Hydra app: ``python -m skillprior.experiment experiment=refinement task=place``
+The Hydra app: ``python -m skillprior.apps.experiment experiment=refinement task=place``
 (``conf/experiment/refinement.yaml``); the last stdout line is ``{"before": {...}, "after":
 {...}, "executions": int, ...}``.
 """
@@ -81,30 +83,30 @@ from typing import Any
 
 import numpy as np
 
-from skillprior.experiments.core import PriorSpec, prior_specs
-from skillprior.experiments.data import PARTS, SkillData, task_skills
+from skillprior.data.task_file import TaskData
+from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.execution import (
     execution_seed,
     part_map_from_demos,
     read_task_files,
     summarise,
 )
-from skillprior.experiments.inputs import task_files as config_task_files
-from skillprior.experiments.training import train_from_skills
-from skillprior.refine import (
+from skillprior.learn.core import PriorSpec, prior_specs
+from skillprior.learn.task_skills import PARTS, SkillData, task_skills
+from skillprior.learn.training import train_from_skills
+from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
+from skillprior.sim.tasks import TASK_NAMES, get_task
+from skillprior.sim.tasks.base import Band
+from skillprior.sim.teach.demonstrator import DemonstratorConfig
+from skillprior.skill import Skill, load_skill
+from skillprior.skill.plan import SkillPlan, plans_from_demos
+from skillprior.skill.policy_search import (
     RefineResult,
     coordinate_names,
     goal_step_scales,
     refine,
     search_coordinates,
 )
-from skillprior.sim.dataset import TaskData
-from skillprior.sim.demonstrator import DemonstratorConfig
-from skillprior.sim.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
-from skillprior.sim.tasks import TASK_NAMES, get_task
-from skillprior.sim.tasks.base import Band
-from skillprior.skill import Skill, load_skill
-from skillprior.skill_plan import SkillPlan, plans_from_demos
 
 log = logging.getLogger(__name__)
 

@@ -41,8 +41,8 @@ def get_experiment(name: str) -> RunFunction:
 
 
 def _skills_and_common(config: dict) -> tuple[dict, dict]:
-    from skillprior.experiments.data import load_skills
-    from skillprior.experiments.inputs import check_task_skills, experiment_files
+    from skillprior.experiments.config_files import check_task_skills, experiment_files
+    from skillprior.learn.task_skills import load_skills
 
     exp = config["experiment"]
     files, tasks = experiment_files(config)

@@ -3,7 +3,7 @@
 The headline ``sabotaged`` control displaces the ground-truth skills' goal 5 cm along the task
 frame's x only. The sweep (``experiment.sabotage_directions=true`` of the execution experiment)
 executes the same rules with the goal displaced 5 cm along each of the task frame's six axis
-directions (:func:`skillprior.skill_plan.sabotage_directions`, fixed before any run) in the same
+directions (:func:`skillprior.skill.plan.sabotage_directions`, fixed before any run) in the same
 scenes, and reports per direction and skill how often the check failed them and why:
 
 * :func:`sweep_controls` — the control name each direction is executed under
@@ -21,7 +21,7 @@ from collections import Counter
 from collections.abc import Mapping, Sequence
 from typing import Any
 
-from skillprior.skill_plan import sabotage_directions
+from skillprior.skill.plan import sabotage_directions
 
 PREFIX = "sabotaged"
 """A direction's control name is ``PREFIX + direction`` (``sabotaged+y``)."""

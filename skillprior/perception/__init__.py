@@ -1,6 +1,7 @@
 """Perception: point-cloud geometry, 3D GrabCut, and affordance-bearing parts from demonstrations.
 
-* `skillprior.perception.geometry`: per-point local features, kNN graph, thin structures' edges.
+* `skillprior.perception.local_features`: per-point local features, kNN graph, thin structures'
+  edges.
 * `skillprior.perception.environment`: the static environment (the table) as a partner.
 * `skillprior.perception.grabcut`: GMM + Potts + min-cut segmentation from a seed.
 * `skillprior.perception.parts`: interactions, per-frame part estimates, clustering, matching.
@@ -8,13 +9,18 @@
 """
 
 from skillprior.perception.environment import box_surface, environment_clouds
-from skillprior.perception.geometry import PointFeatures, edge_normals, knn_graph, point_features
 from skillprior.perception.grabcut import (
     GrabCutResult,
     grabcut,
     grabcut_features,
     min_cut,
     potts_edges,
+)
+from skillprior.perception.local_features import (
+    PointFeatures,
+    edge_normals,
+    knn_graph,
+    point_features,
 )
 from skillprior.perception.metrics import PartScore, score_parts
 from skillprior.perception.parts import (

@@ -8,7 +8,7 @@ in ``base_link``; `skillprior.perception.parts.extract_parts` takes such static 
 object (2 cm, normals' inner product below -0.5) and gives parts only to the objects.
 
 A task file records its static environment in ``TaskData.attrs["environment"]`` (written by
-`skillprior.sim.generate`), name -> description, in ``base_link`` metres::
+`skillprior.sim.teach.generate`), name -> description, in ``base_link`` metres::
 
     {"table": {"shape": "box", "frame": "base_link",
                "centre": [x, y, z], "size": [lx, ly, lz],

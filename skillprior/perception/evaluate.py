@@ -36,14 +36,14 @@ from pathlib import Path
 
 import numpy as np
 
+from skillprior.data.affordance import affordance_definition, track_affordance_labels
+from skillprior.data.task_file import TaskData, read_task
+from skillprior.data.views import DEFAULT_INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.environment import environment_clouds
-from skillprior.perception.inputs import DEFAULT_INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.metrics import score_parts
 from skillprior.perception.parts import PartConfig
 from skillprior.perception.task_parts import task_parts
 from skillprior.perception.tracking import error_summary, pose_errors
-from skillprior.sim.affordance import affordance_definition, track_affordance_labels
-from skillprior.sim.dataset import TaskData, read_task
 
 log = logging.getLogger(__name__)
 
@@ -117,7 +117,7 @@ def _affordance(names_of, labels_of) -> Affordance:
 
 def file_affordance(data: TaskData) -> Affordance:
     """The ground-truth affordance parts of ``data``'s objects: the file's own definition
-    (:func:`skillprior.sim.affordance.affordance_definition`: its ``affordance_parts``
+    (:func:`skillprior.data.affordance.affordance_definition`: its ``affordance_parts``
     attribute, else the registered task's ``Task.affordance_parts``)."""
     definition = affordance_definition(data)
     return _affordance(lambda slot: definition.get(slot, {}),

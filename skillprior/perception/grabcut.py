@@ -11,7 +11,7 @@ interact with another object (the seed).
 API
 ---
 * ``grabcut_features(pf, blocks=None, resolution=None) -> X (P, D)``: the GMM feature matrix from
-  `skillprior.perception.geometry.PointFeatures`, each block divided by its resolution. The
+  `skillprior.perception.local_features.PointFeatures`, each block divided by its resolution. The
   default blocks are the paper's: position, normal, curvature, linearity, planarity, scattering,
   with the given (model) normals in place of the PCA ones when the cloud came with normals.
 * ``grabcut(X, edges, seed, ...) -> GrabCutResult``: the iterated segmentation; ``seed`` (P,) bool.
@@ -231,7 +231,7 @@ import maxflow
 import numpy as np
 from threadpoolctl import ThreadpoolController
 
-from skillprior.perception.geometry import FEATURE_BLOCKS, PointFeatures
+from skillprior.perception.local_features import FEATURE_BLOCKS, PointFeatures
 from skillprior.perception.mixture import Mixture, fit_gmm, hard_em_step, logsumexp_rows
 
 __all__ = [

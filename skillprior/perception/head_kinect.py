@@ -4,8 +4,8 @@ Input: the head camera's pictures of the demonstration (rendered, noise-free, at
 indices the caller chose, e.g. 1 Hz plus the first and last sample), one extra picture of the
 grasped object standing alone on the table (where it was before it was handed over), the hand's
 forward kinematics, and — for scoring and the few steps listed below only — the simulator's
-ids and true poses. Output: :class:`~skillprior.sim.dataset.KinectFrames` and one
-:class:`~skillprior.sim.dataset.PerceivedObject` per object, as the task file stores them.
+ids and true poses. Output: :class:`~skillprior.data.task_file.KinectFrames` and one
+:class:`~skillprior.data.task_file.PerceivedObject` per object, as the task file stores them.
 
 Per picture:
 
@@ -64,6 +64,7 @@ from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
+from skillprior.data.task_file import KinectFrames, PerceivedObject, TaskData
 from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.segmentation import (
     SegmentationConfig,
@@ -82,8 +83,7 @@ from skillprior.perception.tracking import (
     register,
     track_object,
 )
-from skillprior.sim.dataset import KinectFrames, PerceivedObject, TaskData
-from skillprior.sim.render import Frame, transform_points, voxel_downsample
+from skillprior.sim.world.render import Frame, transform_points, voxel_downsample
 
 __all__ = ["MODELS", "POSES", "PerceptionConfig", "PerceptionError", "perceive_demo",
            "select_inputs"]

@@ -9,7 +9,7 @@ Pipeline per demonstration (`extract_parts`)
    -0.5 (`interacting_points`). Two additions of ours, both on by default:
 
    * Edge normals (``PartConfig.edge_normals``). A point on the rim of a thin sheet or at the end
-     of a thin rod (`skillprior.perception.geometry.edge_normals`: a knife's cutting edge, a
+     of a thin rod (`skillprior.perception.local_features.edge_normals`: a knife's cutting edge, a
      bowl's rim, a screwdriver's tip) also carries the outward edge direction as a normal, as the
      paper's models, "extruded" from one view, had faces there; a pair of points opposes when any
      of their normals do. Fused 5 mm-voxel clouds have only the sheet's own normals at such
@@ -74,7 +74,7 @@ API (P points of one object, T time steps, K parts)
 
 Bad input
 ---------
-Empty or tiny clouds (fewer than `skillprior.perception.geometry.MIN_POINTS` points), shape
+Empty or tiny clouds (fewer than `skillprior.perception.local_features.MIN_POINTS` points), shape
 mismatches, non-monotonic time, zero quaternions or zero normals raise ``ValueError``. Non-finite
 points or normals raise by default (``PartConfig.nan_policy="raise"``); with ``"drop"`` those rows
 are left out of every step, flagged in ``PartSet.valid`` and ``notes`` and warned about. An object
@@ -98,8 +98,8 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 from sklearn.cluster import SpectralClustering
 
-from skillprior.perception.geometry import MIN_POINTS, edge_normals, knn_graph, point_features
 from skillprior.perception.grabcut import REFITS, UnaryCache, grabcut, grabcut_features, potts_edges
+from skillprior.perception.local_features import MIN_POINTS, edge_normals, knn_graph, point_features
 
 __all__ = [
     "MatchReport",
@@ -169,7 +169,7 @@ class PartConfig:
     nan_policy: Literal["raise", "drop"] = "raise"
     random_state: int = 0
     # ours: thin structures' edges carry their outward direction as a second normal in the
-    # interaction test (skillprior.perception.geometry.edge_normals; see the module docstring)
+    # interaction test (skillprior.perception.local_features.edge_normals; see the module docstring)
     edge_normals: bool = True
     edge_radius: float = 0.015  # m, their neighbourhood
     edge_thickness: float = 0.002  # m, largest standard deviation across a thin structure
@@ -402,7 +402,8 @@ def interacting_points(points_a: np.ndarray, normals_a: np.ndarray, points_b: np
 
     All arrays in one common frame (``base_link``); normals unit. ``edges_a`` / ``edges_b``
     (P, 3): a second normal per point, the outward edge direction of a thin structure
-    (`skillprior.perception.geometry.edge_normals`; zero rows: none). A point on such an edge lies
+    (`skillprior.perception.local_features.edge_normals`; zero rows: none). A point on such an edge
+    lies
     on two faces of the extruded shape, so a pair opposes when any of its normals do.
     """
     return _interacting_pair(points_a, normals_a, points_b, normals_b, distance, normal_dot,

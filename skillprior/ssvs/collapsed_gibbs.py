@@ -12,10 +12,10 @@ integrated out (``sample_weights=False``, the default: N numbers per k) or throu
 
 Two compiled sweeps (``sweep``), the same conditionals, different round-off:
 
-* ``"lanes"`` (the default; :mod:`skillprior.ssvs._lanes`): problems in blocks of up to 32 in
+* ``"lanes"`` (the default; :mod:`skillprior.ssvs.sweeps_simd`): problems in blocks of up to 32 in
   structure-of-arrays layout, vectorised across the problems, the inverse covariances updated by
   Sherman-Morrison after each flip. σ² through the noise only (no ``sample_weights``).
-* ``"per_problem"`` (:mod:`skillprior.ssvs._sweeps`, the kernel before the lane sweep): one
+* ``"per_problem"`` (:mod:`skillprior.ssvs.sweeps`, the kernel before the lane sweep): one
   problem at a time, Cholesky factors recomputed after each flip; the only sweep with
   ``sample_weights=True``, and the default there.
 
@@ -30,7 +30,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from skillprior.ssvs import _lanes, _sweeps
+from skillprior.ssvs import sweeps, sweeps_simd
 from skillprior.ssvs.gibbs import SSVSGibbsKernel
 from skillprior.ssvs.model import ssvs_model
 
@@ -71,7 +71,7 @@ class CollapsedGibbs(SSVSGibbsKernel):
         flips = np.zeros(n_problems, dtype=np.int64)
         h = self.hyper
         if self.sweep == "lanes":
-            _lanes.lanes_run(
+            sweeps_simd.lanes_run(
                 self._phi, self._y, self._logit_prior, gamma.numpy(), sigma2.numpy(),
                 h.spike_var, h.slab_var, self._a_post, float(h.b), keys, n_warmup,
                 prob.numpy(), gamma_sum, prob_sum, flips,
@@ -80,7 +80,7 @@ class CollapsedGibbs(SSVSGibbsKernel):
             state["sigma2"] = sigma2.unsqueeze(1)
             state["gamma_prob"] = prob.unsqueeze(-1)
             return flips
-        _sweeps.collapsed_run(
+        sweeps.collapsed_run(
             self._phi, self._y, self._logit_prior, gamma.numpy(), sigma2.numpy(),
             h.spike_var, h.slab_var, self._a_post, float(h.b), keys, n_warmup,
             self.samples_weights, w.numpy(), prob.numpy(), gamma_sum, prob_sum, flips,

@@ -10,7 +10,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from skillprior.ssvs import _sweeps
+from skillprior.ssvs import sweeps
 from skillprior.ssvs.gibbs import SSVSGibbsKernel
 
 
@@ -29,7 +29,7 @@ class PaperGibbs(SSVSGibbsKernel):
         prob = torch.empty_like(gamma)
         flips = np.zeros(gamma.shape[0], dtype=np.int64)
         h = self.hyper
-        _sweeps.paper_run(
+        sweeps.paper_run(
             self._phi, self._y, self._logit_prior, gamma.numpy(), sigma2.numpy(), w.numpy(),
             h.spike_var, h.slab_var, self._a_post, float(h.b), keys, n_warmup, prob.numpy(),
             gamma_sum, prob_sum, flips,

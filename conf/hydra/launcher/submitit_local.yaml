@@ -1,6 +1,6 @@
 # submitit's local executor: every job runs as its own process on this machine, with its logs
 # and pickled result under <sweep dir>/.submitit/<job id>/ (the same code path as on SLURM).
-#   python -m skillprior.experiment -m hydra/launcher=submitit_local seed='range(4)'
+#   python -m skillprior.apps.experiment -m hydra/launcher=submitit_local seed='range(4)'
 # All keys of hydra_plugins.hydra_submitit_launcher.config.LocalQueueConf are spelled out (see
 # joblib.yaml for why).
 _target_: hydra_plugins.hydra_submitit_launcher.submitit_launcher.LocalLauncher

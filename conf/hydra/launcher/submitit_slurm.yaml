@@ -1,12 +1,12 @@
 # SLURM through submitit: one array job per sweep, one task per run directory.
-#   python -m skillprior.experiment -m hydra/launcher=submitit_slurm \
+#   python -m skillprior.apps.experiment -m hydra/launcher=submitit_slurm \
 #       hydra.launcher.partition=<your partition> seed='range(10)' experiment=feature_selection
 # A ready configuration for the experiments (CPU only; no GPU is used anywhere):
 #   partition   the cluster's CPU partition: set it (here or on the command line);
 #   timeout_min the wall-time limit per run (--time), 60 min: a feature-selection or
 #               goal-prediction run at the paper's scale takes a few minutes on 4 cores;
 #   cpus_per_task 4 (--cpus-per-task): each job's numba, torch and BLAS threads are set to
-#               SLURM_CPUS_PER_TASK (skillprior.experiments.threads), so jobs sharing a node do
+#               SLURM_CPUS_PER_TASK (skillprior.runs.threads), so jobs sharing a node do
 #               not oversubscribe it;
 #   mem_gb      8 (--mem): a run needs well under 2 GB;
 #   setup       shell lines run before the job, e.g. ["module load python/3.11"]; none needed

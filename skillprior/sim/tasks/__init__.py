@@ -22,9 +22,9 @@ per scene, 25–31 features per skill component, 9.97 % of them relevant). ``gra
 
 from __future__ import annotations
 
+from skillprior.names import WHOLE
 from skillprior.sim.tasks.base import (
     AXES,
-    WHOLE,
     Goal,
     Layout,
     Linear,

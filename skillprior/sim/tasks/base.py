@@ -6,7 +6,8 @@ A task (one module per task, ManiSkill-style) is a :class:`Task` subclass that d
 - its three :class:`ObjectSet` (slots ``o1`` the held object, ``o2``, ``o3``),
 - its ``affordance_parts``: per slot, the object's affordance-bearing parts, the ones the task's
   interactions touch (the paper's Fig. 6: a cup's bottom, a can's top, a screwdriver's tip), each
-  the union of some catalogue part labels (:mod:`skillprior.sim.objects`). Every object also has
+  the union of some catalogue part labels (:mod:`skillprior.sim.world.objects`). Every object also
+  has
   the implicit part :data:`WHOLE` (all its points), always first: the *task parts* of a slot are
   ``(WHOLE, *affordance names)`` (:attr:`Task.task_part_names`), the same in every object set, so
   that a task's features line up across demos. A distractor has no affordance part: it is one
@@ -54,10 +55,10 @@ from typing import Any, ClassVar
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from skillprior.sim.objects import ObjectModel, make_object
+from skillprior.data.affordance import affordance_labels
+from skillprior.names import WHOLE
+from skillprior.sim.world.objects import ObjectModel, make_object
 
-WHOLE = "whole"
-"""The implicit first part of every object: all of its points."""
 AXES = ("x", "y", "z")
 KINDS = ("pos", "len")
 SLOTS = ("o1", "o2", "o3")
@@ -688,33 +689,6 @@ def sample_free_spot(rng: np.random.Generator, x_range: tuple[float, float],
 # --------------------------------------------------------------------------------------------
 # The task
 # --------------------------------------------------------------------------------------------
-
-
-def affordance_labels(parts: Mapping[str, Sequence[str]], catalogue_part_names: Sequence[str],
-                      gt_part: np.ndarray, where: str = "affordance_labels") -> np.ndarray:
-    """(P,) int64: for points with catalogue labels ``gt_part`` (P,) (indices into
-    ``catalogue_part_names``, −1 = unknown), the index ``i`` of the part of ``parts`` (one
-    slot's ordered {affordance part: catalogue labels it unites}) containing the point, −1 for
-    points in none. ValueError (prefixed by ``where``) for a label the object lacks or labels
-    outside [−1, len(catalogue_part_names))."""
-    names = tuple(catalogue_part_names)
-    gt = np.asarray(gt_part)
-    if gt.ndim != 1 or (gt.size and not np.issubdtype(gt.dtype, np.integer)):
-        raise ValueError(f"{where}: gt_part must be a 1-D integer array, got shape {gt.shape} "
-                         f"and dtype {gt.dtype}")
-    if gt.size and (gt.min() < -1 or gt.max() >= len(names)):
-        raise ValueError(f"{where}: gt_part holds labels in [{gt.min()}, {gt.max()}], outside "
-                         f"[-1, {len(names)}) for parts {names}")
-    lut = np.full(len(names) + 1, -1, dtype=np.int64)  # lut[-1] stays -1 for unknown
-    for i, (part, labels) in enumerate(parts.items()):
-        for label in labels:
-            if label not in names:
-                raise ValueError(f"{where}: affordance part {part!r} unites catalogue part "
-                                 f"{label!r}, which the object lacks (its parts: {names})")
-            if lut[names.index(label)] >= 0:
-                raise ValueError(f"{where}: catalogue part {label!r} is in two affordance parts")
-            lut[names.index(label)] = i
-    return lut[gt.astype(np.int64)]
 
 
 class Task:

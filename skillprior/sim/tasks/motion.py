@@ -16,7 +16,7 @@ Timing (Fitts-like: a longer move takes longer, at a higher mean speed)
     an edge takes ``REACTION + θ / TURN_SPEED``. On top of that the demonstrator scales the
     whole skill by a pace factor drawn per demo (a quicker or slower demonstration, which does
     not change the path's shape in normalised time) and varies each segment by a few per cent
-    (:class:`~skillprior.sim.demonstrator.DemonstratorConfig`: ``pace_spread``,
+    (:class:`~skillprior.sim.teach.demonstrator.DemonstratorConfig`: ``pace_spread``,
     ``duration_jitter``).
 
 Margins

@@ -65,8 +65,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from skillprior.names import WHOLE
 from skillprior.sim.tasks.base import (
-    WHOLE,
     Band,
     Goal,
     Layout,

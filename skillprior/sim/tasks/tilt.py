@@ -66,9 +66,9 @@ from types import MappingProxyType
 
 import numpy as np
 
+from skillprior.names import WHOLE
 from skillprior.sim.tasks.base import (
     POSITION_TOLERANCE,
-    WHOLE,
     ZERO,
     Band,
     Goal,

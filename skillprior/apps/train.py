@@ -1,0 +1,29 @@
+"""Learn a task's skills from its demonstrations, as a Hydra app (``conf/train.yaml``); the logic
+is in :mod:`skillprior.learn.training`.
+
+    python -m skillprior.apps.train task=pour prior=meta seed=3
+    python -m skillprior.apps.train -m prior=meta,uniform seed='range(10)'
+
+Writes ``<run dir>/<skill>/skill.pt`` per skill (``skillprior.load_skill``), the same skill as
+a plain torch program ``<run dir>/<skill>/skill.pt2`` (``torch.export.load``; no skillprior
+needed: :meth:`skillprior.skill.Skill.export`) and metrics.json;
+the last stdout line is one JSON object: the summary per prior, ``skills`` (skill → skill.pt),
+``experiment`` ("train"), ``run_dir`` and ``skipped``.
+"""
+
+import hydra
+from hydra.core.hydra_config import HydraConfig
+
+from skillprior.experiments.runner import last_line, run_train
+
+
+@hydra.main(config_path="../../conf", config_name="train", version_base="1.3")
+def main(cfg) -> dict:
+    run_dir = HydraConfig.get().runtime.output_dir
+    metrics, skipped = run_train(cfg, run_dir)
+    print(last_line(metrics, run_dir, skipped), flush=True)
+    return metrics["summary"]
+
+
+if __name__ == "__main__":
+    main()

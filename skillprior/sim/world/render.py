@@ -1,0 +1,431 @@
+"""Rendering back end and point-cloud helpers for the simulated head Kinect.
+
+This module knows nothing about the PR2 or the table; :mod:`skillprior.sim.world.scene` builds the
+scene and calls it. It holds
+
+- the renderer check: :func:`create_render_system` makes SAPIEN's Vulkan render system and turns
+  "no device" into a :class:`RendererUnavailableError` that says how to fix it (CPU machines need
+  Mesa ≥ 24.3's lavapipe, installed by ``scripts/setup_system.sh``);
+- :class:`KinectSpec` (640×480, 58° horizontal field of view) and :class:`Frame`, one rendered
+  picture turned into numpy arrays in the robot's ``base_link`` frame;
+- plain numpy/scipy point-cloud functions: :func:`voxel_downsample`, :func:`estimate_normals`
+  (PCA of the k nearest neighbours, oriented towards a viewpoint) and :func:`fuse_object_views`
+  (an object's cloud model in its own frame from one or more views);
+- :func:`save_scene_png`, a picture for a person: colour image and depth cloud side by side.
+
+Frames and conventions (see also :mod:`skillprior.sim.world.scene`):
+
+- ``base``: the PR2's ``base_link`` (x forward, y left, z up; metres). The scene puts SAPIEN's world
+  origin at ``base_link``; all clouds are returned in this frame.
+- ``camera``: the Kinect's optical frame in the OpenCV convention (x right, y down, z along the
+  viewing direction). ``Frame.T_base_camera`` maps camera coordinates to ``base``.
+- ``object``: the coordinates of an object's mesh; its pose ``T_base_object`` maps them to ``base``.
+
+Poses are 4×4 homogeneous matrices (float64) in this module.
+"""
+
+from __future__ import annotations
+
+import os
+import tempfile
+import warnings
+from collections.abc import Sequence
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+SETUP_HINT = (
+    "SAPIEN found no Vulkan rendering device. On a machine without a GPU, SAPIEN renders through "
+    "Mesa's lavapipe, which needs Mesa >= 24.3 (Debian 12 ships 22.3): run "
+    "`scripts/setup_system.sh` (as root or with sudo; on Debian 12 it installs mesa-vulkan-drivers "
+    "and libvulkan1 from bookworm-backports), or install Mesa >= 24.3 with its Vulkan drivers "
+    "(lavapipe) and libvulkan1 by other means."
+)
+
+_GL_TO_CV = np.diag([1.0, -1.0, -1.0, 1.0])
+"""OpenGL camera axes (x right, y up, looking along −z) → OpenCV (x right, y down, z forward)."""
+
+
+class RendererUnavailableError(RuntimeError):
+    """SAPIEN could not create its render system (no usable Vulkan device)."""
+
+
+def ensure_xdg_runtime_dir() -> str:
+    """Set ``XDG_RUNTIME_DIR`` if unset (Vulkan loaders and Mesa warn or fail without it)."""
+    current = os.environ.get("XDG_RUNTIME_DIR")
+    if current and Path(current).is_dir():
+        return current
+    path = Path(tempfile.gettempdir()) / f"xdg-runtime-{os.getuid()}"
+    path.mkdir(mode=0o700, exist_ok=True)
+    os.environ["XDG_RUNTIME_DIR"] = str(path)
+    return str(path)
+
+
+def create_render_system(device: str | None = None):
+    """SAPIEN's render system, or :class:`RendererUnavailableError` with the fix in its message.
+
+    ``device`` is passed to ``sapien.render.RenderSystem`` (``None``: SAPIEN's choice, which is a
+    GPU when one is usable and lavapipe otherwise).
+    """
+    ensure_xdg_runtime_dir()
+    import sapien
+
+    with warnings.catch_warnings():
+        # SAPIEN warns when it falls back to its own libvulkan; the error below says what to do.
+        warnings.filterwarnings("ignore", message=".*libvulkan.*")
+        try:
+            if device is None:
+                return sapien.render.RenderSystem()
+            return sapien.render.RenderSystem(device)
+        except RuntimeError as error:
+            raise RendererUnavailableError(f"{SETUP_HINT} (SAPIEN said: {error})") from error
+
+
+def renderer_available() -> bool:
+    """Whether :func:`create_render_system` succeeds on this machine."""
+    try:
+        create_render_system()
+    except RendererUnavailableError:
+        return False
+    return True
+
+
+@dataclass(frozen=True)
+class KinectSpec:
+    """The simulated head Kinect: image size, field of view, clipping and valid depth range.
+
+    The real sensor has 640×480 pixels and about 58° × 45° field of view; pixels are square, so
+    the vertical field of view follows from the horizontal one. Depth outside
+    [``min_range``, ``max_range``] (metres along the optical axis) counts as no return, as on the
+    real sensor. ``mount_xyz`` is the camera's offset from ``head_plate_frame`` (the URDF has no
+    Kinect link; the real sensor sat on top of the head plate), in that frame's axes.
+    """
+
+    width: int = 640
+    height: int = 480
+    fovx_deg: float = 58.0
+    near: float = 0.05
+    far: float = 10.0
+    min_range: float = 0.3
+    max_range: float = 5.0
+    mount_xyz: tuple[float, float, float] = (0.0, 0.0, 0.05)
+
+    @property
+    def fovy(self) -> float:
+        """Vertical field of view in radians (square pixels)."""
+        half = np.tan(np.deg2rad(self.fovx_deg) / 2) * self.height / self.width
+        return float(2 * np.arctan(half))
+
+    @property
+    def intrinsics(self) -> np.ndarray:
+        """(3, 3) pinhole matrix K (OpenCV convention, principal point at the image centre)."""
+        f = (self.width / 2) / np.tan(np.deg2rad(self.fovx_deg) / 2)
+        return np.array([[f, 0, self.width / 2], [0, f, self.height / 2], [0, 0, 1.0]])
+
+
+@dataclass(frozen=True)
+class Frame:
+    """One head-camera picture as numpy arrays (H = height, W = width of the image).
+
+    - ``color``: (H, W, 3) uint8 RGB, or None when the picture was taken without it (the
+      head Kinect's depth pictures: reading the colour costs a third of a frame's read-back).
+    - ``points``: (H, W, 3) float64, the surface point seen by each pixel in ``base`` (zeros where
+      ``valid`` is false, and outside the entities asked for when the picture was taken for
+      some entities' points only).
+    - ``depth``: (H, W) float64 metres along the optical axis (0 where not valid).
+    - ``valid``: (H, W) bool, the pixel has a depth return within the sensor's range.
+    - ``segmentation``: (H, W) int64, the SAPIEN ``per_scene_id`` of the entity seen (0: none).
+    - ``T_base_camera``: (4, 4) camera optical frame (OpenCV axes) → ``base``.
+    - ``intrinsics``: (3, 3) K.
+    """
+
+    color: np.ndarray | None
+    points: np.ndarray
+    depth: np.ndarray
+    valid: np.ndarray
+    segmentation: np.ndarray
+    T_base_camera: np.ndarray
+    intrinsics: np.ndarray
+
+    @property
+    def camera_origin(self) -> np.ndarray:
+        """(3,) the camera's optical centre in ``base``."""
+        return self.T_base_camera[:3, 3].copy()
+
+    def mask(self, ids: int | Sequence[int]) -> np.ndarray:
+        """(H, W) bool: valid pixels that see one of the entities with these ``per_scene_id``."""
+        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
+        return self.valid & np.isin(self.segmentation, ids)
+
+    def cloud(self, ids: int | Sequence[int] | None = None) -> np.ndarray:
+        """(P, 3) points in ``base``: of the given entities, or every valid pixel when ``None``."""
+        mask = self.valid if ids is None else self.mask(ids)
+        return self.points[mask]
+
+
+def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec,
+                      color: bool = True, points_of: Sequence[int] | None = None) -> Frame:
+    """Read the pictures of a SAPIEN camera that has taken its picture into a :class:`Frame`.
+
+    ``T_base_world`` maps SAPIEN world coordinates to ``base`` (identity in our scene);
+    ``color``: read the colour picture too (else ``Frame.color`` is None); ``points_of``: the
+    ``per_scene_id`` s whose pixels get their points (the others stay 0; None: every valid
+    pixel): the points of those pixels are the same bit for bit, mapping a few thousand
+    pixels instead of 307 200 (a picture for its depth or one object's cloud).
+    """
+    position = np.asarray(camera.get_picture("Position"), dtype=np.float64)  # (H, W, 4), GL camera
+    seg = np.asarray(camera.get_picture("Segmentation"))  # (H, W, 4) uint32
+    segmentation = seg[..., 1].astype(np.int64)
+    T_world_gl = np.asarray(camera.get_model_matrix(), dtype=np.float64)
+    T_base_gl = T_base_world @ T_world_gl
+    depth = -position[..., 2]
+    hit = position[..., 3] < 1.0  # the fourth channel is the depth-buffer value; 1 = nothing drawn
+    valid = hit & (depth >= spec.min_range) & (depth <= spec.max_range)
+    if points_of is None:
+        points = position[..., :3] @ T_base_gl[:3, :3].T + T_base_gl[:3, 3]
+        points[~valid] = 0.0
+    else:
+        points = np.zeros((*position.shape[:2], 3))
+        sel = valid & np.isin(segmentation, np.asarray(list(points_of), dtype=np.int64))
+        points[sel] = position[sel][:, :3] @ T_base_gl[:3, :3].T + T_base_gl[:3, 3]
+    depth = np.where(valid, depth, 0.0)
+    rgb = None
+    if color:
+        rgba = np.asarray(camera.get_picture("Color"))  # (H, W, 4) float32 in [0, 1]
+        rgb = np.clip(np.rint(rgba[..., :3] * 255.0), 0, 255).astype(np.uint8)
+    return Frame(
+        color=rgb,
+        points=points,
+        depth=depth,
+        valid=valid,
+        segmentation=segmentation,
+        T_base_camera=T_base_gl @ _GL_TO_CV,
+        intrinsics=np.asarray(camera.get_intrinsic_matrix(), dtype=np.float64),
+    )
+
+
+# ---------------------------------------------------------------------------------------------
+# Point-cloud helpers
+# ---------------------------------------------------------------------------------------------
+
+
+def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """(..., 3) points mapped by the 4×4 pose ``T``."""
+    return points @ T[:3, :3].T + T[:3, 3]
+
+
+def _sum_by(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
+    """(n, 3) the rows of ``values`` (P, 3) summed per ``index`` (P,) in input order: what
+    ``np.add.at`` gives, bit for bit (one float64 sum per column, the same order), faster."""
+    return np.stack([np.bincount(index, weights=values[:, i], minlength=n) for i in range(3)],
+                    axis=1)
+
+
+def voxel_downsample(
+    points: np.ndarray, voxel: float, normals: np.ndarray | None = None
+) -> tuple[np.ndarray, np.ndarray | None]:
+    """One point per occupied voxel: the mean of the points in it (and their mean normal).
+
+    ``points``: (P, 3); ``voxel``: edge length in metres; ``normals``: optional (P, 3), averaged per
+    voxel and renormalised. Returns ``(points (Q, 3), normals (Q, 3) or None)``, Q ≤ P, in the
+    order of the voxels' integer coordinates (deterministic).
+    """
+    points = np.asarray(points, dtype=np.float64)
+    if voxel <= 0:
+        raise ValueError(f"voxel must be positive, got {voxel}")
+    if len(points) == 0:
+        return points.reshape(0, 3), None if normals is None else np.zeros((0, 3))
+    keys = np.floor(points / voxel).astype(np.int64)
+    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
+    inverse = inverse.reshape(-1)
+    out_points = _sum_by(inverse, points, len(counts)) / counts[:, None]
+    if normals is None:
+        return out_points, None
+    nsum = _sum_by(inverse, np.asarray(normals, dtype=np.float64), len(counts))
+    norm = np.linalg.norm(nsum, axis=1, keepdims=True)
+    out_normals = np.divide(nsum, norm, out=np.zeros_like(nsum), where=norm > 1e-12)
+    return out_points, out_normals
+
+
+def estimate_normals(
+    points: np.ndarray,
+    k: int = 16,
+    viewpoint: np.ndarray | None = None,
+    reference: np.ndarray | None = None,
+) -> np.ndarray:
+    """(P, 3) unit normals of a cloud from PCA of each point's k nearest neighbours.
+
+    The normal is the covariance's eigenvector of least eigenvalue. Its sign is chosen so that it
+    points towards ``viewpoint`` ((3,), e.g. the camera centre in the cloud's frame; one point per
+    cloud, or (P, 3) one per point), or, if ``reference`` ((P, 3) normals) is given instead, so that
+    it agrees with the reference normal. With neither, the sign is arbitrary.
+    """
+    points = np.asarray(points, dtype=np.float64)
+    n = len(points)
+    if n == 0:
+        return np.zeros((0, 3))
+    if n < 3:
+        raise ValueError(f"need at least 3 points to estimate normals, got {n}")
+    k = min(k, n)
+    _, idx = cKDTree(points).query(points, k=k)
+    neigh = points[idx]  # (P, k, 3)
+    centred = neigh - neigh.mean(axis=1, keepdims=True)
+    cov = np.einsum("pki,pkj->pij", centred, centred) / k
+    _, vecs = np.linalg.eigh(cov)  # eigenvalues ascending
+    normals = vecs[:, :, 0]
+    if viewpoint is not None:
+        towards = np.broadcast_to(np.asarray(viewpoint, dtype=np.float64), points.shape) - points
+        flip = np.einsum("pi,pi->p", normals, towards) < 0
+        normals[flip] *= -1
+    elif reference is not None:
+        flip = np.einsum("pi,pi->p", normals, np.asarray(reference, dtype=np.float64)) < 0
+        normals[flip] *= -1
+    return normals
+
+
+@dataclass(frozen=True)
+class ObjectView:
+    """An object's segmented cloud from one picture, with what is needed to fuse it.
+
+    ``points``: (P, 3) in ``base``; ``T_base_object``: (4, 4) the object's pose when the picture
+    was taken; ``camera_origin``: (3,) the camera centre in ``base``.
+    """
+
+    points: np.ndarray
+    T_base_object: np.ndarray
+    camera_origin: np.ndarray
+
+
+@dataclass(frozen=True)
+class ObjectCloud:
+    """An object's point-cloud model in its own frame: ``points`` (P, 3), unit ``normals`` (P, 3).
+
+    Normals point out of the surface, towards the camera(s) that saw it.
+    """
+
+    points: np.ndarray
+    normals: np.ndarray
+    voxel: float = field(default=0.0)
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+
+def fuse_object_views(
+    views: Sequence[ObjectView], voxel: float = 0.005, k: int = 16
+) -> ObjectCloud:
+    """Fuse one or more views of an object into its point-cloud model, in the object's frame.
+
+    Each view's cloud is mapped into the object frame (``T_base_object⁻¹``) and given normals
+    oriented towards that view's camera. The union is voxel-downsampled (``voxel`` metres), and the
+    normals are re-estimated on the fused cloud (neighbourhoods now span the views) with the sign
+    of the averaged per-view normals.
+    """
+    parts_p, parts_n = [], []
+    for view in views:
+        if len(view.points) < 3:
+            continue
+        T_obj_base = np.linalg.inv(view.T_base_object)
+        p = transform_points(T_obj_base, view.points)
+        eye = transform_points(T_obj_base, np.asarray(view.camera_origin, dtype=np.float64))
+        parts_p.append(p)
+        parts_n.append(estimate_normals(p, k=k, viewpoint=eye))
+    if not parts_p:
+        raise ValueError("no view has at least 3 points of the object")
+    points, normals = voxel_downsample(np.concatenate(parts_p), voxel, np.concatenate(parts_n))
+    if len(points) >= 3:
+        normals = estimate_normals(points, k=k, reference=normals)
+    return ObjectCloud(points=points, normals=normals, voxel=voxel)
+
+
+# ---------------------------------------------------------------------------------------------
+# A picture for a person
+# ---------------------------------------------------------------------------------------------
+
+_OBJECT_COLOURS = np.array(
+    [[0.89, 0.10, 0.11], [0.22, 0.49, 0.72], [0.30, 0.69, 0.29], [0.60, 0.31, 0.64]]
+)
+
+
+def save_scene_png(
+    path: str | Path,
+    frame: Frame,
+    object_ids: dict[str, int | Sequence[int]] | None = None,
+    *,
+    object_colors: dict[str, Sequence[float]] | None = None,
+    bounds: tuple[Sequence[float], Sequence[float]] | None = None,
+    max_points: int = 40_000,
+    title: str | None = None,
+    seed: int = 0,
+) -> Path:
+    """Write a PNG: the colour image beside the depth cloud (in ``base``, metres).
+
+    The cloud is cropped to ``bounds`` ((3,) low and (3,) high corner in ``base``; ``None``: all
+    valid points), subsampled to ``max_points`` (seeded) and drawn grey-shaded by height, with each
+    entry of ``object_ids`` (name → one ``per_scene_id`` or several) in its colour
+    (``object_colors``: name → RGB(A) in [0, 1]; default a fixed palette), seen from behind the
+    robot's left. Returns the path written.
+    """
+    import matplotlib
+
+    matplotlib.use("Agg", force=False)
+    import matplotlib.pyplot as plt
+
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    object_ids = object_ids or {}
+    rng = np.random.default_rng(seed)
+
+    pts = frame.points[frame.valid]
+    seg = frame.segmentation[frame.valid]
+    if bounds is not None:
+        inside = np.all((pts >= np.asarray(bounds[0])) & (pts <= np.asarray(bounds[1])), axis=1)
+        pts, seg = pts[inside], seg[inside]
+    if frame.color is None:
+        raise ValueError("save_scene_png: the frame was taken without its colour picture "
+                         "(render it with color=True)")
+    if len(pts) > max_points:
+        keep = rng.choice(len(pts), size=max_points, replace=False)
+        pts, seg = pts[keep], seg[keep]
+    z = pts[:, 2]
+    shade = (z - z.min()) / max(np.ptp(z), 1e-9) if len(z) else z
+    colours = np.repeat((0.3 + 0.4 * shade)[:, None], 3, axis=1)
+    names = sorted(object_ids)
+    palette = {
+        name: np.asarray((object_colors or {}).get(name, _OBJECT_COLOURS[i % 4]), float)[:3]
+        for i, name in enumerate(names)
+    }
+    for name in names:
+        colours[np.isin(seg, np.atleast_1d(object_ids[name]))] = palette[name]
+
+    fig = plt.figure(figsize=(13, 5), dpi=100)
+    ax_img = fig.add_subplot(1, 2, 1)
+    ax_img.imshow(frame.color)
+    ax_img.set_title("head Kinect, colour")
+    ax_img.axis("off")
+
+    ax = fig.add_subplot(1, 2, 2, projection="3d")
+    ax.scatter(pts[:, 0], pts[:, 1], pts[:, 2], c=colours, s=0.3, depthshade=False, linewidths=0)
+    for name in names:
+        ax.scatter([], [], [], color=palette[name], label=name)
+    if object_ids:
+        ax.legend(loc="upper left", fontsize=8)
+    if len(pts):
+        lo, hi = pts.min(axis=0), pts.max(axis=0)
+        ax.set_xlim(lo[0], hi[0])
+        ax.set_ylim(lo[1], hi[1])
+        ax.set_zlim(lo[2], hi[2])
+        ax.set_box_aspect(np.maximum(hi - lo, 1e-3))  # equal scale on the three axes
+    ax.set_xlabel("x (m)")
+    ax.set_ylabel("y (m)")
+    ax.set_zlabel("z (m)")
+    ax.view_init(elev=30, azim=135)  # from behind the robot, on its left
+    ax.set_title("depth cloud in base_link")
+    if title:
+        fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+    return path
