@@ -167,7 +167,7 @@ def rendered_task(shared_data) -> Callable[..., Path]:
 
     def get(task: str, seed: int = 0, n_per_set: int = 1,
             object_sets: Sequence[int] | None = None, perceive: bool = False) -> Path:
-        from skillprior.data.task_file import write_task
+        from skillprior.data import write_task
         from skillprior.sim.teach.demonstrator import DemonstratorConfig
         from skillprior.sim.teach.generate import generate_task
 

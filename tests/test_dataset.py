@@ -1,4 +1,4 @@
-"""Tests of the dataset file (skillprior.data.task_file)."""
+"""Tests of the task file (skillprior.data: its types, checks and HDF5 I/O)."""
 
 from __future__ import annotations
 
@@ -14,16 +14,17 @@ import h5py
 import numpy as np
 import pytest
 
-from skillprior.data import task_file as ds
-from skillprior.data.task_file import (
+from skillprior.data import (
     DatasetError,
     Demo,
     ObjectTrack,
     TaskData,
+    checks,
     read_task,
     validate,
     write_task,
 )
+from skillprior.data import hdf5 as ds
 
 JOINTS = ["torso_lift_joint", "r_shoulder_pan_joint", "r_shoulder_lift_joint",
           "r_upper_arm_roll_joint", "r_elbow_flex_joint", "r_forearm_roll_joint",
@@ -651,10 +652,10 @@ def with_kinect(task: TaskData, seed: int = 1, n_points: int = 300) -> TaskData:
 def assert_kinect_equal(a: TaskData, b: TaskData) -> None:
     for da, db in zip(a.demos, b.demos, strict=True):
         assert db.kinect.settings == da.kinect.settings
-        for key in ds._KINECT_FLOAT + ds._KINECT_INT:
+        for key in checks.KINECT_FLOAT + checks.KINECT_INT:
             assert_arrays_equal(getattr(da.kinect, key), getattr(db.kinect, key))
         for oa, ob in zip(da.objects.values(), db.objects.values(), strict=True):
-            for key in ds._PERCEIVED_FLOAT + ds._PERCEIVED_INT:
+            for key in checks.PERCEIVED_FLOAT + checks.PERCEIVED_INT:
                 assert_arrays_equal(getattr(oa.perceived, key), getattr(ob.perceived, key))
 
 

@@ -12,7 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillprior.data.task_file import read_task
+from skillprior.data import read_task
 from skillprior.sim.tasks import Waypoint, get_task
 from skillprior.sim.tasks.base import pose
 from skillprior.sim.tasks.motion import FINE_SPEED, REACTION, Manner, move_time

@@ -10,7 +10,7 @@ import numpy as np
 import pytest
 import yaml
 
-from skillprior.data.task_file import read_task
+from skillprior.data import read_task
 from skillprior.experiments.curriculum import run_curriculum
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.experiments.goal_prediction import run_goal_prediction

@@ -9,7 +9,7 @@ import warnings
 import numpy as np
 import pytest
 
-from skillprior.data.task_file import read_task, write_task
+from skillprior.data import read_task, write_task
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.experiments.goal_prediction import run_goal_prediction
 from skillprior.learn import task_skills as data_module

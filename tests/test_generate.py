@@ -19,7 +19,7 @@ import pytest
 from app_in_process import run_app
 from hydra import compose, initialize_config_dir
 
-from skillprior.data.task_file import read_task, write_task
+from skillprior.data import read_task, write_task
 from skillprior.sim.tasks import TASK_NAMES
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.sim.teach.generate import _targets, demo_seed, generate_task, write_tasks

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
-from skillprior.data.task_file import TaskData, read_task, write_task
+from skillprior.data import TaskData, read_task, write_task
 from skillprior.perception.head_kinect import select_inputs
 from skillprior.perception.tracking import pose_errors
 from skillprior.sim.tasks import get_task

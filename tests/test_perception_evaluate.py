@@ -9,7 +9,7 @@ import numpy as np
 import pytest
 from test_perception import place_demo
 
-from skillprior.data.task_file import Demo, ObjectTrack, TaskData, read_task, write_task
+from skillprior.data import Demo, ObjectTrack, TaskData, read_task, write_task
 from skillprior.perception.evaluate import evaluate, evaluate_task, task_files
 from skillprior.perception.parts import per_part_iou
 

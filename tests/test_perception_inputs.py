@@ -7,7 +7,7 @@ import numpy as np
 import pytest
 from test_perception_evaluate import fake_task
 
-from skillprior.data.task_file import KinectFrames, PerceivedObject
+from skillprior.data import KinectFrames, PerceivedObject
 from skillprior.data.views import has_perception, resolve_inputs, with_inputs
 from skillprior.perception.evaluate import perception_metrics, plot_demo_frames
 

@@ -14,7 +14,7 @@ import numpy as np
 import pytest
 import torch
 
-from skillprior.data.task_file import read_task, write_task
+from skillprior.data import read_task, write_task
 from skillprior.names import WHOLE
 from skillprior.perception.environment import environment_clouds
 from skillprior.perception.local_features import edge_normals

@@ -50,7 +50,7 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
     ``conf/sim/`` config; None: the defaults) and valid files the simulator did not make (other
     data, e.g. a real robot's, is never overwritten); generate the rest. A file that is not a
     valid task file is kept as ``<task>.invalid.h5`` before its task is generated."""
-    from skillprior.data.task_file import DatasetError, write_task
+    from skillprior.data import DatasetError, write_task
     from skillprior.learn.task_skills import read_task_file
     from skillprior.sim.tasks import TASK_NAMES
     from skillprior.sim.teach.generate import generate_task, made_with, sim_settings, simulated

@@ -1,0 +1,56 @@
+"""The data contract: demonstrations, their checks and their task file, and what is read from them.
+
+Every stage reads and writes these types; this package imports no stage (not the simulator, not
+perception, not learning).
+
+* :mod:`.demonstration` — :class:`TaskData`, :class:`Demo`, :class:`ObjectTrack`,
+  :class:`KinectFrames`, :class:`PerceivedObject` and the errors;
+* :mod:`.checks` — the values they must hold; :mod:`.hdf5` — the task file
+  (:func:`write_task`, :func:`read_task`, :func:`validate`);
+* :mod:`.affordance` — a file's ground-truth affordance parts; :mod:`.views` — which inputs
+  perception works from (single-view or fused models, tracked or true poses).
+"""
+
+from skillprior.data.affordance import (
+    affordance_definition,
+    affordance_labels,
+    gt_part_names,
+    track_affordance_labels,
+)
+from skillprior.data.demonstration import (
+    DatasetError,
+    DatasetLockedError,
+    Demo,
+    KinectFrames,
+    ObjectTrack,
+    PerceivedObject,
+    TaskData,
+)
+from skillprior.data.hdf5 import (
+    FORMAT,
+    FORMAT_VERSION,
+    package_versions,
+    read_task,
+    validate,
+    write_task,
+)
+
+__all__ = [
+    "FORMAT",
+    "FORMAT_VERSION",
+    "DatasetError",
+    "DatasetLockedError",
+    "Demo",
+    "KinectFrames",
+    "ObjectTrack",
+    "PerceivedObject",
+    "TaskData",
+    "affordance_definition",
+    "affordance_labels",
+    "gt_part_names",
+    "package_versions",
+    "read_task",
+    "track_affordance_labels",
+    "validate",
+    "write_task",
+]

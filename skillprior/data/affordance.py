@@ -16,7 +16,7 @@ from collections.abc import Mapping, Sequence
 
 import numpy as np
 
-from skillprior.data.task_file import TaskData
+from skillprior.data.demonstration import TaskData
 from skillprior.names import WHOLE
 
 __all__ = ["affordance_definition", "affordance_labels", "gt_part_names",

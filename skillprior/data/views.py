@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import logging
 
-from skillprior.data.task_file import TaskData
+from skillprior.data.demonstration import TaskData
 from skillprior.perception.head_kinect import select_inputs
 
 log = logging.getLogger(__name__)

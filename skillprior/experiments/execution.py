@@ -69,7 +69,7 @@ from typing import Any
 
 import numpy as np
 
-from skillprior.data.task_file import TaskData, read_task
+from skillprior.data import TaskData, read_task
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
 from skillprior.features.object import AXES

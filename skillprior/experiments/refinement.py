@@ -83,7 +83,7 @@ from typing import Any
 
 import numpy as np
 
-from skillprior.data.task_file import TaskData
+from skillprior.data import TaskData
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.execution import (
     execution_seed,

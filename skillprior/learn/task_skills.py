@@ -64,12 +64,12 @@ from pathlib import Path
 import numpy as np
 import torch
 
+from skillprior.data import TaskData, read_task
 from skillprior.data.affordance import (
     affordance_definition,
     gt_part_names,
     track_affordance_labels,
 )
-from skillprior.data.task_file import TaskData, read_task
 from skillprior.data.views import (
     DEFAULT_INPUTS,
     ORACLE_INPUTS,

@@ -36,8 +36,8 @@ from pathlib import Path
 
 import numpy as np
 
+from skillprior.data import TaskData, read_task
 from skillprior.data.affordance import affordance_definition, track_affordance_labels
-from skillprior.data.task_file import TaskData, read_task
 from skillprior.data.views import DEFAULT_INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.environment import environment_clouds
 from skillprior.perception.metrics import score_parts

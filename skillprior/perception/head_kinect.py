@@ -64,7 +64,7 @@ from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from skillprior.data.task_file import KinectFrames, PerceivedObject, TaskData
+from skillprior.data import KinectFrames, PerceivedObject, TaskData
 from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.segmentation import (
     SegmentationConfig,

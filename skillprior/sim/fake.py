@@ -26,8 +26,8 @@ from pathlib import Path
 
 import numpy as np
 
+from skillprior.data import Demo, ObjectTrack, TaskData, write_task
 from skillprior.data.affordance import affordance_labels
-from skillprior.data.task_file import Demo, ObjectTrack, TaskData, write_task
 from skillprior.features import ObjectParts, segment_features
 
 TASK_SKILLS: dict[str, tuple[str, ...]] = {

@@ -21,7 +21,7 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation, Slerp
 
-from skillprior.data.task_file import TaskData
+from skillprior.data import TaskData
 from skillprior.features import ObjectParts as FeatureParts
 from skillprior.features import feature_name, object_features
 from skillprior.features.object import AXES, KINDS

@@ -68,7 +68,7 @@ import torch
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
-from skillprior.data.task_file import Demo, ObjectTrack
+from skillprior.data import Demo, ObjectTrack
 from skillprior.perception.head_kinect import PerceptionConfig, PerceptionError, perceive_demo
 from skillprior.robot import IKError, solve_ik, track_ik
 from skillprior.robot.kinematics import ArmKinematics, JointLimits

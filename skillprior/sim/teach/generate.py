@@ -52,7 +52,7 @@ import numpy as np
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
-from skillprior.data.task_file import TaskData, write_task
+from skillprior.data import TaskData, write_task
 from skillprior.sim.tasks import TASK_NAMES, Task, get_task, relevance_fraction
 from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig
 

@@ -49,7 +49,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from skillprior.data.task_file import DatasetError, Demo, TaskData, read_task
+from skillprior.data import DatasetError, Demo, TaskData, read_task
 from skillprior.dmp import DMPConstants, fit_demonstrations
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import Task, transform, xyzwxyz_to_poses
