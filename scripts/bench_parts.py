@@ -36,7 +36,7 @@ import time
 import warnings
 from pathlib import Path
 
-from skillprior.data.task_file import read_task
+from skillprior.data import read_task
 from skillprior.data.views import DEFAULT_INPUTS, INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.evaluate import evaluate_task
 from skillprior.perception.parts import PartConfig
