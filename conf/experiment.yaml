@@ -6,7 +6,7 @@
 # summary.json and trials.csv into its run directory; an existing complete metrics.json with
 # the same config is reused ("skipping ..."), so relaunching a killed sweep with the same
 # sweep_id redoes only the unfinished runs. Aggregate a sweep with
-#   python -m skillprior.reports.results outputs/multirun/<experiment>/<sweep_id>
+#   python -m skillprior.apps.results outputs/multirun/<experiment>/<sweep_id>
 defaults:
   - task: all
   - ssvs: collapsed

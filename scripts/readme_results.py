@@ -5,8 +5,9 @@
     .venv/bin/python scripts/readme_results.py --execution outputs/execution_seeds/default
 
 ``--execution DIR`` instead replaces the block between ``<!-- execution-results:begin -->`` and
-``<!-- execution-results:end -->`` by ``DIR/seeds.md`` (``scripts/execution_seeds.py``: the
-execution experiment's table over seeds, failure reasons, wall time per execution).
+``<!-- execution-results:end -->`` by ``DIR/seeds.md`` (``python -m
+skillprior.apps.execution_seeds``: the execution experiment's table over seeds, failure reasons,
+wall time per execution).
 
 The block between ``<!-- pipeline-results:begin -->`` and ``<!-- pipeline-results:end -->`` is
 replaced by the run's ``results.md`` (the table ``python -m skillprior.apps.pipeline`` printed),
@@ -69,11 +70,12 @@ def render(run: Path) -> str:
 
 
 def render_execution(root: Path) -> str:
-    """The README's execution block from ``root/seeds.md`` (``scripts/execution_seeds.py``)."""
+    """The README's execution block from ``root/seeds.md`` (``python -m
+    skillprior.apps.execution_seeds``)."""
     table = root / "seeds.md"
     if not table.is_file():
-        raise FileNotFoundError(f"{table} is missing: run scripts/execution_seeds.py --root "
-                                f"{root} (or --collect)")
+        raise FileNotFoundError(f"{table} is missing: run python -m "
+                                f"skillprior.apps.execution_seeds --root {root} (or --collect)")
     return "\n".join([EXEC_BEGIN, table.read_text().strip(), EXEC_END])
 
 
@@ -91,8 +93,8 @@ def main(argv=None) -> int:
                         "(default: the newest under outputs/pipeline)")
     parser.add_argument("--readme", type=Path, default=Path("README.md"))
     parser.add_argument("--execution", type=Path, metavar="DIR",
-                        help="put DIR/seeds.md (scripts/execution_seeds.py) in the README's "
-                             "execution block instead")
+                        help="put DIR/seeds.md (python -m skillprior.apps.execution_seeds) "
+                             "in the README's execution block instead")
     args = parser.parse_args(argv)
     try:
         if args.execution is not None:

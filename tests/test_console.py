@@ -116,7 +116,7 @@ def test_quiet_console_keeps_info_in_the_file_only(tmp_path, capsys):
 
 
 def test_console_table_keeps_headings_and_rows_only():
-    from skillprior.apps.pipeline import console_table
+    from skillprior.reports.pipeline import console_table
 
     table = ("#### A\n\n| h |\n|---|\n| 1 |\n\nnote a\n- world\n#### B\n\n| h |\n| 2 |\n\n"
              "note b\n")
@@ -130,15 +130,16 @@ def test_the_pipeline_drives_its_stages_through_the_warning_log():
     import inspect
 
     import skillprior.apps.pipeline as pipeline
+    import skillprior.experiments.pipeline as stages_module
 
     def names(node):
         return {c.func.id if isinstance(c.func, ast.Name) else c.func.attr
                 for c in ast.walk(node) if isinstance(c, ast.Call)
                 and isinstance(c.func, ast.Name | ast.Attribute)}
 
-    outer = ast.parse(inspect.getsource(pipeline._stages))
+    outer = ast.parse(inspect.getsource(stages_module.run_stages))
     assert {"loaded_once", "_run_stages"} <= names(outer)
-    stages = ast.parse(inspect.getsource(pipeline._run_stages))
+    stages = ast.parse(inspect.getsource(stages_module._run_stages))
     assert {"ensure_task_files", "evaluate", "run_experiment"} <= names(stages)
     staged = set()
     for node in ast.walk(stages):
@@ -148,7 +149,7 @@ def test_the_pipeline_drives_its_stages_through_the_warning_log():
             staged |= names(node)
     assert {"ensure_task_files", "evaluate", "run_experiment"} <= staged
     main = ast.parse(inspect.getsource(pipeline.main))
-    assert {"WarningLog", "quiet_console", "_stages", "summary"} <= names(main)
+    assert {"WarningLog", "quiet_console", "run_stages", "summary"} <= names(main)
 
 
 def _records(experiment, priors, keys, n=3):
@@ -167,6 +168,7 @@ def test_the_main_jobs_console_fits_in_40_lines(tmp_path, monkeypatch, capsys):
     import sys
 
     import skillprior.apps.pipeline as pipeline
+    from skillprior.reports.pipeline import results_table
     from skillprior.reports.results import aggregate_records
     from skillprior.sim.tasks import TASK_NAMES, get_task
 
@@ -178,9 +180,9 @@ def test_the_main_jobs_console_fits_in_40_lines(tmp_path, monkeypatch, capsys):
     aggs |= {("goal_prediction", p): (aggregate_records(_records(
         "goal_prediction", ("ground_truth", "meta", "uniform", "all"), ("rmse_cm",))), f"gp-{p}")
         for p in ("extracted", "oracle")}
-    table = pipeline.results_table(aggs)
+    table = results_table(aggs)
 
-    def stages(cfg, run_dir, caught, compose):
+    def stages(cfg, run_dir, caught, compose, ensure_task_files):
         for task in TASK_NAMES:  # dozens of warnings, as a run with extracted parts raises
             skill = get_task(task).skills[0]
             with caught.stage("parts"):
@@ -198,7 +200,7 @@ def test_the_main_jobs_console_fits_in_40_lines(tmp_path, monkeypatch, capsys):
                 print(f"{e} ({p} parts) done in 1 s; charts in {run_dir}/{e}-{p}/aggregate")
         return table, {"results": {}, "run_dir": str(run_dir)}
 
-    monkeypatch.setattr(pipeline, "_stages", stages)
+    monkeypatch.setattr(pipeline, "run_stages", stages)
     # as under `python -m`: Hydra then finds conf/ from the file, not from the package
     monkeypatch.setitem(vars(pipeline), "__name__", "__main__")
     monkeypatch.setattr(sys, "argv", ["pipeline", f"hydra.run.dir={tmp_path}/run",

@@ -1,5 +1,5 @@
-"""scripts/execution_seeds.py: seeds read from their run directories (complete, partial,
-missing), mean ± sd per prior and skill, the markdown table, and its README block."""
+"""python -m skillprior.apps.execution_seeds: seeds read from their run directories (complete,
+partial, missing), mean ± sd per prior and skill, the markdown table, and its README block."""
 
 from __future__ import annotations
 
@@ -10,7 +10,11 @@ import numpy as np
 import pytest
 from script_modules import load_script
 
-seeds_mod = load_script("execution_seeds")
+import skillprior.runs.seeds as seeds_runs
+from skillprior.apps.execution_seeds import main
+from skillprior.reports.seeds import collect
+from skillprior.runs.seeds import read_seed
+
 readme_mod = load_script("readme_results")
 
 
@@ -48,16 +52,16 @@ def root(tmp_path) -> Path:
 
 
 def test_seeds_are_complete_partial_or_missing(root):
-    states = [seeds_mod.read_seed(root, s) for s in (0, 1, 2, 3)]
+    states = [read_seed(root, s) for s in (0, 1, 2, 3)]
     assert [s["status"] for s in states] == ["complete", "complete", "partial", "missing"]
     assert states[2]["tasks_done"] == ["place"]
     (root / "seed3").mkdir()
     (root / "seed3" / "metrics.json").write_text('{"status": "running"')  # torn: not complete
-    assert seeds_mod.read_seed(root, 3)["status"] == "missing"
+    assert read_seed(root, 3)["status"] == "missing"
 
 
 def test_mean_and_sd_over_the_complete_seeds_only(root):
-    result = seeds_mod.collect(root, [0, 1, 2])
+    result = collect(root, [0, 1, 2])
     agg = result["aggregate"]
     assert not result["complete"] and agg["seeds"] == [0, 1] and agg["n_seeds"] == 2
     place = agg["meta"]["place"]
@@ -74,7 +78,7 @@ def test_mean_and_sd_over_the_complete_seeds_only(root):
 
 
 def test_partial_runs_alone_are_shown_as_partial(root):
-    result = seeds_mod.collect(root, [2])
+    result = collect(root, [2])
     assert result["aggregate"]["status"] == "partial" and result["aggregate"]["seeds"] == [2]
     table = (root / "seeds.md").read_text()
     assert table.startswith("Execution success (%) over PARTIAL runs of seeds 2")
@@ -85,18 +89,18 @@ def test_complete_seeds_are_not_rerun(root, monkeypatch):
     def refuse(*args, **kw):
         raise AssertionError(f"run_seed called for a complete seed: {args}")
 
-    monkeypatch.setattr(seeds_mod, "run_seed", refuse)
-    assert seeds_mod.main(["--root", str(root), "--seeds", "0", "1"]) == 0
+    monkeypatch.setattr(seeds_runs, "run_seed", refuse)
+    assert main(["--root", str(root), "--seeds", "0", "1"]) == 0
     assert json.loads((root / "seeds.json").read_text())["complete"] is True
 
 
 def test_bad_seeds_are_refused(root):
     with pytest.raises(SystemExit):
-        seeds_mod.main(["--root", str(root), "--seeds", "0", "0"])
+        main(["--root", str(root), "--seeds", "0", "0"])
 
 
 def test_readme_gets_the_execution_block(root, tmp_path):
-    seeds_mod.collect(root, [0, 1])
+    collect(root, [0, 1])
     readme = tmp_path / "README.md"
     b, e = readme_mod.EXEC_BEGIN, readme_mod.EXEC_END
     readme.write_text(f"intro\n{b}\nold\n{e}\n{readme_mod.BEGIN}\nkept\n{readme_mod.END}\n")

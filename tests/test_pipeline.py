@@ -13,9 +13,9 @@ from app_in_process import run_app
 from hydra import compose, initialize_config_dir
 from omegaconf import OmegaConf
 
-from skillprior.apps.pipeline import results_table, world_lines
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.learn.task_skills import load_skills
+from skillprior.reports.pipeline import results_table, world_lines
 from skillprior.reports.results import RunRecord, aggregate_records
 from skillprior.runs.folders import clean_json
 from skillprior.sim.fake import TASK_NAMES

@@ -1,4 +1,4 @@
-"""`python -m skillprior.reports.results`: a source that is not a directory, or holds no
+"""`python -m skillprior.apps.results`: a source that is not a directory, or holds no
 run, is refused naming it (exit 2) instead of "aggregating" nothing into a new aggregate/."""
 
 from __future__ import annotations
@@ -7,7 +7,8 @@ import json
 
 import pytest
 
-from skillprior.reports.results import aggregate, main
+from skillprior.apps.results import main
+from skillprior.reports.results import aggregate
 
 
 @pytest.mark.parametrize("kind, named", [("typo", "no such directory"),

@@ -8,7 +8,7 @@ from app_in_process import run_app
 
 import skillprior
 import skillprior.apps.synthetic
-from skillprior.apps.synthetic import make_skill_demos, random_rules, run
+from skillprior.learn.synthetic import make_skill_demos, random_rules, run
 
 
 def test_synthetic_demos_follow_their_rule():

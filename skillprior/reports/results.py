@@ -1,6 +1,6 @@
 """Aggregate run directories into one table (CSV, Markdown, JSON) and the paper's bar charts.
 
-    python -m skillprior.reports.results outputs/multirun/feature_selection/fig8 [...]
+    python -m skillprior.apps.results outputs/multirun/feature_selection/fig8 [...]
     # → <first source>/aggregate/{results.csv, results.md, results.json, fig_*.png}
 
 Sources are Hydra sweep directories (holding ``multirun.yaml``) or single run directories.
@@ -40,7 +40,6 @@ relevant and irrelevant pairs, in a note); :func:`comparison_table` does so for 
 
 from __future__ import annotations
 
-import argparse
 import csv
 import io
 import json
@@ -616,28 +615,3 @@ def readme_table(root: str | os.PathLike = "outputs", experiment: str = "feature
     if found is None:
         return f"_No {experiment} results under `{root}` yet._\n"
     return comparison_table(experiment, {None: found}, group)
-
-
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(prog="python -m skillprior.reports.results",
-                                     description="Aggregate sweep/run directories.")
-    parser.add_argument("sources", nargs="+", help="sweep directories or run directories")
-    parser.add_argument("--out", default=None, help="output folder (default: <first>/aggregate)")
-    parser.add_argument("--over", nargs="*", default=list(POOLED),
-                        help="override keys pooled within a group (default: seed prior)")
-    parser.add_argument("--no-plots", action="store_true")
-    args = parser.parse_args(argv)
-    try:
-        check_sources(args.sources)
-    except (FileNotFoundError, ValueError) as err:
-        parser.error(str(err))
-    agg = aggregate(args.sources, args.out, args.over, plots=not args.no_plots)
-    print(markdown(agg, agg["sources"]))
-    for f in agg["files"]:
-        print(f"wrote {f}")
-    if agg["partial"]:
-        print("PARTIAL: some runs are missing or failed (listed above)")
-
-
-if __name__ == "__main__":
-    main()

@@ -23,6 +23,8 @@ contains as a word (``rules['push_prep'][0]: ...`` → push); one naming none go
 message: the same rule term, seen again by a second experiment on the same parts) is written to
 the log again but counted once.
 
+:func:`shown_path` writes a path as a person reads it (relative to the working directory).
+
 :func:`quiet_console` keeps the INFO lines of a Hydra job (one per task file reused, per task's
 part score, per cached part set) out of the console and in the job's log file.
 """
@@ -37,7 +39,7 @@ from collections.abc import Iterator, Mapping, Sequence
 from contextlib import contextmanager
 from pathlib import Path
 
-__all__ = ["NO_TASK", "WarningLog", "quiet_console", "task_of"]
+__all__ = ["NO_TASK", "WarningLog", "quiet_console", "shown_path", "task_of"]
 
 NO_TASK = "(no task named)"
 LOG_NAME = "warnings.log"
@@ -140,3 +142,11 @@ def _to_log_files(line: str) -> None:
     for h in handlers:
         if record.levelno >= h.level:
             h.handle(record)
+
+
+def shown_path(path: Path) -> str:
+    """``path`` relative to the working directory when inside it (for tables a person reads)."""
+    try:
+        return str(path.resolve().relative_to(Path.cwd().resolve()))
+    except ValueError:
+        return str(path)

@@ -12,7 +12,7 @@ hand from where it is to a goal that is a linear function of part features (the 
 error, along a quintic with a lift. o1 moves rigidly with the hand, the others stand still.
 Nothing here is physical (no robot, no contacts); ``joint_pos`` is zero.
 
-    python -m skillprior.sim.fake --out outputs/data/fake   # six files, ~1 s
+    python -m skillprior.apps.fake --out outputs/data/fake   # six files, ~1 s
 
 API: ``fake_task(task, seed=0, n_per_set=5, noise=0.003) -> TaskData``;
 ``write_fake_tasks(directory, tasks=TASK_NAMES, seed=0, n_per_set=5) -> {task: Path}``.
@@ -20,7 +20,6 @@ API: ``fake_task(task, seed=0, n_per_set=5, noise=0.003) -> TaskData``;
 
 from __future__ import annotations
 
-import argparse
 from collections.abc import Iterable
 from pathlib import Path
 
@@ -225,18 +224,3 @@ def write_fake_tasks(directory, tasks: Iterable[str] = TASK_NAMES, seed: int = 0
     directory = Path(directory)
     return {t: write_task(directory / f"{t}.h5", fake_task(t, seed, n_per_set, n_sets))
             for t in tasks}
-
-
-def main(argv=None) -> None:
-    parser = argparse.ArgumentParser(description="Write fake task files (see the docstring).")
-    parser.add_argument("--out", default="outputs/data/fake")
-    parser.add_argument("--seed", type=int, default=0)
-    parser.add_argument("--n-per-set", type=int, default=5)
-    parser.add_argument("--tasks", nargs="*", default=list(TASK_NAMES))
-    args = parser.parse_args(argv)
-    for task, path in write_fake_tasks(args.out, args.tasks, args.seed, args.n_per_set).items():
-        print(f"{task}: {path}")
-
-
-if __name__ == "__main__":
-    main()
