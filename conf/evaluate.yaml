@@ -1,6 +1,11 @@
 # Part extraction evaluated against the tasks' ground-truth affordance parts
 # (python -m skillprior.perception.evaluate; the metric: skillprior.perception.metrics).
 # The last line printed is JSON: mean_part_iou / _precision / _recall and per_task.
+defaults:
+  - paths: default
+  - hydra: default
+  - _self_
+
 data: ???        # a task file (.h5) or a directory of them
 mode: grabcut    # grabcut | oracle | oracle_interacting (the affordance parts themselves)
 perception:
@@ -10,6 +15,4 @@ cache: true      # reuse extractions from $SKILLPRIOR_CACHE_DIR/parts (default ~
 
 hydra:
   run:
-    dir: outputs/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  job:
-    chdir: false
+    dir: ${paths.outputs}/evaluate/${now:%Y-%m-%d}/${now:%H-%M-%S}

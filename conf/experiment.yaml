@@ -8,6 +8,8 @@
 # sweep_id redoes only the unfinished runs. Aggregate a sweep with
 #   python -m skillprior.apps.results outputs/multirun/<experiment>/<sweep_id>
 defaults:
+  - paths: default
+  - hydra: sweeps
   - task: all
   - ssvs: collapsed
   - experiment: feature_selection
@@ -19,7 +21,7 @@ defaults:
 
 seed: 0
 parts: oracle            # oracle: ground-truth parts | extracted: skillprior.perception (hook)
-data_dir: outputs/data   # the task files <data_dir>/<task>.h5 (python -m skillprior.sim.teach.generate)
+data_dir: ${paths.data}  # the task files <data_dir>/<task>.h5 (python -m skillprior.sim.teach.generate)
 # The meta prior's pool and the uniform prior's c: the skills of these tasks' files
 # (<pool_dir>/<task>.h5) besides those of task.tasks, a skill's own task always left out (as
 # train and execution). So task=<one> runs, e.g. task=push scores push_prep and push with a
@@ -32,12 +34,7 @@ sweep_id: ${now:%Y-%m-%d}_${now:%H-%M-%S}   # a -m sweep's folder; give it a nam
 
 hydra:
   run:
-    dir: outputs/${experiment.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${paths.outputs}/${experiment.name}/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
-    dir: outputs/multirun/${experiment.name}/${sweep_id}
+    dir: ${paths.outputs}/multirun/${experiment.name}/${sweep_id}
     subdir: ${hydra.job.num}
-  job:
-    chdir: false
-  callbacks:
-    threads:  # sweep jobs split the cores (skillprior.runs.threads)
-      _target_: skillprior.runs.threads.ThreadBudget

@@ -4,12 +4,14 @@
 # `task` is the shared config group conf/task/ (task.tasks lists the tasks to generate; each
 # task.<name>.file is where the training and experiment apps read it).
 defaults:
+  - paths: default
+  - hydra: default
   - task: place
   - sim: default     # conf/sim/: demos per object set, object sets, the teacher's settings
   - _self_
 
 seed: 0
-data_dir: outputs/data
+data_dir: ${paths.data}
 out: null          # a file (one task) or a directory (several); null: each task.<name>.file
 png: false         # first and last frame of each set's first demo, in the run directory's png/
 progress: true     # tqdm bar
@@ -17,9 +19,7 @@ jobs: 1            # tasks generated at once, one process (and one thread) each;
 
 hydra:
   run:
-    dir: outputs/generate/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${paths.outputs}/generate/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
-    dir: outputs/multirun/generate/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${paths.outputs}/multirun/generate/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
-  job:
-    chdir: false

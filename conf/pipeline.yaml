@@ -1,11 +1,13 @@
 # The main job (`make run`): demonstrations → parts → feature selection and goal prediction,
 # with extracted and oracle parts, at the paper's scale (python -m skillprior.apps.pipeline).
 defaults:
+  - paths: default
+  - hydra: default
   - sim: default                  # conf/sim/: how the demonstrations are generated
   - _self_
 
 seed: 0
-data_dir: outputs/data            # the six task files; reused when valid and made with `seed`
+data_dir: ${paths.data}           # the six task files; reused when valid and made with `seed`
                                   # and the sim settings, generated otherwise
 parts: [extracted, oracle]
 experiments: [feature_selection, goal_prediction]
@@ -13,6 +15,4 @@ overrides: []                     # extra overrides for every experiment, e.g. [
 
 hydra:
   run:
-    dir: outputs/pipeline/${now:%Y-%m-%d}/${now:%H-%M-%S}
-  job:
-    chdir: false
+    dir: ${paths.outputs}/pipeline/${now:%Y-%m-%d}/${now:%H-%M-%S}

@@ -1,4 +1,9 @@
 # The learning core on a built-in synthetic problem (python -m skillprior.apps.synthetic).
+defaults:
+  - paths: default
+  - hydra: default
+  - _self_
+
 seed: 0
 n_demos: 5        # N demonstrations of the new skill (and of each earlier skill)
 n_earlier: 8      # earlier skills the meta prior is trained on
@@ -11,9 +16,7 @@ ssvs:
 
 hydra:
   run:
-    dir: outputs/synthetic/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${paths.outputs}/synthetic/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
-    dir: outputs/multirun/synthetic/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${paths.outputs}/multirun/synthetic/${now:%Y-%m-%d}/${now:%H-%M-%S}
     subdir: ${hydra.job.num}
-  job:
-    chdir: false

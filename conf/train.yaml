@@ -5,6 +5,8 @@
 # the OTHER tasks in pool_tasks (files <pool_dir>/<task>.h5). Sweep with -m, e.g.
 #   python -m skillprior.apps.train -m prior=meta,uniform seed='range(10)'
 defaults:
+  - paths: default
+  - hydra: sweeps
   - task: pour
   - prior: meta
   - ssvs: collapsed
@@ -12,7 +14,7 @@ defaults:
 
 seed: 0
 parts: oracle            # oracle: ground-truth parts | extracted: skillprior.perception (hook)
-data_dir: outputs/data
+data_dir: ${paths.data}
 n_demos: null            # null: all demos of the task file (paper Sec. V-D: 15); else a subset
 pool_tasks: [place, push, tilt, cut, pour, wipe]   # the task being trained is left out
 pool_dir: ${data_dir}
@@ -25,12 +27,7 @@ sweep_id: ${now:%Y-%m-%d}_${now:%H-%M-%S}
 
 hydra:
   run:
-    dir: outputs/train/${hydra:runtime.choices.task}-${prior.kind}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${paths.outputs}/train/${hydra:runtime.choices.task}-${prior.kind}/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
-    dir: outputs/multirun/train/${sweep_id}
+    dir: ${paths.outputs}/multirun/train/${sweep_id}
     subdir: ${hydra.job.num}
-  job:
-    chdir: false
-  callbacks:
-    threads:  # sweep jobs split the cores (skillprior.runs.threads)
-      _target_: skillprior.runs.threads.ThreadBudget

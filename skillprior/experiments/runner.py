@@ -46,11 +46,15 @@ RESOLVED_CONFIG = Path(".hydra") / "config.resolved.yaml"
 
 
 def job_config(cfg) -> dict:
-    """The resolved job config as plain containers (no ``hydra`` node)."""
+    """The resolved job config as plain containers, without the ``hydra`` node and without
+    ``paths`` (``conf/paths/``: where things live, each use already resolved, e.g. ``data_dir``;
+    not part of a run's identity)."""
     if not isinstance(cfg, DictConfig):
         cfg = OmegaConf.create(dict(cfg))
     cfg = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])  # hydra: not resolvable
-    return OmegaConf.to_container(cfg, resolve=True)
+    config = OmegaConf.to_container(cfg, resolve=True)
+    config.pop("paths", None)
+    return config
 
 
 def chosen_prior(config: dict) -> dict:

@@ -12,8 +12,8 @@ have their own pools. A sweep whose jobs run side by side (``hydra/launcher=jobl
 * a launcher's ``cpus_per_task`` (submitit), when set, is the budget instead;
 * inside a SLURM job, ``SLURM_CPUS_PER_TASK`` (what the scheduler allocated) wins over both.
 
-:class:`ThreadBudget` is the Hydra callback that does it (``hydra.callbacks`` in
-``conf/experiment.yaml`` and ``conf/train.yaml``): in the sweep's main process it computes the
+:class:`ThreadBudget` is the Hydra callback that does it (``conf/hydra/sweeps.yaml``, the
+experiment and train apps' ``hydra`` defaults): in the sweep's main process it computes the
 budget and exports it (``SKILLPRIOR_JOB_THREADS`` and the usual ``OMP/MKL/OPENBLAS/NUMBA``
 ``_NUM_THREADS``) so that every job process inherits it; at each job's start it applies it with
 :func:`limit_threads`. A single run (no ``-m``) is left alone. :func:`thread_counts` reports what
