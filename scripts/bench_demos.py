@@ -21,7 +21,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import subprocess
 import sys
 import tempfile
@@ -29,6 +28,7 @@ import time
 from pathlib import Path
 
 from skillprior.runs.folders import write_json_atomic
+from skillprior.runs.machine import load_average, machine_stamp
 
 _CHILD = """
 import json, sys, time
@@ -108,7 +108,7 @@ def main(argv: list[str] | None = None) -> dict:
                                              env.get("PYTHONPATH", "")]).rstrip(os.pathsep)
     cmd = [sys.executable, "-c", _CHILD, str(data), str(args.seed), str(args.n_per_set),
            str(args.jobs), *tasks]
-    load_start = os.getloadavg()
+    stamp = machine_stamp()
     tic = time.perf_counter()
     # run outside this tree (its directory would come first on sys.path, before --src)
     proc = subprocess.run(cmd, env=env, cwd=data, capture_output=True, text=True, check=False)
@@ -127,10 +127,7 @@ def main(argv: list[str] | None = None) -> dict:
         "seed": args.seed,
         "src": str(Path(args.src).resolve()) if args.src else str(Path.cwd()),
         "data": str(data),
-        "load_average_start": [round(x, 2) for x in load_start],
-        "load_average_end": [round(x, 2) for x in os.getloadavg()],
-        "cpus": os.cpu_count(),
-        "machine": platform.platform(),
+        **stamp, "load_average_end": load_average(),
         "command": " ".join([Path(sys.argv[0]).name, *(argv if argv is not None
                                                         else sys.argv[1:])]),
     }

@@ -29,7 +29,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import tempfile
 import time
@@ -42,6 +41,7 @@ from skillprior.perception.evaluate import evaluate_task
 from skillprior.perception.parts import PartConfig
 from skillprior.perception.task_parts import CACHE_ENV, task_parts
 from skillprior.runs.folders import write_json_atomic
+from skillprior.runs.machine import load_average, machine_stamp
 
 
 def time_task(data, repeats: int, config: PartConfig, inputs: str,
@@ -114,8 +114,7 @@ def main() -> None:
         workers = part_workers(args.workers)
     except ImportError:
         workers = 1
-    result = {"load_average_start": os.getloadavg(), "cpus": os.cpu_count(),
-              "python": platform.python_version(), "repeats": args.repeats,
+    result = {**machine_stamp(), "repeats": args.repeats,
               "threads": {k: os.environ.get(k) for k in ("OMP_NUM_THREADS", "MKL_NUM_THREADS")},
               "target_total_seconds": 60.0, "inputs": args.inputs, "workers": workers}
     tables = {r: {"tasks": {}} for r in refits}
@@ -134,7 +133,7 @@ def main() -> None:
         result.update(tables[refits[0]], refit=refits[0])
     else:
         result["refits"] = tables
-    result["load_average_end"] = os.getloadavg()
+    result["load_average_end"] = load_average()
 
     write_json_atomic(args.out, result)
     print(json.dumps(result))

@@ -18,8 +18,6 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 
@@ -27,6 +25,7 @@ import numpy as np
 
 from skillprior.perception.tracking import error_summary, pose_errors
 from skillprior.runs.folders import write_json_atomic
+from skillprior.runs.machine import load_average, machine_stamp
 from skillprior.sim.tasks import TASK_NAMES, get_task
 from skillprior.sim.tasks.base import xyzwxyz_to_poses
 from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig
@@ -77,10 +76,9 @@ def main() -> None:
     parser.add_argument("--demos", type=int, default=1)
     parser.add_argument("--out", default="outputs/bench/perception.json")
     args = parser.parse_args()
-    load_before = os.getloadavg()
+    stamp = machine_stamp()
     result = {"tasks": {t: bench_task(t, args.demos) for t in args.tasks.split(",")},
-              "load_before": load_before, "load_after": os.getloadavg(),
-              "cpus": os.cpu_count(), "machine": platform.node()}
+              **stamp, "load_average_end": load_average()}
     write_json_atomic(args.out, result)
     print(json.dumps(result))
 

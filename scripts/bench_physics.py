@@ -8,8 +8,8 @@ the table, (b) the same with ``--spheres`` 5 mm spheres in the cup. Rates are th
 defaults (500 Hz physics, 100 Hz control). Reported: the median over repeats of ms per physics
 step (stepping, contact logging and recording; ``PhysicsRunner.trace.wall_s`` / steps), of the
 same for PhysX's own step alone (``trace.step_wall_s``) and of
-wall seconds per 10 s of motion, and the 1-minute load average at the start (the machine may be
-shared). With ``--pour-data`` (a pour task file), also the ground-truth pour (the rules as
+wall seconds per 10 s of motion, and the machine with its load averages at the start and the
+end (:mod:`skillprior.runs.machine`; the machine may be shared). With ``--pour-data`` (a pour task file), also the ground-truth pour (the rules as
 skills, :func:`~skillprior.experiments.execution.control_plans`) executed in PhysX in
 ``--pour-executions`` new scenes per ``--pour-seeds`` seed: per pour its wall time, physics
 steps, grains and grains in the bowl, and the median wall time. The JSON is written atomically.
@@ -28,6 +28,7 @@ import torch
 
 from skillprior.robot import solve_ik, track_ik
 from skillprior.runs.folders import write_json_atomic
+from skillprior.runs.machine import load_average, machine_stamp
 from skillprior.sim.execute.physx_arm import PhysicsConfig, PhysicsRunner
 from skillprior.sim.tasks.base import quat_wxyz
 from skillprior.sim.teach.demonstrator import arm_kinematics
@@ -129,13 +130,13 @@ def main(argv=None) -> dict:
     ap.add_argument("--pour-controls", default="ground_truth")
     ap.add_argument("--skip-arm", action="store_true", help="only the pours")
     args = ap.parse_args(argv)
-    load = os.getloadavg()[0]
+    stamp = machine_stamp()
     kin = arm_kinematics("right", 0.15)
     config = PhysicsConfig()
     cases = {"arm_moving": 0, f"arm_moving_{args.spheres}_spheres": args.spheres}
     out = {"physics_hz": config.physics_hz, "control_hz": config.control_hz,
            "seconds_of_motion": args.seconds, "repeats": args.repeats,
-           "load_average_1min_at_start": load, "cases": {}}
+           **stamp, "cases": {}}
     for name, n in ({} if args.skip_arm else cases).items():
         runs = [one_run(kin, n, args.seconds, config) for _ in range(args.repeats)]
         out["cases"][name] = {
@@ -154,6 +155,7 @@ def main(argv=None) -> dict:
                        "success": {c: statistics.mean(float(r["success"]) for r in rows
                                                       if r["control"] == c)
                                    for c in args.pour_controls.split(",")}}
+    out["load_average_end"] = load_average()
     write_json_atomic(args.out, out)
     print(json.dumps({k: v for k, v in out.items() if k != "cases"}
                      | {n: {k: round(v, 4) for k, v in c.items() if k != "runs"}

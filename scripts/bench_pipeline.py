@@ -32,7 +32,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
 import statistics
 import subprocess
@@ -42,6 +41,7 @@ import time
 from pathlib import Path
 
 from skillprior.runs.folders import write_json_atomic
+from skillprior.runs.machine import load_average, machine_stamp
 
 TASKS = ("place", "push", "tilt", "cut", "pour", "wipe")
 RUN_KEYS = ("summary", "per_skill", "trials")
@@ -178,13 +178,10 @@ def main(argv: list[str] | None = None) -> dict:
                             else "outputs/bench/pipeline.json"))
 
     work = Path(tempfile.mkdtemp(prefix="skillprior-bench-pipeline-"))
-    load_start = os.getloadavg()
+    stamp = machine_stamp()
     result = experiments_only(args, work) if args.experiments_only else from_nothing(args, work)
     result.update({
-        "load_average_start": [round(x, 2) for x in load_start],
-        "load_average_end": [round(x, 2) for x in os.getloadavg()],
-        "cpus": os.cpu_count(),
-        "machine": platform.platform(),
+        **stamp, "load_average_end": load_average(),
         "overrides": args.overrides,
     })
     write_json_atomic(out, result)

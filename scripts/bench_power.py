@@ -18,13 +18,13 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 
+from skillprior.runs.machine import load_average, machine_stamp
 from skillprior.ssvs import select_features
 from skillprior.ssvs.power import SHAPES, planted_problems, power_figures
 from skillprior.ssvs.preprocess import DEFAULT_SCALING, SCALINGS
@@ -89,8 +89,7 @@ def main(argv=None):
     result = {
         "command": "scripts/bench_power.py " + " ".join(argv if argv is not None else
                                                         os.sys.argv[1:]),
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                    "load_average_at_start": os.getloadavg()},
+        **machine_stamp(),
         "settings": {"problems_per_cell": args.problems, "prior": args.prior, "seed": args.seed,
                      "M": 27, "K1": 5, "n_relevant": 3, "default_scaling": DEFAULT_SCALING,
                      "ssvs": "select_features defaults (collapsed, 200 + 1000 sweeps, 4 chains, "
@@ -108,7 +107,7 @@ def main(argv=None):
                       f"irr {c['irrelevant_minus_prior']:+.3f} recall {c['recall']:.2f} "
                       f"fpr {c['false_positive_rate']:.3f} ({c['seconds']:.1f} s)", flush=True)
     result["requirements"] = {shape: requirements(result["cells"], shape) for shape in shapes}
-    result["machine"]["load_average_at_end"] = os.getloadavg()
+    result["load_average_end"] = load_average()
     write_atomic(Path(args.out), result)
     print(json.dumps(result))
 

@@ -13,14 +13,13 @@ from __future__ import annotations
 
 import argparse
 import json
-import os
-import platform
 import statistics
 import time
 
 import trimesh
 
 from skillprior.runs.folders import write_json_atomic
+from skillprior.runs.machine import load_average, machine_stamp
 from skillprior.sim.world.scene import SceneObject, TableScene, place_on_table
 
 
@@ -45,13 +44,12 @@ def main() -> None:
     args = parser.parse_args()
     if args.frames < 2:
         parser.error("--frames must be at least 2 (the first frame and a later one)")
-    load_before = os.getloadavg()
+    stamp = machine_stamp()
     seconds = render_seconds(args.frames)
     later = seconds[1:]
     result = {"frames": args.frames, "first_frame_s": seconds[0],
               "later_frame_s": {"median": statistics.median(later), "max": max(later)},
-              "load_before": load_before, "load_after": os.getloadavg(),
-              "cpus": os.cpu_count(), "machine": platform.node()}
+              **stamp, "load_average_end": load_average()}
     write_json_atomic(args.out, result)
     print(json.dumps(result))
 

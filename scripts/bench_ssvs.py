@@ -26,7 +26,6 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import statistics
 import tempfile
 import time
@@ -38,6 +37,7 @@ import numpy as np
 import pyro.infer
 import torch
 
+from skillprior.runs.machine import load_average, machine_stamp
 from skillprior.ssvs import KERNELS, exact_inclusion_probs, select_features, ssvs_model
 from skillprior.ssvs.preprocess import standardise
 
@@ -98,16 +98,14 @@ def main():
     kernels = args.kernels.split(",")
 
     result = {
-        "machine": {"platform": platform.platform(), "cpus": os.cpu_count(),
-                    "numba_threads": numba.get_num_threads(),
-                    "torch": torch.__version__, "numba": version("numba"),
-                    "pyro": version("pyro-ppl"),
-                    "load_average_at_start": os.getloadavg()},
+        **machine_stamp(),
+        "versions": {"numba_threads": numba.get_num_threads(), "torch": torch.__version__,
+                     "numba": version("numba"), "pyro": version("pyro-ppl")},
         "sweeps": SWEEPS, "repeats": args.repeats, "timing": {}, "accuracy": {},
     }
     one = [a[0] for a in random_problems(1, 27)]
     batch = random_problems(540, 27, seed=1)
-    summary = {"load_average_at_start": result["machine"]["load_average_at_start"]}
+    summary = {"load_average_start": result["load_average_start"]}
     for kernel in kernels:
         start = time.perf_counter()
         select_features(*one, kernel=kernel, num_chains=1)
@@ -167,7 +165,7 @@ def main():
             summary[f"ratio_{name[:-2]}_lanes_over_per_problem"] = round(
                 result["timing"]["collapsed"][name]
                 / result["timing"]["collapsed_per_problem"][name], 3)
-    summary["load_average_at_end"] = os.getloadavg()
+    summary["load_average_end"] = result["load_average_end"] = load_average()
     result["summary"] = summary
 
     out = Path(args.out)
