@@ -9,8 +9,9 @@ defaults (500 Hz physics, 100 Hz control). Reported: the median over repeats of 
 step (stepping, contact logging and recording; ``PhysicsRunner.trace.wall_s`` / steps), of the
 same for PhysX's own step alone (``trace.step_wall_s``) and of
 wall seconds per 10 s of motion, and the machine with its load averages at the start and the
-end (:mod:`skillprior.runs.machine`; the machine may be shared). With ``--pour-data`` (a pour task file), also the ground-truth pour (the rules as
-skills, :func:`~skillprior.experiments.execution.control_plans`) executed in PhysX in
+end (:mod:`skillprior.runs.machine`; the machine may be shared). With ``--pour-data`` (a pour
+task file), also the ground-truth pour (the rules as skills,
+:func:`~skillprior.experiments.execution.control_plans`) executed in PhysX in
 ``--pour-executions`` new scenes per ``--pour-seeds`` seed: per pour its wall time, physics
 steps, grains and grains in the bowl, and the median wall time. The JSON is written atomically.
 """
