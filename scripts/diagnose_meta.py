@@ -83,28 +83,16 @@ import numpy as np
 import torch
 from sklearn.metrics import roc_auc_score
 
+from skillprior.data.skill_data import SkillData, names_by_component
 from skillprior.experiments.config_files import experiment_files
 from skillprior.experiments.feature_selection import DEFAULT_PRIORS
 from skillprior.experiments.runner import job_config
-from skillprior.learn.core import (
-    PoolCache,
-    SSVSBatch,
-    add_skill_problems,
-    draw_seed,
-    fit_meta_prior,
-    prior_specs,
-    rng_for,
-    skill_priors,
-    ssvs_kwargs,
-)
+from skillprior.learn.batch import SSVSBatch, add_skill_problems, ssvs_kwargs
+from skillprior.learn.priors import PoolCache, fit_meta_prior, prior_specs, skill_priors
 from skillprior.learn.scores import confusion, scores_from_counts
-from skillprior.learn.task_skills import (
-    COMPONENTS,
-    SkillData,
-    load_skills,
-    names_by_component,
-    one_torch_thread,
-)
+from skillprior.learn.streams import draw_seed, rng_for
+from skillprior.learn.task_skills import load_skills, one_torch_thread
+from skillprior.names import COMPONENTS
 from skillprior.prior import MetaPrior
 from skillprior.runs.folders import dumps, write_json_atomic
 

@@ -10,22 +10,18 @@ import numpy as np
 import pytest
 import yaml
 
+from skillprior.data.skill_data import SkillData
 from skillprior.data.task_file import read_task
 from skillprior.experiments.curriculum import run_curriculum
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.experiments.goal_prediction import run_goal_prediction
-from skillprior.learn import core
-from skillprior.learn.core import (
-    PoolCache,
-    PriorSpec,
-    SSVSBatch,
-    regress,
-    relevant_fraction,
-    ssvs_kwargs,
-    world_structure,
-)
+from skillprior.learn import batch as batch_module
+from skillprior.learn.batch import SSVSBatch, ssvs_kwargs
+from skillprior.learn.priors import PoolCache, PriorSpec, clip_prob, relevant_fraction
+from skillprior.learn.regression import regress
 from skillprior.learn.scores import confusion, mean_std, power_shift, selection_scores
-from skillprior.learn.task_skills import SkillData, load_skills, other_task_skills, same_task
+from skillprior.learn.task_skills import load_skills, other_task_skills, same_task
+from skillprior.learn.world import world_structure
 from skillprior.reports.results import aggregate, collect, readme_table
 from skillprior.runs.folders import FAILURE_FILE, METRICS_FILE, finished_metrics, run_once
 from skillprior.sim import fake
@@ -170,7 +166,7 @@ def test_ssvs_settings_pass_whatever_select_features_accepts(monkeypatch):
                         progress=False):
         """A future select_features with a scaling option."""
 
-    monkeypatch.setattr(core, "select_features", select_features)
+    monkeypatch.setattr(batch_module, "select_features", select_features)
     assert ssvs_kwargs({**cfg, "scaling": "physical"}) == {"num_samples": 10,
                                                            "scaling": "physical"}
 
@@ -329,7 +325,7 @@ def test_curriculum_pool_leaves_out_the_prep_skill_and_gives_the_uniform_prior_i
     for i, c in enumerate("xyz"):
         for f in rows["push", "meta"]["selected"][c]:
             push_sel[i, skills["push"].feature_names.index(f)] = True
-    want = core.clip_prob(relevant_fraction([skills["push_prep"].labels, push_sel]))
+    want = clip_prob(relevant_fraction([skills["push_prep"].labels, push_sel]))
     assert rows["place", "uniform"]["uniform_c"] == pytest.approx(want)
     # an oracle teacher: the pool's ground-truth fraction
     gt = run_curriculum(skills, order=order, shuffle=False, repetitions=1, seed=0, ssvs=TINY,

@@ -1,6 +1,6 @@
 """What makes the main job's experiment runs faster gives the same numbers: loading once
 (experiments.data.loaded_once: each task file read once, each kind of parts' skills computed once)
-and the padded features' prior (experiments.core.PAD_PRIOR)."""
+and the padded features' prior (skillprior.learn.batch.PAD_PRIOR)."""
 
 from __future__ import annotations
 
@@ -115,7 +115,7 @@ def test_the_padded_features_prior_changes_no_result():
     """Padding with prior PAD_PRIOR (1e-6) instead of 1/2 only spares the sampler refactoring
     on flips of all-zero rows: every problem's selection, inclusion probabilities and weights
     are the same to the bit (a real feature's prior of 1/2 would change them: the control)."""
-    from skillprior.learn.core import PAD_PRIOR, SSVSBatch
+    from skillprior.learn.batch import PAD_PRIOR, SSVSBatch
 
     rng = np.random.default_rng(5)
     problems = []

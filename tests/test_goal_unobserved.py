@@ -9,9 +9,10 @@ import dataclasses
 import numpy as np
 import pytest
 
+from skillprior.data.skill_data import SkillData
 from skillprior.experiments.goal_prediction import run_goal_prediction
-from skillprior.learn.core import regress
-from skillprior.learn.task_skills import SkillData, load_skills
+from skillprior.learn.regression import regress
+from skillprior.learn.task_skills import load_skills
 from skillprior.sim import fake
 
 TINY = {"num_samples": 150, "warmup": 40, "num_chains": 2}

@@ -22,15 +22,15 @@ import numpy as np
 import pytest
 import torch
 
-from skillprior.learn.core import (
+from skillprior.learn.priors import (
     PoolCache,
     PriorSpec,
     fit_meta_prior,
     pool,
     prior_specs,
-    rng_for,
     skill_priors,
 )
+from skillprior.learn.streams import rng_for
 from skillprior.prior import (
     CALIBRATIONS,
     N_META,

@@ -5,7 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from skillprior.learn.core import PriorSpec
+from skillprior.learn.priors import PriorSpec
 from skillprior.learn.task_skills import load_skills
 from skillprior.learn.training import train_from_skills
 

@@ -10,7 +10,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
-from skillprior.learn.core import prior_specs
+from skillprior.learn.priors import prior_specs
 
 
 def task_files(cfg: Mapping) -> dict[str, str]:

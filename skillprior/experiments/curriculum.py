@@ -38,25 +38,13 @@ import numpy as np
 import torch
 from tqdm.auto import tqdm
 
-from skillprior.learn.core import (
-    PriorSpec,
-    SSVSBatch,
-    clip_prob,
-    draw_seed,
-    fit_meta_prior,
-    pool,
-    relevant_fraction,
-    rng_for,
-    ssvs_kwargs,
-)
+from skillprior.data.skill_data import SkillData, names_by_component
+from skillprior.learn.batch import SSVSBatch, ssvs_kwargs
+from skillprior.learn.priors import PriorSpec, clip_prob, fit_meta_prior, pool, relevant_fraction
 from skillprior.learn.scores import SCORES, flat_summary, selection_scores, summarise
-from skillprior.learn.task_skills import (
-    COMPONENTS,
-    SkillData,
-    check_targets,
-    names_by_component,
-    one_torch_thread,
-)
+from skillprior.learn.streams import draw_seed, rng_for
+from skillprior.learn.task_skills import check_targets, one_torch_thread
+from skillprior.names import COMPONENTS
 
 NAME = "curriculum"
 LABELS = ("selected", "ground_truth")

@@ -69,12 +69,13 @@ from typing import Any
 
 import numpy as np
 
+from skillprior.data.skill_data import SkillData
 from skillprior.data.task_file import TaskData, read_task
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
 from skillprior.features.object import AXES
-from skillprior.learn.core import PriorSpec, prior_specs
-from skillprior.learn.task_skills import PARTS, SkillData, task_skills
+from skillprior.learn.priors import PriorSpec, prior_specs
+from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import train_from_skills
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.reports.paper import PAPER

@@ -26,7 +26,7 @@ result does not depend on which other skills or repetitions run with it.
 the overall summary ``{prior: {precision, recall, accuracy, accuracy_none, ..._std[, power:
 {relevant_minus_prior, irrelevant_minus_prior}]}, "world": {parts_per_scene,
 features_per_component, relevant_fraction, ...}}`` (fractions; ``world`` from the target skills'
-data, :func:`skillprior.learn.core.world_structure`).
+data, :func:`skillprior.learn.world.world_structure`).
 """
 
 from __future__ import annotations
@@ -36,16 +36,9 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from tqdm.auto import tqdm
 
-from skillprior.learn.core import (
-    PoolCache,
-    SSVSBatch,
-    add_skill_problems,
-    prior_specs,
-    rng_for,
-    skill_priors,
-    ssvs_kwargs,
-    world_structure,
-)
+from skillprior.data.skill_data import SkillData, names_by_component
+from skillprior.learn.batch import SSVSBatch, add_skill_problems, ssvs_kwargs
+from skillprior.learn.priors import PoolCache, prior_specs, skill_priors
 from skillprior.learn.scores import (
     POWER,
     SCORES,
@@ -55,7 +48,9 @@ from skillprior.learn.scores import (
     selection_scores,
     summarise,
 )
-from skillprior.learn.task_skills import SkillData, check_targets, names_by_component
+from skillprior.learn.streams import rng_for
+from skillprior.learn.task_skills import check_targets
+from skillprior.learn.world import world_structure
 
 NAME = "feature_selection"
 DEFAULT_PRIORS = ("meta", "uniform")

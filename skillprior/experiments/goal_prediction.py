@@ -10,7 +10,7 @@ w̃_0 to the demonstrated offset). ``min_std`` (config ``experiment.min_feature_
 leaves features that barely vary across the 5 training demos out of that regression (their
 standardised values are noise) and ``rtol`` (``experiment.pinv_rtol``, 0.01) truncates the
 pseudo-inverse's small singular values (nearly collinear selections), see
-:func:`skillprior.learn.core.regress` — the same regression for every method;
+:func:`skillprior.learn.regression.regress` — the same regression for every method;
 ``min_feature_std=0 pinv_rtol=null`` gives the plain least squares.
 
 Where the large errors came from (main job of 2026-12-15 on push files from before the held
@@ -69,18 +69,14 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from tqdm.auto import tqdm
 
-from skillprior.learn.core import (
-    PoolCache,
-    SSVSBatch,
-    add_skill_problems,
-    prior_specs,
-    regress,
-    rng_for,
-    skill_priors,
-    ssvs_kwargs,
-)
+from skillprior.data.skill_data import SkillData, names_by_component
+from skillprior.learn.batch import SSVSBatch, add_skill_problems, ssvs_kwargs
+from skillprior.learn.priors import PoolCache, prior_specs, skill_priors
+from skillprior.learn.regression import regress
 from skillprior.learn.scores import SCORES, selection_scores, summarise
-from skillprior.learn.task_skills import COMPONENTS, SkillData, check_targets, names_by_component
+from skillprior.learn.streams import rng_for
+from skillprior.learn.task_skills import check_targets
+from skillprior.names import COMPONENTS
 
 NAME = "goal_prediction"
 DEFAULT_PRIORS = ("ground_truth", "meta", "uniform", "all")
@@ -113,7 +109,7 @@ def run_goal_prediction(
 
     ``min_std`` (m): selected features varying less than this across the training demos are
     left out of the regression; ``rtol``: its pseudo-inverse's relative singular-value cutoff
-    (:func:`skillprior.learn.core.regress`). ``0, None`` = the paper's plain least squares.
+    (:func:`skillprior.learn.regression.regress`). ``0, None`` = the paper's plain least squares.
     ``unobserved``: ``"as_filled"`` or ``"impute"``; ``clip_range``: None or f ≥ 0, the test
     features clipped to f training ranges beyond the training demos (module docstring).
     """

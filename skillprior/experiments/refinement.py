@@ -83,6 +83,7 @@ from typing import Any
 
 import numpy as np
 
+from skillprior.data.skill_data import SkillData
 from skillprior.data.task_file import TaskData
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.execution import (
@@ -91,8 +92,8 @@ from skillprior.experiments.execution import (
     read_task_files,
     summarise,
 )
-from skillprior.learn.core import PriorSpec, prior_specs
-from skillprior.learn.task_skills import PARTS, SkillData, task_skills
+from skillprior.learn.priors import PriorSpec, prior_specs
+from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import train_from_skills
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task

@@ -28,7 +28,7 @@ from omegaconf import DictConfig, OmegaConf
 
 from skillprior.experiments.config_files import task_files
 from skillprior.experiments.registry import get_experiment
-from skillprior.learn.core import PriorSpec, prior_specs
+from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.training import train_skills
 from skillprior.runs.folders import dumps, run_once, write_json_atomic
 from skillprior.runs.threads import job_budget, thread_counts

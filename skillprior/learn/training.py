@@ -33,18 +33,14 @@ from pathlib import Path
 
 import numpy as np
 
-from skillprior.learn.core import (
-    PoolCache,
-    PriorSpec,
-    SSVSBatch,
-    regress,
-    rng_for,
-    skill_priors,
-    ssvs_kwargs,
-    varying,
-)
+from skillprior.data.skill_data import SkillData, names_by_component
+from skillprior.learn.batch import SSVSBatch, ssvs_kwargs
+from skillprior.learn.priors import PoolCache, PriorSpec, skill_priors
+from skillprior.learn.regression import regress, varying
 from skillprior.learn.scores import SCORES, flat_summary, selection_scores
-from skillprior.learn.task_skills import COMPONENTS, SkillData, load_skills, names_by_component
+from skillprior.learn.streams import rng_for
+from skillprior.learn.task_skills import load_skills
+from skillprior.names import COMPONENTS
 from skillprior.skill import Skill
 
 NAME = "train"
@@ -96,7 +92,7 @@ def train_from_skills(skills: Mapping[str, SkillData], targets: Sequence[str], p
 
     ``min_std`` (m): selected features varying less than this across the training demos are
     left out of the skill (their weights would fit noise); ``rtol``: the regression's
-    pseudo-inverse cutoff (:func:`skillprior.learn.core.regress`); 0 / None: plain LS.
+    pseudo-inverse cutoff (:func:`skillprior.learn.regression.regress`); 0 / None: plain LS.
     """
     if not isinstance(export, bool):
         raise ValueError(f"export must be a bool, got {export!r}")

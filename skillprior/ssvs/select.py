@@ -139,7 +139,7 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
     inclusion = torch.where(constant, problem.prior, inclusion)
     selected = (freq > 0.5) & ~constant
     # The regression is on the column-standardised problem whatever the sampler's scaling, so
-    # its minimum-norm solution is the one experiments.core.regress computes.
+    # its minimum-norm solution is the one skillprior.learn.regression.regress computes.
     weights, intercept = _regress(
         problem if scaling == "column"
         else standardise(phi, w_target, prior, min_feature_std, scaling="column"), selected)
