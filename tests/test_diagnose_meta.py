@@ -1,22 +1,37 @@
-"""scripts/diagnose_meta.py: its trials are the feature-selection benchmark's, its groups
-partition the pairs, and its AUC agrees with scikit-learn's."""
+"""skillprior.experiments.diagnose_meta: its trials are the feature-selection benchmark's, its
+groups partition the pairs, and its AUC agrees with scikit-learn's."""
 
 from __future__ import annotations
 
 import json
+import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
-from script_modules import load_script
+from hydra import compose as hydra_compose
+from hydra import initialize_config_dir
 
+from skillprior.experiments import diagnose_meta as diag
 from skillprior.experiments.config_files import experiment_files
 from skillprior.experiments.feature_selection import run_feature_selection
+from skillprior.experiments.runner import job_config, run_experiment
 from skillprior.learn.task_skills import load_skills
+from skillprior.runs.folders import METRICS_FILE
 
+CONF = Path(__file__).resolve().parents[1] / "conf"
 SMALL = ["ssvs.num_samples=60", "ssvs.warmup=10", "ssvs.num_chains=1"]
 
 
-diag = load_script("diagnose_meta")
+def compose(data_dir: str, parts: str, overrides=()) -> dict:
+    """``conf/experiment.yaml`` with ``experiment=diagnose_meta``, as plain containers."""
+    with warnings.catch_warnings(), initialize_config_dir(config_dir=str(CONF),
+                                                          version_base="1.3"):
+        warnings.simplefilter("ignore", UserWarning)
+        cfg = hydra_compose("experiment", overrides=["experiment=diagnose_meta",
+                                                     f"data_dir={data_dir}", f"parts={parts}",
+                                                     *overrides])
+    return job_config(cfg)
 
 
 def test_feature_groups_from_names():
@@ -46,17 +61,18 @@ def test_auc_matches_sklearn_with_ties():
 @pytest.fixture(scope="module")
 def run(tmp_path_factory, fake_tasks):
     data = fake_tasks(n_per_set=2)  # shared, read-only
-    out = tmp_path_factory.mktemp("diag") / "diag.json"
-    result = diag.main(["--data-dir", str(data), "--out", str(out), "--repetitions", "2",
-                        *(f"--override={o}" for o in SMALL)])
-    return data, out, result
+    run_dir = tmp_path_factory.mktemp("diag")
+    config = compose(str(data), "oracle", ["experiment.repetitions=2", "progress=false",
+                                           *SMALL])
+    result, _ = run_experiment(config, run_dir)
+    return data, run_dir / METRICS_FILE, result
 
 
 @pytest.fixture(scope="module")
 def bench(run):
     """The benchmark itself on the same files, config, repetitions and seed: (skills, result)."""
     data, _, result = run
-    config = diag.compose(str(data), "oracle", SMALL)
+    config = compose(str(data), "oracle", SMALL)
     skills = load_skills(experiment_files(config)[0], parts="oracle")
     return skills, run_feature_selection(skills, targets=result["settings"]["targets"],
                                          priors=config["priors"], repetitions=2, seed=0,

@@ -39,12 +39,12 @@ import torch
 from tqdm.auto import tqdm
 
 from skillprior.data.skill_data import SkillData, names_by_component
-from skillprior.learn.batch import SSVSBatch, ssvs_kwargs
+from skillprior.learn.batch import ssvs_kwargs
 from skillprior.learn.priors import PriorSpec, clip_prob, fit_meta_prior, pool, relevant_fraction
 from skillprior.learn.scores import SCORES, flat_summary, selection_scores, summarise
 from skillprior.learn.streams import draw_seed, rng_for
 from skillprior.learn.task_skills import check_targets, one_torch_thread
-from skillprior.names import COMPONENTS
+from skillprior.learn.trials import Priors, Split, draw_demos, run_trials
 
 NAME = "curriculum"
 LABELS = ("selected", "ground_truth")
@@ -79,47 +79,48 @@ def run_curriculum(
     # per repetition: skill → (training demos, learned labels (3, M)) of the skills learned so far
     learned: list[dict[str, tuple[np.ndarray, np.ndarray]]] = [{} for _ in range(repetitions)]
     trials, ssvs_seconds = [], 0.0
+
+    def fit(split: Split) -> Priors:
+        """The step's meta and uniform priors from the earlier skills of the other tasks."""
+        r, sd = split.tag, split.data
+        earlier = [e for e in learned[r] if skills[e].task != sd.task]
+        meta_prior, fallback, c = None, True, c0
+        if earlier:
+            p, _ = pool(skills, earlier, labels={e: learned[r][e][1] for e in earlier},
+                        demos={e: learned[r][e][0] for e in earlier})
+            n_pos = int(p.labels.sum())
+            if n_pos:
+                c = clip_prob(relevant_fraction([learned[r][e][1] for e in earlier]))
+            if n_pos and (p.labels.size - n_pos) >= (n_pos + 1) // 2:
+                meta_prior = fit_meta_prior(p, draw_seed(split.rng), spec)
+                fallback = False
+        if meta_prior is not None:
+            with one_torch_thread():
+                prior_meta = meta_prior.skill_prior(
+                    torch.as_tensor(sd.meta[:, split.demos])).numpy()
+        else:
+            prior_meta = np.full(sd.labels.shape, c)
+        return Priors({"meta": prior_meta, "uniform": np.full(sd.labels.shape, c)},
+                      info={"fallback": fallback, "c": c, "earlier": earlier})
+
     for k in tqdm(range(len(names)), desc="curriculum: steps", disable=not progress):
-        batch = SSVSBatch()
-        cells = []
-        for r in range(repetitions):
-            s = orders[r][k]
-            sd = skills[s]
-            rng = rng_for(seed, r, k, list(skills).index(s))
-            demos = np.sort(rng.choice(sd.n_demos, size=n_demos, replace=False))
-            # the pool: earlier skills of the other tasks (never the skill's own task)
-            earlier = [e for e in learned[r] if skills[e].task != sd.task]
-            meta_prior, fallback, c = None, True, c0
-            if earlier:
-                p, _ = pool(skills, earlier, labels={e: learned[r][e][1] for e in earlier},
-                            demos={e: learned[r][e][0] for e in earlier})
-                n_pos = int(p.labels.sum())
-                if n_pos:
-                    c = clip_prob(relevant_fraction([learned[r][e][1] for e in earlier]))
-                if n_pos and (p.labels.size - n_pos) >= (n_pos + 1) // 2:
-                    meta_prior = fit_meta_prior(p, draw_seed(rng), spec)
-                    fallback = False
-            if meta_prior is not None:
-                with one_torch_thread():
-                    prior_meta = meta_prior.skill_prior(
-                        torch.as_tensor(sd.meta[:, demos])).numpy()
-            else:
-                prior_meta = np.full(sd.labels.shape, c)
-            phi = sd.phi[:, demos]
-            tickets = {}
-            for name, pr in (("meta", prior_meta), ("uniform", np.full(sd.labels.shape, c))):
-                tickets[name] = [batch.add(phi, sd.w_target[i][demos], pr[i])
-                                 for i in range(len(COMPONENTS))]
-            cells.append((r, s, demos, tickets, fallback, c, earlier))
-        batch.run(seed=seed + 7919 * k, **ssvs_kwargs(ssvs))
-        ssvs_seconds += batch.seconds
-        for r, s, demos, tickets, fallback, c, earlier in cells:
-            sd = skills[s]
-            for name, idx in tickets.items():
-                sel = np.stack([batch.selected(i) for i in idx])
+
+        def splits(k=k):
+            for r in range(repetitions):
+                s = orders[r][k]
+                sd = skills[s]
+                rng = rng_for(seed, r, k, list(skills).index(s))
+                yield Split(s, sd, draw_demos(rng, sd.n_demos, n_demos), rng, tag=r)
+
+        run = run_trials(splits(), fit, seed=seed + 7919 * k, ssvs=ssvs)
+        ssvs_seconds += run.seconds
+        for t in run.trials:
+            s, sd, r, demos, info = t.split.skill, t.split.data, t.split.tag, t.split.demos, t.info
+            for name, sel in t.selected.items():
                 trials.append({"skill": s, "task": sd.task, "repetition": r, "prior": name,
-                               "n_earlier": k, "uniform_c": c, "pool_skills": earlier,
-                               "fallback": fallback if name == "meta" else None,
+                               "n_earlier": k, "uniform_c": info["c"],
+                               "pool_skills": info["earlier"],
+                               "fallback": info["fallback"] if name == "meta" else None,
                                "demos": demos.tolist(), **selection_scores(sel, sd.labels),
                                "selected": names_by_component(sel, sd.feature_names)})
                 if name == "meta":

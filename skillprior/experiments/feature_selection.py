@@ -33,12 +33,11 @@ from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
 
-import numpy as np
 from tqdm.auto import tqdm
 
 from skillprior.data.skill_data import SkillData, names_by_component
-from skillprior.learn.batch import SSVSBatch, add_skill_problems, ssvs_kwargs
-from skillprior.learn.priors import PoolCache, prior_specs, skill_priors
+from skillprior.learn.batch import ssvs_kwargs
+from skillprior.learn.priors import prior_specs
 from skillprior.learn.scores import (
     POWER,
     SCORES,
@@ -50,6 +49,7 @@ from skillprior.learn.scores import (
 )
 from skillprior.learn.streams import rng_for
 from skillprior.learn.task_skills import check_targets
+from skillprior.learn.trials import SpecPriors, Split, draw_demos, run_trials
 from skillprior.learn.world import world_structure
 
 NAME = "feature_selection"
@@ -71,36 +71,31 @@ def run_feature_selection(
     """The feature-selection benchmark (module docstring); returns a JSON-ready dict."""
     targets = check_targets(skills, targets)
     specs = prior_specs(priors)
-    cache = PoolCache(skills)
-    batch = SSVSBatch()
-    cells = []
-    jobs = [(r, s) for r in range(repetitions) for s in targets]
-    for r, s in tqdm(jobs, desc="feature selection: priors", disable=not progress):
-        sd = skills[s]
-        if sd.n_demos < n_demos:
-            raise ValueError(f"skill {s!r} has {sd.n_demos} demos, fewer than n_demos={n_demos}")
-        rng = rng_for(seed, r, list(skills).index(s))
-        demos = np.sort(rng.choice(sd.n_demos, size=n_demos, replace=False))
-        probs, fixed, used_c = skill_priors(skills, s, demos, specs, rng, cache)
-        tickets = add_skill_problems(batch, sd, demos, probs)
-        cells.append((r, s, demos, tickets, fixed, used_c))
 
-    batch.run(seed=seed, progress=progress, **ssvs_kwargs(ssvs))
+    def splits():
+        jobs = [(r, s) for r in range(repetitions) for s in targets]
+        for r, s in tqdm(jobs, desc="feature selection: priors", disable=not progress):
+            sd = skills[s]
+            if sd.n_demos < n_demos:
+                raise ValueError(f"skill {s!r} has {sd.n_demos} demos, fewer than "
+                                 f"n_demos={n_demos}")
+            rng = rng_for(seed, r, list(skills).index(s))
+            yield Split(s, sd, draw_demos(rng, sd.n_demos, n_demos), rng, tag=r)
+
+    run = run_trials(splits(), SpecPriors(skills, specs), seed=seed, ssvs=ssvs,
+                     progress=progress)
 
     trials = []
-    for r, s, demos, tickets, fixed, used_c in cells:
-        sd = skills[s]
-        selections, shifts = dict(fixed), {}
-        for name, idx in tickets.items():
-            selections[name] = np.stack([batch.selected(k) for k in idx])
-            shifts[name] = power_shift(np.stack([batch.inclusion_prob(k) for k in idx]),
-                                       np.stack([batch.priors[k] for k in idx]), sd.labels)
+    for t in run.trials:
+        s, sd, r, demos = t.split.skill, t.split.data, t.split.tag, t.split.demos
+        used_c = t.info["uniform_c"]
         for name in specs:
-            sel = selections[name]
+            sel = t.selected[name]
+            shift = (power_shift(t.inclusion_prob[name], t.prior[name], sd.labels)
+                     if name in t.prior else {})
             row = {"skill": s, "task": sd.task, "repetition": r, "prior": name,
                    "demos": demos.tolist(), **selection_scores(sel, sd.labels, zero_division),
-                   **shifts.get(name, {}),
-                   "selected": names_by_component(sel, sd.feature_names)}
+                   **shift, "selected": names_by_component(sel, sd.feature_names)}
             if name in used_c:
                 row["uniform_c"] = used_c[name]
             trials.append(row)
@@ -116,7 +111,7 @@ def run_feature_selection(
         "settings": {"targets": targets, "priors": {k: vars(v) for k, v in specs.items()},
                      "n_demos": n_demos, "repetitions": repetitions, "seed": seed,
                      "ssvs": ssvs_kwargs(ssvs), "zero_division": zero_division,
-                     "n_problems": len(batch), "ssvs_seconds": batch.seconds},
+                     "n_problems": run.n_problems, "ssvs_seconds": run.seconds},
         "skills": {s: {"task": skills[s].task, "n_features": skills[s].n_features,
                        "n_demos": skills[s].n_demos,
                        "n_relevant": int(skills[s].labels.sum()),

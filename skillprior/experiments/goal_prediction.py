@@ -70,12 +70,13 @@ import numpy as np
 from tqdm.auto import tqdm
 
 from skillprior.data.skill_data import SkillData, names_by_component
-from skillprior.learn.batch import SSVSBatch, add_skill_problems, ssvs_kwargs
-from skillprior.learn.priors import PoolCache, prior_specs, skill_priors
+from skillprior.learn.batch import ssvs_kwargs
+from skillprior.learn.priors import prior_specs
 from skillprior.learn.regression import regress
 from skillprior.learn.scores import SCORES, selection_scores, summarise
 from skillprior.learn.streams import rng_for
 from skillprior.learn.task_skills import check_targets
+from skillprior.learn.trials import SpecPriors, Split, draw_demos, run_trials
 from skillprior.names import COMPONENTS
 
 NAME = "goal_prediction"
@@ -121,38 +122,33 @@ def run_goal_prediction(
         raise ValueError(f"clip_range: expected None or a finite number >= 0, got {clip_range!r}")
     targets = check_targets(skills, targets)
     specs = prior_specs(priors)
-    cache = PoolCache(skills)
-    batch = SSVSBatch()
-    cells = []
-    jobs = [(r, s) for r in range(repetitions) for s in targets]
-    for r, s in tqdm(jobs, desc="goal prediction: priors", disable=not progress):
-        sd = skills[s]
-        if sd.n_demos < n_train + 1:
-            raise ValueError(f"skill {s!r} has {sd.n_demos} demos; goal prediction needs "
-                             f"n_train + 1 = {n_train + 1}")
-        rng = rng_for(seed, r, list(skills).index(s))
-        test = int(rng.integers(sd.n_demos))
-        rest = np.delete(np.arange(sd.n_demos), test)
-        train = np.sort(rng.choice(rest, size=n_train, replace=False))
-        if unobserved == "impute":
-            sd = sd.imputed(train)
-        probs, fixed, _ = skill_priors({**skills, s: sd}, s, train, specs, rng, cache)
-        tickets = add_skill_problems(batch, sd, train, probs)
-        cells.append((r, s, sd, test, train, tickets, fixed))
 
-    batch.run(seed=seed, progress=progress, **ssvs_kwargs(ssvs))
+    def splits():
+        jobs = [(r, s) for r in range(repetitions) for s in targets]
+        for r, s in tqdm(jobs, desc="goal prediction: priors", disable=not progress):
+            sd = skills[s]
+            if sd.n_demos < n_train + 1:
+                raise ValueError(f"skill {s!r} has {sd.n_demos} demos; goal prediction needs "
+                                 f"n_train + 1 = {n_train + 1}")
+            rng = rng_for(seed, r, list(skills).index(s))
+            test = int(rng.integers(sd.n_demos))
+            train = draw_demos(rng, np.delete(np.arange(sd.n_demos), test), n_train)
+            if unobserved == "impute":
+                sd = sd.imputed(train)
+            yield Split(s, sd, train, rng, tag=(r, test))
+
+    run = run_trials(splits(), SpecPriors(skills, specs), seed=seed, ssvs=ssvs,
+                     progress=progress)
 
     trials = []
-    for r, s, sd, test, train, tickets, fixed in cells:
+    for t in run.trials:
+        s, sd, train, (r, test) = t.split.skill, t.split.data, t.split.demos, t.split.tag
         unseen = (np.zeros(sd.n_features, bool) if sd.observed is None
                   else ~sd.observed[:, test])
         phi_train = np.broadcast_to(sd.phi[:, train], (len(COMPONENTS), *sd.phi[:, train].shape))
         w_train = sd.w_target[:, train]
         for name in specs:
-            if name in tickets:
-                sel = np.stack([batch.selected(k) for k in tickets[name]])
-            else:
-                sel = fixed[name]
+            sel = t.selected[name]
             # the same regression for every method (with min_std = 0 exactly SSVS's own)
             weights, intercept = regress(phi_train, w_train, sel, min_std, rtol)
             used = np.abs(weights[:, :, 0]) > 0  # (3, M)
@@ -195,8 +191,8 @@ def run_goal_prediction(
                      "n_train": n_train, "repetitions": repetitions, "seed": seed,
                      "ssvs": ssvs_kwargs(ssvs), "min_std": min_std, "rtol": rtol,
                      "unobserved": unobserved, "clip_range": clip_range,
-                     "n_problems": len(batch),
-                     "ssvs_seconds": batch.seconds},
+                     "n_problems": run.n_problems,
+                     "ssvs_seconds": run.seconds},
         "skills": {s: {"task": skills[s].task, "n_features": skills[s].n_features,
                        "n_demos": skills[s].n_demos} for s in targets},
         "summary": summary,

@@ -22,6 +22,7 @@ REGISTRY: Mapping[str, str] = MappingProxyType({
     "curriculum": "skillprior.experiments.registry:run_curriculum_config",
     "execution": "skillprior.experiments.execution:run_from_config",
     "refinement": "skillprior.experiments.refinement:run_from_config",
+    "diagnose_meta": "skillprior.experiments.diagnose_meta:run_from_config",
 })
 EXPERIMENTS: tuple[str, ...] = tuple(REGISTRY)
 

@@ -34,12 +34,13 @@ from pathlib import Path
 import numpy as np
 
 from skillprior.data.skill_data import SkillData, names_by_component
-from skillprior.learn.batch import SSVSBatch, ssvs_kwargs
-from skillprior.learn.priors import PoolCache, PriorSpec, skill_priors
+from skillprior.learn.batch import ssvs_kwargs
+from skillprior.learn.priors import PriorSpec
 from skillprior.learn.regression import regress, varying
 from skillprior.learn.scores import SCORES, flat_summary, selection_scores
 from skillprior.learn.streams import rng_for
 from skillprior.learn.task_skills import load_skills
+from skillprior.learn.trials import SpecPriors, Split, draw_demos, run_trials
 from skillprior.names import COMPONENTS
 from skillprior.skill import Skill
 
@@ -99,31 +100,30 @@ def train_from_skills(skills: Mapping[str, SkillData], targets: Sequence[str], p
     _check_options(skills, targets, n_demos, seed, min_std, rtol)
     out_dir = Path(out_dir)
     name = prior_name or prior.kind
-    cache = PoolCache(skills)
-    batch = SSVSBatch()
-    cells = []
-    for s in targets:
-        sd = skills[s]
-        if prior.kind in ("meta", "uniform") and prior.c is None and not any(
-                d.task != sd.task for d in skills.values()):
-            raise ValueError(f"prior {prior.kind!r} for skill {s!r} needs the skills of other "
-                             "tasks (pool_tasks) to learn from; none were loaded")
-        rng = rng_for(seed, list(skills).index(s))
-        if n_demos is None or n_demos >= sd.n_demos:
-            demos = np.arange(sd.n_demos)
-        else:
-            demos = np.sort(rng.choice(sd.n_demos, size=n_demos, replace=False))
-        probs, fixed, used_c = skill_priors(skills, s, demos, {name: prior}, rng, cache)
-        tickets = [batch.add(sd.phi[:, demos], sd.w_target[c][demos], probs[name][c])
-                   for c in range(len(COMPONENTS))] if name in probs else None
-        cells.append((s, demos, tickets, fixed.get(name), used_c.get(name)))
-    batch.run(seed=seed, progress=progress, **ssvs_kwargs(ssvs))
+
+    def splits():
+        for s in targets:
+            sd = skills[s]
+            if prior.kind in ("meta", "uniform") and prior.c is None and not any(
+                    d.task != sd.task for d in skills.values()):
+                raise ValueError(f"prior {prior.kind!r} for skill {s!r} needs the skills of "
+                                 "other tasks (pool_tasks) to learn from; none were loaded")
+            rng = rng_for(seed, list(skills).index(s))
+            if n_demos is None or n_demos >= sd.n_demos:
+                demos = np.arange(sd.n_demos)
+            else:
+                demos = draw_demos(rng, sd.n_demos, n_demos)
+            yield Split(s, sd, demos, rng)
+
+    run = run_trials(splits(), SpecPriors(skills, {name: prior}), seed=seed, ssvs=ssvs,
+                     progress=progress)
 
     per_skill, trials, artefacts, programs = {}, [], [], []
-    for s, demos, tickets, fixed, c in cells:
-        sd = skills[s]
+    for t in run.trials:
+        s, sd, demos = t.split.skill, t.split.data, t.split.demos
+        c = t.info["uniform_c"].get(name)
         phi = sd.phi[:, demos]
-        sel = np.stack([batch.selected(k) for k in tickets]) if tickets is not None else fixed
+        sel = t.selected[name]
         used = sel & varying(phi, min_std)[None]
         weights, intercept = regress(np.broadcast_to(phi, (3, *phi.shape)),
                                      sd.w_target[:, demos], used, rtol=rtol)
@@ -156,7 +156,7 @@ def train_from_skills(skills: Mapping[str, SkillData], targets: Sequence[str], p
         "experiment": NAME,
         "settings": {"targets": list(targets), "prior": vars(prior), "n_demos": n_demos,
                      "seed": seed, "ssvs": ssvs_kwargs(ssvs), "min_std": min_std,
-                     "rtol": rtol, "ssvs_seconds": batch.seconds},
+                     "rtol": rtol, "ssvs_seconds": run.seconds},
         "summary": flat_summary(trials, (*SCORES, "train_rmse_cm")),
         "skills": {s: row["path"] for s, row in per_skill.items()},
         "per_skill": per_skill,

@@ -1,22 +1,25 @@
 """Why does the meta prior over-select (issue 9)? The prior alone against SSVS, by feature group.
 
-    .venv/bin/python scripts/diagnose_meta.py --data-dir DIR [--parts oracle] [--out FILE.json]
-        [--png FILE.png] [--repetitions 10] [--seed 0] [--compare-trials trials.csv]
-        [--override KEY=VALUE ...]
+    python -m skillprior.apps.experiment experiment=diagnose_meta data_dir=DIR [parts=oracle]
+        [experiment.repetitions=10] [seed=0] [experiment.compare_trials=trials.csv]
+        [experiment.plot=false]
 
 Runs the feature-selection benchmark's trials (:mod:`skillprior.experiments.feature_selection`:
-the same config, files, skill order, random streams, priors and one SSVS batch, through the
-functions of :mod:`skillprior.learn.core`) and keeps what its trials drop: per held-out
+the same config, files, skill order, random streams, priors and one SSVS batch, through
+:func:`skillprior.learn.trials.run_trials`) and keeps what its trials drop: per held-out
 skill, repetition, component and feature the meta prior's p(γ = 1), the SSVS posterior inclusion
-probability and the vote, and the fitted θ. ``--compare-trials`` checks that the selections
-equal a stored run's ``trials.csv`` (same data and seed).
+probability and the vote, and the fitted θ. ``experiment.compare_trials`` checks that the
+selections equal a stored run's ``trials.csv`` (same data and seed). The run directory gets
+``metrics.json`` (everything below), ``trials.csv`` (one row per trial and prior: the
+benchmark's selections and those of the base-rate diagnostic), ``summary.json`` (the trial
+means) and ``diagnose_meta.png`` (:func:`plot`, unless ``experiment.plot=false``).
 
 Feature groups (from the feature names, a rule fixed before any figure): object role ``held``
 (o1), ``other`` (an object with an affordance part: the one acted on), ``distractor`` (an object
 that is only its whole, p1); part ``whole`` (p1) or ``affordance`` (p2 …); kind ``pos`` /
 ``len``; ``aligned`` when the feature's axis is the component's.
 
-Reported (JSON, written atomically; the last stdout line is its summary):
+Reported (``metrics.json``; the app's last stdout line is its summary, the trial means):
 
 * ``scores``: precision / recall / accuracy of the meta prior alone (selected where p > 0.5),
   of SSVS with it (the benchmark's figure), of SSVS with the uniform prior; pooled counts over
@@ -67,14 +70,11 @@ other SSVS streams): 40.1 / 63.4 % (42.2 / 62.4), accuracy 89.2 % (89.1; selecti
 
 from __future__ import annotations
 
-import argparse
 import copy
 import csv
 import dataclasses
 import json
 import os
-import re
-import sys
 import warnings
 from collections.abc import Mapping, Sequence
 from pathlib import Path
@@ -84,49 +84,32 @@ import torch
 from sklearn.metrics import roc_auc_score
 
 from skillprior.data.skill_data import SkillData, names_by_component
-from skillprior.experiments.config_files import experiment_files
+from skillprior.experiments.config_files import check_task_skills, experiment_files
 from skillprior.experiments.feature_selection import DEFAULT_PRIORS
-from skillprior.experiments.runner import job_config
-from skillprior.learn.batch import SSVSBatch, add_skill_problems, ssvs_kwargs
-from skillprior.learn.priors import PoolCache, fit_meta_prior, prior_specs, skill_priors
-from skillprior.learn.scores import confusion, scores_from_counts
+from skillprior.learn.batch import ssvs_kwargs
+from skillprior.learn.priors import PoolCache, fit_meta_prior, prior_specs
+from skillprior.learn.scores import confusion, scores_from_counts, selection_scores
 from skillprior.learn.streams import draw_seed, rng_for
 from skillprior.learn.task_skills import load_skills, one_torch_thread
-from skillprior.names import COMPONENTS
+from skillprior.learn.trials import Priors, SpecPriors, Split, draw_demos, run_trials
+from skillprior.names import AXES, COMPONENTS, feature_name, parse_feature_name
 from skillprior.prior import MetaPrior
-from skillprior.runs.folders import dumps, write_json_atomic
 
-ROOT = Path(__file__).resolve().parents[1]
-CONF = ROOT / "conf"
+NAME = "diagnose_meta"
+PLOT_FILE = "diagnose_meta.png"
 META_NAMES = ("phi1 |p-h|^2 start", "phi2 (d_a.(p-h))^2 start", "phi3 |d_a.d| start",
               "phi4 |p-h|^2 end", "phi5 (d_a.(p-h))^2 end", "phi6 |d_a.d| end",
               "phi7 pos(+1)/len(-1)", "phi8 bias")
+"""The meta features' names (:mod:`skillprior.features.meta`: ϕ1 … ϕ8)."""
 ROLES = ("held", "other", "distractor")
-_NAME = re.compile(r"^(pos|len)_o(\d+)_p(\d+)_([xyz])$")
-
-
-def compose(data_dir: str, parts: str, overrides: Sequence[str] = ()) -> dict:
-    """The feature-selection experiment's config (``conf/experiment.yaml``) as plain containers."""
-    from hydra import compose as hydra_compose
-    from hydra import initialize_config_dir
-
-    with warnings.catch_warnings(), initialize_config_dir(config_dir=str(CONF),
-                                                          version_base="1.3"):
-        warnings.simplefilter("ignore", UserWarning)
-        cfg = hydra_compose("experiment", overrides=["experiment=feature_selection",
-                                                     f"data_dir={data_dir}", f"parts={parts}",
-                                                     *overrides])
-    return job_config(cfg)
+BASE_RATE = "meta_base_rate"
+"""The diagnostic's name for the meta prior with ``calibration="base_rate"``."""
 
 
 def feature_groups(names: Sequence[str]) -> dict[str, np.ndarray]:
     """Group attributes of each feature name (M,): role, part, kind (str arrays), axis (int)."""
-    parsed = []
-    for n in names:
-        m = _NAME.match(n)
-        if m is None:
-            raise ValueError(f"feature name {n!r} is not kind_o<k>_p<i>_<axis>")
-        parsed.append((m.group(1), int(m.group(2)), int(m.group(3)), "xyz".index(m.group(4))))
+    parsed = [(f.kind, f.obj, f.part, AXES.index(f.axis))
+              for f in map(parse_feature_name, names)]
     n_parts: dict[int, int] = {}
     for _, o, p, _ in parsed:
         n_parts[o] = max(n_parts.get(o, 0), p)
@@ -148,56 +131,64 @@ def auc(score: np.ndarray, label: np.ndarray) -> float | None:
     return float(roc_auc_score(y, s))
 
 
-def run_trials(skills: Mapping[str, SkillData], targets: Sequence[str], config: dict,
-               repetitions: int, seed: int, progress: bool = False) -> dict:
+def diagnosed_trials(skills: Mapping[str, SkillData], targets: Sequence[str], config: dict,
+                     repetitions: int, seed: int, progress: bool = False) -> dict:
     """The benchmark's trials with their per-feature priors, posteriors and θ (module docstring).
 
-    Returns {"cells": [(r, skill, demos, theta (8,), probs {prior: (3, M)}), ...],
-    "batch": SSVSBatch, "tickets": [{prior: [3 indices]}], "base_rate": SSVSBatch,
-    "base_rate_tickets": [...], "pool_c": {skill: c}, "offset": {skill: base-rate offset}}.
+    Returns {"trials": [learn.trials.Trial, ...] (the benchmark's: meta and uniform; ``info``
+    adds ``theta`` (8,) and ``offset``, the base-rate shift), "base_rate": [Trial, ...] (the
+    calibrated meta prior, :data:`BASE_RATE`, in an SSVS batch of its own), "pool_c": {skill:
+    c}, "offset": {skill: base-rate offset}, "seed": seed}.
     """
     specs = prior_specs(config.get("priors") or {})
     if list(specs) != list(DEFAULT_PRIORS) or specs["meta"].kind != "meta":
         raise ValueError(f"priors: expected the benchmark's {DEFAULT_PRIORS}, got {list(specs)}")
     n_demos = int(config["experiment"]["n_demos"])
-    cache = PoolCache(skills)
-    batch, base = SSVSBatch(), SSVSBatch()
+    benchmark = SpecPriors(skills, specs)
+    cache = benchmark.cache
     calibrated = dataclasses.replace(specs["meta"], calibration="base_rate")
-    cells, tickets, base_tickets, pool_c, offsets = [], [], [], {}, {}
-    for r in range(repetitions):
-        for s in targets:
-            sd = skills[s]
-            rng = rng_for(seed, r, list(skills).index(s))
-            demos = np.sort(rng.choice(sd.n_demos, size=n_demos, replace=False))
-            # the meta prior's own θ: the same seed skill_priors draws first (meta comes first)
-            draw = draw_seed(copy.deepcopy(rng))
-            fitted = fit_meta_prior(cache.pool(s)[0], draw, specs["meta"])
-            base_prior = fit_meta_prior(cache.pool(s)[0], draw, calibrated)
-            theta = fitted.theta.numpy().copy()
-            if not bool(fitted.converged):
-                raise RuntimeError(f"{s}, repetition {r}: IRLS did not converge "
-                                   f"({int(fitted.n_iter)} iterations)")
-            probs, _, _ = skill_priors(skills, s, demos, specs, rng, cache)
-            meta = torch.as_tensor(sd.meta[:, demos])
-            with one_torch_thread():
-                again = fitted.skill_prior(meta).numpy()
-                base_probs = base_prior.skill_prior(meta).numpy()
-            if not np.array_equal(again, probs["meta"]):
-                raise RuntimeError(f"{s}, repetition {r}: θ refitted does not give the "
-                                   "benchmark's meta prior (skill_priors changed its draws?)")
-            if not np.array_equal(base_prior.theta.numpy(), theta):
-                raise RuntimeError(f"{s}, repetition {r}: the calibrated prior has another θ")
-            tickets.append(add_skill_problems(batch, sd, demos, probs))
-            pool_c.setdefault(s, cache.uniform_c(s))
-            offsets.setdefault(s, float(base_prior.offset))
-            base_tickets.append(add_skill_problems(base, sd, demos,
-                                                   {"meta_base_rate": base_probs}))
-            cells.append((r, s, demos, theta, {**probs, "meta_base_rate": base_probs}))
-    kw = ssvs_kwargs(config.get("ssvs"))
-    batch.run(seed=seed, progress=progress, **kw)
-    base.run(seed=seed, progress=progress, **kw)
-    return {"cells": cells, "batch": batch, "tickets": tickets, "base_rate": base, "seed": seed,
-            "base_rate_tickets": base_tickets, "pool_c": pool_c, "offset": offsets}
+    pool_c, offsets = {}, {}
+
+    def splits():
+        for r in range(repetitions):
+            for s in targets:
+                sd = skills[s]
+                rng = rng_for(seed, r, list(skills).index(s))
+                yield Split(s, sd, draw_demos(rng, sd.n_demos, n_demos), rng, tag=r)
+
+    def fit(split: Split) -> Priors:
+        """The benchmark's priors, and beside them the meta prior's θ and its base-rate twin
+        (the same training-set draw: the seed the benchmark's meta prior draws first)."""
+        s, r = split.skill, split.tag
+        draw = draw_seed(copy.deepcopy(split.rng))
+        fitted = fit_meta_prior(cache.pool(s)[0], draw, specs["meta"])
+        base_prior = fit_meta_prior(cache.pool(s)[0], draw, calibrated)
+        theta = fitted.theta.numpy().copy()
+        if not bool(fitted.converged):
+            raise RuntimeError(f"{s}, repetition {r}: IRLS did not converge "
+                               f"({int(fitted.n_iter)} iterations)")
+        priors = benchmark(split)
+        meta = torch.as_tensor(split.data.meta[:, split.demos])
+        with one_torch_thread():
+            again = fitted.skill_prior(meta).numpy()
+            base_probs = base_prior.skill_prior(meta).numpy()
+        if not np.array_equal(again, priors.probs["meta"]):
+            raise RuntimeError(f"{s}, repetition {r}: θ refitted does not give the "
+                               "benchmark's meta prior (skill_priors changed its draws?)")
+        if not np.array_equal(base_prior.theta.numpy(), theta):
+            raise RuntimeError(f"{s}, repetition {r}: the calibrated prior has another θ")
+        pool_c.setdefault(s, cache.uniform_c(s))
+        offsets.setdefault(s, float(base_prior.offset))
+        return Priors(priors.probs, priors.fixed,
+                      {**priors.info, "theta": theta, "base_probs": base_probs})
+
+    run = run_trials(splits(), fit, seed=seed, ssvs=config.get("ssvs"), progress=progress)
+    base_probs = iter([t.info["base_probs"] for t in run.trials])
+    base = run_trials((t.split for t in run.trials),
+                      lambda _: Priors({BASE_RATE: next(base_probs)}),
+                      seed=seed, ssvs=config.get("ssvs"), progress=progress)
+    return {"trials": run.trials, "base_rate": base.trials, "seed": seed, "pool_c": pool_c,
+            "offset": offsets}
 
 
 def _records(skills, run) -> dict[str, np.ndarray]:
@@ -205,11 +196,9 @@ def _records(skills, run) -> dict[str, np.ndarray]:
     cols: dict[str, list] = {k: [] for k in (
         "skill", "rep", "comp", "feature", "label", "prior", "post", "sel", "uni_sel",
         "base_prior", "base_post", "base_sel", "role", "part", "kind", "aligned")}
-    for (r, s, _, _, probs), tk, btk in zip(run["cells"], run["tickets"],
-                                           run["base_rate_tickets"], strict=True):
-        sd = skills[s]
+    for t, bt in zip(run["trials"], run["base_rate"], strict=True):
+        s, r, sd = t.split.skill, t.split.tag, t.split.data
         g = feature_groups(sd.feature_names)
-        b, base = run["batch"], run["base_rate"]
         for c in range(len(COMPONENTS)):
             m = sd.n_features
             cols["skill"] += [s] * m
@@ -217,13 +206,13 @@ def _records(skills, run) -> dict[str, np.ndarray]:
             cols["comp"] += [c] * m
             cols["feature"] += list(sd.feature_names)
             cols["label"].append(sd.labels[c])
-            cols["prior"].append(probs["meta"][c])
-            cols["post"].append(b.inclusion_prob(tk["meta"][c]))
-            cols["sel"].append(b.selected(tk["meta"][c]))
-            cols["uni_sel"].append(b.selected(tk["uniform"][c]))
-            cols["base_prior"].append(probs["meta_base_rate"][c])
-            cols["base_post"].append(base.inclusion_prob(btk["meta_base_rate"][c]))
-            cols["base_sel"].append(base.selected(btk["meta_base_rate"][c]))
+            cols["prior"].append(t.prior["meta"][c])
+            cols["post"].append(t.inclusion_prob["meta"][c])
+            cols["sel"].append(t.selected["meta"][c])
+            cols["uni_sel"].append(t.selected["uniform"][c])
+            cols["base_prior"].append(bt.prior[BASE_RATE][c])
+            cols["base_post"].append(bt.inclusion_prob[BASE_RATE][c])
+            cols["base_sel"].append(bt.selected[BASE_RATE][c])
             for k in ("role", "part", "kind"):
                 cols[k].append(g[k])
             cols["aligned"].append(g["axis"] == c)
@@ -289,15 +278,17 @@ def group_tables(rec: dict) -> dict:
 
 
 def _swap_part(name: str) -> str | None:
-    if "_p1_" in name:
-        return name.replace("_p1_", "_p2_")
-    if "_p2_" in name:
-        return name.replace("_p2_", "_p1_")
-    return None
+    """The whole (p1) ↔ first affordance part (p2) twin of a feature; None for other parts."""
+    f = parse_feature_name(name)
+    if f.part not in (1, 2):
+        return None
+    return feature_name(f.kind, f.obj, 3 - f.part, f.axis)
 
 
 def _swap_kind(name: str) -> str:
-    return ("len" + name[3:]) if name.startswith("pos") else ("pos" + name[3:])
+    """The same part and axis, the other kind (pos ↔ len)."""
+    f = parse_feature_name(name)
+    return feature_name("len" if f.kind == "pos" else "pos", f.obj, f.part, f.axis)
 
 
 def false_positive_causes(rec: dict, selected: np.ndarray) -> dict:
@@ -364,9 +355,9 @@ def twins(skills, targets) -> dict:
         sd = skills[s]
         names = list(sd.feature_names)
         for j, name in enumerate(names):
-            if "_p1_" not in name:
+            if parse_feature_name(name).part != 1:
                 continue
-            twin = name.replace("_p1_", "_p2_")
+            twin = _swap_part(name)
             if twin not in names:
                 continue
             t = names.index(twin)
@@ -401,11 +392,12 @@ def ridge_check(skills, run, config) -> dict:
     cache = PoolCache(skills)
     worst, failed = 0.0, []
     n_demos = int(config["experiment"]["n_demos"])
-    for r, s, demos, _, probs in run["cells"]:
+    for t in run["trials"]:
+        r, s, demos = t.split.tag, t.split.skill, t.split.demos
         if r != 0:
             continue
         rng = rng_for(int(run["seed"]), r, list(skills).index(s))
-        rng.choice(skills[s].n_demos, size=n_demos, replace=False)  # the demos' draw
+        draw_demos(rng, skills[s].n_demos, n_demos)  # the benchmark's draws: demos, then θ's seed
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
@@ -417,15 +409,15 @@ def ridge_check(skills, run, config) -> dict:
             failed.append(f"{s}: IRLS at ridge 0 did not converge in {int(prior.n_iter)} steps")
         with one_torch_thread():
             p = prior.skill_prior(torch.as_tensor(skills[s].meta[:, demos])).numpy()
-        worst = max(worst, float(np.abs(p - probs["meta"]).max()))
+        worst = max(worst, float(np.abs(p - t.prior["meta"]).max()))
     return {"ridge": float(spec.ridge), "max_abs_prior_change_at_ridge_0": worst,
             "failed": failed}
 
 
 def theta_table(run) -> dict:
     by_skill: dict[str, list] = {}
-    for _, s, _, theta, _ in run["cells"]:
-        by_skill.setdefault(s, []).append(theta)
+    for t in run["trials"]:
+        by_skill.setdefault(t.split.skill, []).append(t.info["theta"])
     out = {}
     for s, th in by_skill.items():
         a = np.stack(th)
@@ -442,11 +434,10 @@ def compare_trials(path: str | os.PathLike, skills, run) -> dict:
             stored[(row["skill"], int(row["repetition"]), row["prior"])] = json.loads(
                 row["selected"])
     same, differ = 0, []
-    b = run["batch"]
-    for (r, s, _, _, _), tk in zip(run["cells"], run["tickets"], strict=True):
+    for t in run["trials"]:
+        r, s = t.split.tag, t.split.skill
         for name in DEFAULT_PRIORS:
-            sel = np.stack([b.selected(k) for k in tk[name]])
-            ours = names_by_component(sel, skills[s].feature_names)
+            ours = names_by_component(t.selected[name], skills[s].feature_names)
             if stored.get((s, r, name)) == ours:
                 same += 1
             else:
@@ -456,7 +447,7 @@ def compare_trials(path: str | os.PathLike, skills, run) -> dict:
 
 def diagnose(skills, targets, config, repetitions, seed, compare=None, progress=False) -> dict:
     """Everything the module docstring lists, as a JSON-ready dict."""
-    run = run_trials(skills, targets, config, repetitions, seed, progress)
+    run = diagnosed_trials(skills, targets, config, repetitions, seed, progress)
     rec = _records(skills, run)
     y = rec["label"]
     prior_sel = rec["prior"] > 0.5
@@ -504,7 +495,23 @@ def diagnose(skills, targets, config, repetitions, seed, compare=None, progress=
     }
     if compare is not None:
         out["compare_trials"] = compare_trials(compare, skills, run)
+    out["summary"] = out["scores"]["trial_means"]
+    out["trials"] = trial_rows(run)
     return out
+
+
+def trial_rows(run) -> list[dict]:
+    """One row per trial and prior (the benchmark's and :data:`BASE_RATE`), as the benchmark's
+    ``trials``: the demos, the scores against the ground truth and the selected features."""
+    rows = []
+    for t, bt in zip(run["trials"], run["base_rate"], strict=True):
+        sd = t.split.data
+        for name, sel in {**t.selected, BASE_RATE: bt.selected[BASE_RATE]}.items():
+            rows.append({"skill": t.split.skill, "task": sd.task, "repetition": t.split.tag,
+                         "prior": name, "demos": t.split.demos.tolist(),
+                         **selection_scores(sel, sd.labels),
+                         "selected": names_by_component(sel, sd.feature_names)})
+    return rows
 
 
 def _prior_by_feature(rec: dict) -> dict:
@@ -562,35 +569,18 @@ def plot(result: dict, path: str | os.PathLike) -> Path:
     return path
 
 
-def main(argv=None) -> dict:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--data-dir", required=True, help="the task files <dir>/<task>.h5")
-    ap.add_argument("--parts", default="oracle", choices=("oracle", "extracted"))
-    ap.add_argument("--repetitions", type=int, default=None, help="default: the config's (10)")
-    ap.add_argument("--seed", type=int, default=None, help="default: the config's (0)")
-    ap.add_argument("--override", action="append", default=[],
-                    help="a Hydra override of conf/experiment.yaml, e.g. ssvs.num_chains=1")
-    ap.add_argument("--compare-trials", default=None, help="a run's trials.csv to check against")
-    ap.add_argument("--out", default="outputs/diagnose_meta/diagnose_meta.json")
-    ap.add_argument("--png", default=None)
-    args = ap.parse_args(argv)
-    config = compose(args.data_dir, args.parts, args.override)
-    files, tasks = experiment_files(config)
-    skills = load_skills(files, parts=args.parts)
+def run_from_config(config: dict, run_dir: Path) -> dict:
+    """The diagnosis from a composed ``conf/experiment.yaml`` (``experiment=diagnose_meta``):
+    the benchmark's files, targets, repetitions and seed; the plot into ``run_dir``."""
     exp = config["experiment"]
+    files, tasks = experiment_files(config)
+    skills = load_skills(files, parts=config.get("parts", "oracle"))
+    check_task_skills(skills, config)
     targets = exp.get("skills") or [s for s, d in skills.items() if d.task in tasks]
-    reps = int(exp["repetitions"]) if args.repetitions is None else args.repetitions
-    seed = int(config["seed"]) if args.seed is None else args.seed
-    result = diagnose(skills, targets, config, reps, seed, compare=args.compare_trials)
-    write_json_atomic(args.out, result)
-    if args.png:
-        plot(result, args.png)
-    sc = result["scores"]
-    short = {k: {m: round(v[m], 4) for m in ("precision", "recall")}
-             for k, v in sc["trial_means"].items()}
-    print(dumps({"out": args.out, "scores": short}))
+    result = {"experiment": NAME, **diagnose(
+        skills, targets, config, int(exp["repetitions"]), int(config["seed"]),
+        compare=exp.get("compare_trials"), progress=bool(config.get("progress", False)))}
+    if exp.get("plot", True):
+        plot(result, Path(run_dir) / PLOT_FILE)
+        result["artefacts"] = [PLOT_FILE]
     return result
-
-
-if __name__ == "__main__":
-    sys.exit(0 if main() else 1)

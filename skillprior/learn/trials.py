@@ -1,0 +1,115 @@
+"""The trial loop every experiment shares: priors per split, one SSVS batch, the selections.
+
+A :class:`Split` is one trial of one skill: its data, its training demos and the cell's random
+stream after the split's draws (:func:`draw_demos`). :func:`run_trials` takes the splits in order
+and, for each, fits its priors (``fit``: by default :class:`SpecPriors`, the priors of a set of
+:class:`~skillprior.learn.priors.PriorSpec`), queues one SSVS problem per sampled prior and
+component in ONE :class:`~skillprior.learn.batch.SSVSBatch`, runs it, and returns per split a
+:class:`Trial`: the selections (3, M) of every prior (sampled or fixed), the sampled priors'
+p(γ = 1) and posterior inclusion probabilities.
+
+The splits may come from a generator: each is fitted as it comes, so its draws, its errors and
+a progress bar over it keep the order of the loop that yields it.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from skillprior.data.skill_data import SkillData
+from skillprior.learn.batch import SSVSBatch, add_skill_problems, ssvs_kwargs
+from skillprior.learn.priors import PoolCache, PriorSpec, skill_priors
+
+
+@dataclass(frozen=True)
+class Split:
+    """One trial of one skill: ``data`` (the skill's, possibly imputed), the training
+    ``demos`` (n,) and ``rng``, the cell's stream after the split's draws (the priors draw from
+    it next); ``tag``: the caller's label of the trial (e.g. its repetition), handed back."""
+
+    skill: str
+    data: SkillData
+    demos: np.ndarray
+    rng: np.random.Generator
+    tag: Any = None
+
+
+@dataclass(frozen=True)
+class Priors:
+    """What a prior fit gives one split: ``probs`` {prior: p(γ = 1) (3, M)} for SSVS,
+    ``fixed`` {prior: (3, M) bool} selected without sampling, ``info`` anything else to keep
+    (e.g. the uniform c)."""
+
+    probs: Mapping[str, np.ndarray]
+    fixed: Mapping[str, np.ndarray] = field(default_factory=dict)
+    info: Mapping[str, Any] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One split's outcome: ``selected`` {prior: (3, M) bool} for every prior (in the fit's
+    order: sampled, then fixed), ``inclusion_prob`` and ``prior`` {prior: (3, M)} for the
+    sampled ones, and the fit's ``info``."""
+
+    split: Split
+    selected: dict[str, np.ndarray]
+    inclusion_prob: dict[str, np.ndarray]
+    prior: dict[str, np.ndarray]
+    info: Mapping[str, Any]
+
+
+@dataclass(frozen=True)
+class TrialRun:
+    """The trials in the splits' order, the number of SSVS problems and the sampler's seconds."""
+
+    trials: list[Trial]
+    n_problems: int
+    seconds: float
+
+
+class SpecPriors:
+    """The priors ``specs`` of a split (:func:`~skillprior.learn.priors.skill_priors`:
+    leave-task-out pools of ``skills``, computed once); ``info["uniform_c"]``: {prior: c}."""
+
+    def __init__(self, skills: Mapping[str, SkillData], specs: Mapping[str, PriorSpec]):
+        self.skills = skills
+        self.specs = specs
+        self.cache = PoolCache(skills)
+
+    def __call__(self, split: Split) -> Priors:
+        skills = ({**self.skills, split.skill: split.data}
+                  if split.data is not self.skills[split.skill] else self.skills)
+        probs, fixed, used_c = skill_priors(skills, split.skill, split.demos, self.specs,
+                                            split.rng, self.cache)
+        return Priors(probs, fixed, {"uniform_c": used_c})
+
+
+def draw_demos(rng: np.random.Generator, demos, size: int) -> np.ndarray:
+    """``size`` of ``demos`` (an int n: range(n)) drawn without replacement, sorted."""
+    return np.sort(rng.choice(demos, size=size, replace=False))
+
+
+def run_trials(splits: Iterable[Split], fit: Callable[[Split], Priors], *, seed: int = 0,
+               ssvs: Mapping | None = None, progress: bool = False) -> TrialRun:
+    """Fit each split's priors, select the features of all in one SSVS batch (``seed``, the
+    ``conf/ssvs`` settings ``ssvs``), and read the selections back (module docstring)."""
+    batch = SSVSBatch()
+    cells = []
+    for split in splits:
+        priors = fit(split)
+        cells.append((split, priors,
+                      add_skill_problems(batch, split.data, split.demos, priors.probs)))
+    batch.run(seed=seed, progress=progress, **ssvs_kwargs(ssvs))
+    trials = []
+    for split, priors, tickets in cells:
+        selected, inclusion, prior = {}, {}, {}
+        for name, idx in tickets.items():
+            selected[name] = np.stack([batch.selected(k) for k in idx])
+            inclusion[name] = np.stack([batch.inclusion_prob(k) for k in idx])
+            prior[name] = np.stack([batch.priors[k] for k in idx])
+        trials.append(Trial(split, {**selected, **priors.fixed}, inclusion, prior, priors.info))
+    return TrialRun(trials, len(batch), batch.seconds)
