@@ -540,6 +540,10 @@ def ssvs_problem(phi, w_target, prior, hyper: Hyperparameters) -> SSVSProblem:
     tracing it: phi (B, M, N), w_target (B, N, K1), prior (B, M) float64 tensors, checked by the
     caller. The hyperparameters go through the same float64 steps as the model's sites (ŝ and š
     as standard deviations, then back), so a kernel set up either way draws the same chain."""
+    shape = (*phi.shape, w_target.shape[-1])
+    if len(shape) != 4 or min(shape) < 1:
+        raise ValueError(f"empty problem: B, M, N, K1 = {', '.join(map(str, shape))}; each must be "
+                         "at least 1")
     spike, slab = hyper.spike_var, hyper.slab_var
     spike_sd = math.sqrt(spike + (slab - spike) * 0.0)  # the w site's scale under γ = 0 ...
     slab_sd = math.sqrt(spike + (slab - spike) * 1.0)  # ... and under γ = 1

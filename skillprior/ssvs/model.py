@@ -65,8 +65,7 @@ def ssvs_model(phi, w_target, prior, s_hat=0.15, slab_ratio=50.0, a=5.0, b=5.0):
         prior: (B, M) prior relevance probabilities p(γ_j = 1).
     """
     hyper = Hyperparameters(s_hat, slab_ratio, a, b)
-    n_problems, n_features, n_demos = phi.shape
-    n_shape = w_target.shape[-1]
+    n_problems, n_features, n_demos, n_shape = _shapes(phi, w_target, prior)
     spike, slab = hyper.spike_var, hyper.slab_var
     shape_plate = pyro.plate("shape_params", n_shape, dim=-1)
     with pyro.plate("problems", n_problems, dim=-3):
@@ -85,3 +84,31 @@ def ssvs_model(phi, w_target, prior, s_hat=0.15, slab_ratio=50.0, a=5.0, b=5.0):
             with pyro.plate("demos", n_demos, dim=-2):
                 mean = torch.einsum("...mn,...mk->...nk", phi, w)
                 pyro.sample("w_target", dist.Normal(mean, sigma2.sqrt()), obs=w_target)
+
+
+def _shapes(phi, w_target, prior) -> tuple[int, int, int, int]:
+    """(B, M, N, K1) of the model's arguments; a ValueError naming the one that does not fit:
+    phi (B, M, N), w_target broadcasting to (B, N, K1), prior to (B, M)."""
+    for name, x in (("phi", phi), ("w_target", w_target), ("prior", prior)):
+        if not isinstance(x, torch.Tensor):
+            raise ValueError(f"{name} must be a torch.Tensor, got {type(x).__name__}")
+    if phi.dim() != 3:
+        raise ValueError(f"phi must be (B, M, N) (problems, features, demos), got shape "
+                         f"{tuple(phi.shape)}")
+    n_problems, n_features, n_demos = phi.shape
+    if w_target.dim() < 1 or not _broadcasts(w_target.shape,
+                                             (n_problems, n_demos, w_target.shape[-1])):
+        raise ValueError(f"w_target must be (B, N, K1) = ({n_problems}, {n_demos}, K1) for phi "
+                         f"of shape {tuple(phi.shape)}, got shape {tuple(w_target.shape)}")
+    if not _broadcasts(prior.shape, (n_problems, n_features)):
+        raise ValueError(f"prior must be (B, M) = ({n_problems}, {n_features}) for phi of shape "
+                         f"{tuple(phi.shape)}, got shape {tuple(prior.shape)}")
+    return n_problems, n_features, n_demos, int(w_target.shape[-1])
+
+
+def _broadcasts(shape, target: tuple[int, ...]) -> bool:
+    """Whether ``shape`` broadcasts to exactly ``target``."""
+    try:
+        return tuple(torch.broadcast_shapes(tuple(shape), target)) == target
+    except RuntimeError:
+        return False

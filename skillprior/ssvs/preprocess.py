@@ -160,6 +160,9 @@ def mean_std(x: torch.Tensor, dim: int) -> tuple[torch.Tensor, torch.Tensor]:
     The values are divided by their largest magnitude along ``dim`` before squaring, and the
     results multiplied back: mean_std(x · 1e200) = 1e200 · mean_std(x) in floating point.
     """
+    if x.numel() == 0:  # no problems (or nothing along dim): zeros of the reduced shape
+        shape = x.shape[:dim % x.dim()] + x.shape[dim % x.dim() + 1:]
+        return x.new_zeros(shape), x.new_zeros(shape)
     big = x.abs().amax(dim, keepdim=True)
     big = torch.where(big > 0, big, torch.ones_like(big))
     mean = (x / big).mean(dim, keepdim=True) * big

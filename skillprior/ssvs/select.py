@@ -110,6 +110,9 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
     hyper = Hyperparameters(s_hat, slab_ratio, a, b)
     problem = standardise(phi, w_target, prior, min_feature_std, scaling=scaling)
     n_problems, n_features, _ = problem.phi.shape
+    if n_problems == 0:  # a batch dim of size 0: nothing to sample
+        return _empty(problem, kernel=kernel, num_samples=num_samples, warmup=warmup,
+                      num_chains=num_chains, seed=int(seed))
 
     # Chains are folded into the problem batch: one vectorised sweep advances all of them.
     def rep(t):
@@ -155,6 +158,21 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
         kernel=kernel, num_samples=num_samples, warmup=warmup, num_chains=num_chains,
         seed=int(seed),
     )
+
+
+def _empty(problem: Standardised, **settings) -> FeatureSelection:
+    """The result for a batch without problems: every array of the batch's shape (a dim of
+    size 0) with its M features and K1 shape parameters."""
+    n_features, n_shape = problem.phi.shape[1], problem.w_target.shape[-1]
+
+    def zeros(*shape, dtype=torch.float64):
+        return torch.zeros(*problem.batch_shape, *shape, dtype=dtype)
+
+    return FeatureSelection(
+        inclusion_prob=zeros(n_features), inclusion_freq=zeros(n_features),
+        selected=zeros(n_features, dtype=torch.bool), constant=zeros(n_features, dtype=torch.bool),
+        weights=zeros(n_features, n_shape), intercept=zeros(n_shape), r_hat=zeros(n_features),
+        **settings)
 
 
 def _regress(problem: Standardised, selected: torch.Tensor):
