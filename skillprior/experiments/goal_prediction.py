@@ -34,7 +34,7 @@ all that is its rest, the whole object: in push, before af281d8, 4 of the 15 dem
 tool-block interaction was detected). ``"as_filled"`` (default) uses the filled values, as the
 paper does; ``"impute"`` replaces each of them, in the training and the test demo alike, by the
 mean of the feature's observed values over the training demos
-(:meth:`skillprior.learn.task_skills.SkillData.imputed`), for every method. Imputation is not the
+(:meth:`skillprior.data.skill_data.SkillData.imputed`), for every method. Imputation is not the
 default: a filled part often carries its position (the whole's centre is near the part's), which
 the mean discards: on the fake tasks, with o2's top filled in by the whole in one place demo,
 ground truth's error went from 1.06 to 6.6 cm (12 repetitions); on the main job of 2026-12-15

@@ -1,6 +1,4 @@
-"""What every experiment shares: the priors, a padded SSVS batch, and the regression.
-
-Priors (``PriorSpec.kind``):
+"""The priors a skill's features are selected with (``PriorSpec.kind``), and their pools:
 
 * ``"meta"``: the meta-level prior, IRLS on a training set drawn from a pool of earlier skills'
   labelled meta features (``training_set="paper"``: half of the positives and as many
