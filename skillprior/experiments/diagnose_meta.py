@@ -70,7 +70,6 @@ other SSVS streams): 40.1 / 63.4 % (42.2 / 62.4), accuracy 89.2 % (89.1; selecti
 
 from __future__ import annotations
 
-import copy
 import csv
 import dataclasses
 import json
@@ -89,7 +88,7 @@ from skillprior.experiments.feature_selection import DEFAULT_PRIORS
 from skillprior.learn.batch import ssvs_kwargs
 from skillprior.learn.priors import PoolCache, fit_meta_prior, prior_specs
 from skillprior.learn.scores import confusion, scores_from_counts, selection_scores
-from skillprior.learn.streams import draw_seed, rng_for
+from skillprior.learn.streams import rng_for
 from skillprior.learn.task_skills import load_skills, one_torch_thread
 from skillprior.learn.trials import Priors, SpecPriors, Split, draw_demos, run_trials
 from skillprior.names import AXES, COMPONENTS, feature_name, parse_feature_name
@@ -136,9 +135,9 @@ def diagnosed_trials(skills: Mapping[str, SkillData], targets: Sequence[str], co
     """The benchmark's trials with their per-feature priors, posteriors and θ (module docstring).
 
     Returns {"trials": [learn.trials.Trial, ...] (the benchmark's: meta and uniform; ``info``
-    adds ``theta`` (8,) and ``offset``, the base-rate shift), "base_rate": [Trial, ...] (the
+    adds ``theta`` (8,), ``base_probs`` and ``meta_fits``), "base_rate": [Trial, ...] (the
     calibrated meta prior, :data:`BASE_RATE`, in an SSVS batch of its own), "pool_c": {skill:
-    c}, "offset": {skill: base-rate offset}, "seed": seed}.
+    c}, "offset": {skill: base-rate offset}}.
     """
     specs = prior_specs(config.get("priors") or {})
     if list(specs) != list(DEFAULT_PRIORS) or specs["meta"].kind != "meta":
@@ -158,25 +157,20 @@ def diagnosed_trials(skills: Mapping[str, SkillData], targets: Sequence[str], co
 
     def fit(split: Split) -> Priors:
         """The benchmark's priors, and beside them the meta prior's θ and its base-rate twin
-        (the same training-set draw: the seed the benchmark's meta prior draws first)."""
+        (fitted on the same training set: the benchmark's draw)."""
         s, r = split.skill, split.tag
-        draw = draw_seed(copy.deepcopy(split.rng))
-        fitted = fit_meta_prior(cache.pool(s)[0], draw, specs["meta"])
-        base_prior = fit_meta_prior(cache.pool(s)[0], draw, calibrated)
-        theta = fitted.theta.numpy().copy()
+        priors = benchmark(split)
+        draw, fitted = priors.info["meta_fits"]["meta"]
         if not bool(fitted.converged):
             raise RuntimeError(f"{s}, repetition {r}: IRLS did not converge "
                                f"({int(fitted.n_iter)} iterations)")
-        priors = benchmark(split)
-        meta = torch.as_tensor(split.data.meta[:, split.demos])
-        with one_torch_thread():
-            again = fitted.skill_prior(meta).numpy()
-            base_probs = base_prior.skill_prior(meta).numpy()
-        if not np.array_equal(again, priors.probs["meta"]):
-            raise RuntimeError(f"{s}, repetition {r}: θ refitted does not give the "
-                               "benchmark's meta prior (skill_priors changed its draws?)")
+        base_prior = fit_meta_prior(cache.pool(s)[0], draw, calibrated)
+        theta = fitted.theta.numpy().copy()
         if not np.array_equal(base_prior.theta.numpy(), theta):
             raise RuntimeError(f"{s}, repetition {r}: the calibrated prior has another θ")
+        with one_torch_thread():
+            base_probs = base_prior.skill_prior(
+                torch.as_tensor(split.data.meta[:, split.demos])).numpy()
         pool_c.setdefault(s, cache.uniform_c(s))
         offsets.setdefault(s, float(base_prior.offset))
         return Priors(priors.probs, priors.fixed,
@@ -187,8 +181,7 @@ def diagnosed_trials(skills: Mapping[str, SkillData], targets: Sequence[str], co
     base = run_trials((t.split for t in run.trials),
                       lambda _: Priors({BASE_RATE: next(base_probs)}),
                       seed=seed, ssvs=config.get("ssvs"), progress=progress)
-    return {"trials": run.trials, "base_rate": base.trials, "seed": seed, "pool_c": pool_c,
-            "offset": offsets}
+    return {"trials": run.trials, "base_rate": base.trials, "pool_c": pool_c, "offset": offsets}
 
 
 def _records(skills, run) -> dict[str, np.ndarray]:
@@ -391,17 +384,15 @@ def ridge_check(skills, run, config) -> dict:
     plain = dataclasses.replace(spec, ridge=0.0)
     cache = PoolCache(skills)
     worst, failed = 0.0, []
-    n_demos = int(config["experiment"]["n_demos"])
     for t in run["trials"]:
         r, s, demos = t.split.tag, t.split.skill, t.split.demos
         if r != 0:
             continue
-        rng = rng_for(int(run["seed"]), r, list(skills).index(s))
-        draw_demos(rng, skills[s].n_demos, n_demos)  # the benchmark's draws: demos, then θ's seed
+        draw, _ = t.info["meta_fits"]["meta"]  # the benchmark's training-set draw
         try:
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
-                prior = fit_meta_prior(cache.pool(s)[0], draw_seed(rng), plain)
+                prior = fit_meta_prior(cache.pool(s)[0], draw, plain)
         except RuntimeError as err:
             failed.append(f"{s}: {err}")
             continue

@@ -164,20 +164,26 @@ class PoolCache:
 
 
 def skill_priors(skills: Mapping[str, SkillData], target: str, demos: np.ndarray,
-                 specs: Mapping[str, PriorSpec], rng: np.random.Generator, cache: PoolCache
+                 specs: Mapping[str, PriorSpec], rng: np.random.Generator, cache: PoolCache,
+                 fits: dict | None = None
                  ) -> tuple[dict[str, np.ndarray], dict[str, np.ndarray], dict[str, float]]:
     """For one target skill and its training ``demos``: the sampled priors' p(γ = 1) (3, M),
     the fixed selections (3, M) bool of ``ground_truth`` / ``all``, and the uniform c used.
 
     The meta prior is fitted on the other tasks' skills (leave-task-out) with a training set
     drawn from ``rng``; its skill prior is the mean over ``demos`` of the per-demo priors.
+    ``fits``, if given, receives {prior: (the training set's seed, the fitted MetaPrior)} of
+    the meta priors.
     """
     sd = skills[target]
     probs, fixed, used_c = {}, {}, {}
     for name, spec in specs.items():
         if spec.kind == "meta":
             p, _ = cache.pool(target)
-            prior = fit_meta_prior(p, draw_seed(rng), spec)
+            seed = draw_seed(rng)
+            prior = fit_meta_prior(p, seed, spec)
+            if fits is not None:
+                fits[name] = (seed, prior)
             with one_torch_thread():
                 probs[name] = prior.skill_prior(torch.as_tensor(sd.meta[:, demos])).numpy()
         elif spec.kind == "uniform":

@@ -73,7 +73,8 @@ class TrialRun:
 
 class SpecPriors:
     """The priors ``specs`` of a split (:func:`~skillprior.learn.priors.skill_priors`:
-    leave-task-out pools of ``skills``, computed once); ``info["uniform_c"]``: {prior: c}."""
+    leave-task-out pools of ``skills``, computed once); ``info["uniform_c"]``: {prior: c},
+    ``info["meta_fits"]``: {prior: (training-set seed, fitted MetaPrior)} of the meta priors."""
 
     def __init__(self, skills: Mapping[str, SkillData], specs: Mapping[str, PriorSpec]):
         self.skills = skills
@@ -83,9 +84,10 @@ class SpecPriors:
     def __call__(self, split: Split) -> Priors:
         skills = ({**self.skills, split.skill: split.data}
                   if split.data is not self.skills[split.skill] else self.skills)
+        fits = {}
         probs, fixed, used_c = skill_priors(skills, split.skill, split.demos, self.specs,
-                                            split.rng, self.cache)
-        return Priors(probs, fixed, {"uniform_c": used_c})
+                                            split.rng, self.cache, fits)
+        return Priors(probs, fixed, {"uniform_c": used_c, "meta_fits": fits})
 
 
 def draw_demos(rng: np.random.Generator, demos, size: int) -> np.ndarray:
