@@ -7,6 +7,7 @@ perception, not learning).
   :class:`KinectFrames`, :class:`PerceivedObject` and the errors;
 * :mod:`.checks` — the values they must hold; :mod:`.hdf5` — the task file
   (:func:`write_task`, :func:`read_task`, :func:`validate`);
+* :mod:`.skill_data` — :class:`SkillData`, one skill's arrays as learning reads them;
 * :mod:`.affordance` — a file's ground-truth affordance parts; :mod:`.views` — which inputs
   perception works from (single-view or fused models, tracked or true poses).
 """
@@ -34,6 +35,7 @@ from skillprior.data.hdf5 import (
     validate,
     write_task,
 )
+from skillprior.data.skill_data import SkillData, names_by_component
 
 __all__ = [
     "FORMAT",
@@ -44,10 +46,12 @@ __all__ = [
     "KinectFrames",
     "ObjectTrack",
     "PerceivedObject",
+    "SkillData",
     "TaskData",
     "affordance_definition",
     "affordance_labels",
     "gt_part_names",
+    "names_by_component",
     "package_versions",
     "read_task",
     "track_affordance_labels",

@@ -10,7 +10,7 @@ w̃_0 to the demonstrated offset). ``min_std`` (config ``experiment.min_feature_
 leaves features that barely vary across the 5 training demos out of that regression (their
 standardised values are noise) and ``rtol`` (``experiment.pinv_rtol``, 0.01) truncates the
 pseudo-inverse's small singular values (nearly collinear selections), see
-:func:`skillprior.learn.core.regress` — the same regression for every method;
+:func:`skillprior.learn.regression.regress` — the same regression for every method;
 ``min_feature_std=0 pinv_rtol=null`` gives the plain least squares.
 
 Where the large errors came from (main job of 2026-12-15 on push files from before the held
@@ -34,7 +34,7 @@ all that is its rest, the whole object: in push, before af281d8, 4 of the 15 dem
 tool-block interaction was detected). ``"as_filled"`` (default) uses the filled values, as the
 paper does; ``"impute"`` replaces each of them, in the training and the test demo alike, by the
 mean of the feature's observed values over the training demos
-(:meth:`skillprior.learn.task_skills.SkillData.imputed`), for every method. Imputation is not the
+(:meth:`skillprior.data.skill_data.SkillData.imputed`), for every method. Imputation is not the
 default: a filled part often carries its position (the whole's centre is near the part's), which
 the mean discards: on the fake tasks, with o2's top filled in by the whole in one place demo,
 ground truth's error went from 1.06 to 6.6 cm (12 repetitions); on the main job of 2026-12-15
@@ -69,18 +69,15 @@ from collections.abc import Mapping, Sequence
 import numpy as np
 from tqdm.auto import tqdm
 
-from skillprior.learn.core import (
-    PoolCache,
-    SSVSBatch,
-    add_skill_problems,
-    prior_specs,
-    regress,
-    rng_for,
-    skill_priors,
-    ssvs_kwargs,
-)
+from skillprior.data.skill_data import SkillData, names_by_component
+from skillprior.learn.batch import ssvs_kwargs
+from skillprior.learn.priors import prior_specs
+from skillprior.learn.regression import regress
 from skillprior.learn.scores import SCORES, selection_scores, summarise
-from skillprior.learn.task_skills import COMPONENTS, SkillData, check_targets, names_by_component
+from skillprior.learn.streams import rng_for
+from skillprior.learn.task_skills import check_targets
+from skillprior.learn.trials import SpecPriors, Split, draw_demos, run_trials
+from skillprior.names import COMPONENTS
 
 NAME = "goal_prediction"
 DEFAULT_PRIORS = ("ground_truth", "meta", "uniform", "all")
@@ -113,7 +110,7 @@ def run_goal_prediction(
 
     ``min_std`` (m): selected features varying less than this across the training demos are
     left out of the regression; ``rtol``: its pseudo-inverse's relative singular-value cutoff
-    (:func:`skillprior.learn.core.regress`). ``0, None`` = the paper's plain least squares.
+    (:func:`skillprior.learn.regression.regress`). ``0, None`` = the paper's plain least squares.
     ``unobserved``: ``"as_filled"`` or ``"impute"``; ``clip_range``: None or f ≥ 0, the test
     features clipped to f training ranges beyond the training demos (module docstring).
     """
@@ -125,38 +122,33 @@ def run_goal_prediction(
         raise ValueError(f"clip_range: expected None or a finite number >= 0, got {clip_range!r}")
     targets = check_targets(skills, targets)
     specs = prior_specs(priors)
-    cache = PoolCache(skills)
-    batch = SSVSBatch()
-    cells = []
-    jobs = [(r, s) for r in range(repetitions) for s in targets]
-    for r, s in tqdm(jobs, desc="goal prediction: priors", disable=not progress):
-        sd = skills[s]
-        if sd.n_demos < n_train + 1:
-            raise ValueError(f"skill {s!r} has {sd.n_demos} demos; goal prediction needs "
-                             f"n_train + 1 = {n_train + 1}")
-        rng = rng_for(seed, r, list(skills).index(s))
-        test = int(rng.integers(sd.n_demos))
-        rest = np.delete(np.arange(sd.n_demos), test)
-        train = np.sort(rng.choice(rest, size=n_train, replace=False))
-        if unobserved == "impute":
-            sd = sd.imputed(train)
-        probs, fixed, _ = skill_priors({**skills, s: sd}, s, train, specs, rng, cache)
-        tickets = add_skill_problems(batch, sd, train, probs)
-        cells.append((r, s, sd, test, train, tickets, fixed))
 
-    batch.run(seed=seed, progress=progress, **ssvs_kwargs(ssvs))
+    def splits():
+        jobs = [(r, s) for r in range(repetitions) for s in targets]
+        for r, s in tqdm(jobs, desc="goal prediction: priors", disable=not progress):
+            sd = skills[s]
+            if sd.n_demos < n_train + 1:
+                raise ValueError(f"skill {s!r} has {sd.n_demos} demos; goal prediction needs "
+                                 f"n_train + 1 = {n_train + 1}")
+            rng = rng_for(seed, r, list(skills).index(s))
+            test = int(rng.integers(sd.n_demos))
+            train = draw_demos(rng, np.delete(np.arange(sd.n_demos), test), n_train)
+            if unobserved == "impute":
+                sd = sd.imputed(train)
+            yield Split(s, sd, train, rng, tag=(r, test))
+
+    run = run_trials(splits(), SpecPriors(skills, specs), seed=seed, ssvs=ssvs,
+                     progress=progress)
 
     trials = []
-    for r, s, sd, test, train, tickets, fixed in cells:
+    for t in run.trials:
+        s, sd, train, (r, test) = t.split.skill, t.split.data, t.split.demos, t.split.tag
         unseen = (np.zeros(sd.n_features, bool) if sd.observed is None
                   else ~sd.observed[:, test])
         phi_train = np.broadcast_to(sd.phi[:, train], (len(COMPONENTS), *sd.phi[:, train].shape))
         w_train = sd.w_target[:, train]
         for name in specs:
-            if name in tickets:
-                sel = np.stack([batch.selected(k) for k in tickets[name]])
-            else:
-                sel = fixed[name]
+            sel = t.selected[name]
             # the same regression for every method (with min_std = 0 exactly SSVS's own)
             weights, intercept = regress(phi_train, w_train, sel, min_std, rtol)
             used = np.abs(weights[:, :, 0]) > 0  # (3, M)
@@ -199,8 +191,8 @@ def run_goal_prediction(
                      "n_train": n_train, "repetitions": repetitions, "seed": seed,
                      "ssvs": ssvs_kwargs(ssvs), "min_std": min_std, "rtol": rtol,
                      "unobserved": unobserved, "clip_range": clip_range,
-                     "n_problems": len(batch),
-                     "ssvs_seconds": batch.seconds},
+                     "n_problems": run.n_problems,
+                     "ssvs_seconds": run.seconds},
         "skills": {s: {"task": skills[s].task, "n_features": skills[s].n_features,
                        "n_demos": skills[s].n_demos} for s in targets},
         "summary": summary,
