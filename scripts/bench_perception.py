@@ -25,10 +25,10 @@ import time
 
 import numpy as np
 
+from skillprior.geometry import xyzwxyz_to_poses
 from skillprior.perception.tracking import error_summary, pose_errors
 from skillprior.runs.folders import write_json_atomic
 from skillprior.sim.tasks import TASK_NAMES, get_task
-from skillprior.sim.tasks.base import xyzwxyz_to_poses
 from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig
 from skillprior.sim.teach.generate import demo_seed
 

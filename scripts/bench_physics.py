@@ -26,10 +26,10 @@ import time
 import numpy as np
 import torch
 
+from skillprior.geometry import quat_wxyz
 from skillprior.robot import solve_ik, track_ik
 from skillprior.runs.folders import write_json_atomic
 from skillprior.sim.execute.physx_arm import PhysicsConfig, PhysicsRunner
-from skillprior.sim.tasks.base import quat_wxyz
 from skillprior.sim.teach.demonstrator import arm_kinematics
 from skillprior.sim.world.objects import make_object
 from skillprior.sim.world.scene import DEFAULT_JOINTS, SceneObject, TableScene, place_on_table

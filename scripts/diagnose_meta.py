@@ -99,12 +99,12 @@ from skillprior.learn.core import (
 )
 from skillprior.learn.scores import confusion, scores_from_counts
 from skillprior.learn.task_skills import (
-    COMPONENTS,
     SkillData,
     load_skills,
     names_by_component,
     one_torch_thread,
 )
+from skillprior.names import COMPONENTS
 from skillprior.prior import MetaPrior
 from skillprior.runs.folders import dumps, write_json_atomic
 

@@ -13,8 +13,8 @@ import numpy as np
 import pytest
 
 from skillprior.data.task_file import read_task
+from skillprior.geometry import pose
 from skillprior.sim.tasks import Waypoint, get_task
-from skillprior.sim.tasks.base import pose
 from skillprior.sim.tasks.motion import FINE_SPEED, REACTION, Manner, move_time
 from skillprior.sim.teach.demonstrator import plan_path
 from skillprior.sim.teach.shape_check import (

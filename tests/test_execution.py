@@ -21,10 +21,11 @@ from skillprior.experiments.execution import (
 )
 from skillprior.features import ObjectParts as FeatureParts
 from skillprior.features import object_features
+from skillprior.geometry import poses_to_xyzwxyz
+from skillprior.names import SLOTS
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, draw_objects
 from skillprior.sim.tasks import get_task
-from skillprior.sim.tasks.base import SLOTS, poses_to_xyzwxyz
 from skillprior.sim.teach.generate import demo_seed
 from skillprior.skill import Skill
 from skillprior.skill.plan import (
@@ -312,14 +313,14 @@ def test_transferred_parts_on_a_new_pose_match_the_demo_labels():
 def test_an_object_no_demo_showed_has_no_parts_to_transfer():
     from types import SimpleNamespace
 
-    from skillprior.sim.tasks.base import ObjectParts as SceneParts
+    from skillprior.sim.tasks.features import LabelledCloud
 
     task = get_task("place")
     pts = np.random.default_rng(0).normal(size=(50, 3))
     labels = np.zeros(50, dtype=np.int64)
     seen = {(slot, 0): PartPrototype(pts, labels, 1) for slot in SLOTS}
     library = PartLibrary(seen)
-    parts = {slot: SceneParts(pts, labels, ("a",)) for slot in SLOTS}
+    parts = {slot: LabelledCloud(pts, labels, ("a",)) for slot in SLOTS}
     scene = SimpleNamespace(object_sets=(0, 0, 0), objects=task.object_sets[0], parts=parts)
     out = transferred_parts(library, task, scene)
     assert {s: p.part_names for s, p in out.items()} == {s: ("extracted_1",) for s in SLOTS}
@@ -386,7 +387,7 @@ def test_failure_label_names_what_failed():
 
 
 def test_success_of_names_the_failed_terms():
-    from skillprior.sim.tasks.base import Success
+    from skillprior.sim.tasks.outcomes import Success
 
     s = Success.of({"height": True, "offset": False, "rests": False}, {"height": 0.01})
     assert not s and s.failed == ("offset", "rests") and s.details == {"height": 0.01}

@@ -15,10 +15,10 @@ import pytest
 from scipy.spatial import cKDTree
 
 from skillprior.data.task_file import TaskData, read_task, write_task
+from skillprior.geometry import xyzwxyz_to_poses
 from skillprior.perception.head_kinect import select_inputs
 from skillprior.perception.tracking import pose_errors
 from skillprior.sim.tasks import get_task
-from skillprior.sim.tasks.base import xyzwxyz_to_poses
 
 
 @pytest.fixture(scope="module")

@@ -8,13 +8,13 @@ import numpy as np
 import pytest
 import trimesh
 
+from skillprior.geometry import part_boxes
 from skillprior.sim.world.objects import (
     CATALOGUE,
     ObjectModel,
     list_objects,
     load_object,
     make_object,
-    part_boxes,
     save_object,
     winding_number,
 )

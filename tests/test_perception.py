@@ -11,6 +11,7 @@ import pytest
 import trimesh
 from scipy.integrate import trapezoid
 
+from skillprior.geometry import quat_to_matrix
 from skillprior.perception.grabcut import energy, grabcut, grabcut_features, min_cut
 from skillprior.perception.local_features import MIN_POINTS, knn_graph, point_features
 from skillprior.perception.parts import (
@@ -27,7 +28,6 @@ from skillprior.perception.parts import (
     match_parts,
     part_iou,
     per_part_iou,
-    quat_to_matrix,
     reorder_parts,
     subsample_frames,
 )

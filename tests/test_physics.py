@@ -13,6 +13,7 @@ import pytest
 import torch
 import trimesh
 
+from skillprior.geometry import quat_wxyz
 from skillprior.sim.execute.physx_arm import (
     ARM_JOINTS,
     PhysicsConfig,
@@ -21,7 +22,6 @@ from skillprior.sim.execute.physx_arm import (
     in_cylinder,
     revolved_shell,
 )
-from skillprior.sim.tasks.base import quat_wxyz
 from skillprior.sim.world.objects import make_object
 from skillprior.sim.world.scene import DEFAULT_JOINTS, SceneObject, TableScene, place_on_table
 

@@ -17,8 +17,8 @@ import numpy as np
 import pytest
 import torch
 
+from skillprior.geometry import quat_wxyz
 from skillprior.sim.execute.physx_arm import ARM_JOINTS
-from skillprior.sim.tasks.base import quat_wxyz
 from skillprior.sim.world.scene import DEFAULT_JOINTS, place_on_table
 
 TABLE_Z = 0.65

@@ -3,10 +3,10 @@ fails.
 
 The limits are the ones each task module's docstring states (the reference, written out here
 again, not read from the code); the rollouts are built by hand (``Rollout`` of
-:mod:`skillprior.sim.tasks.base`) from object set 0's real meshes, and the measured quantities
-are computed here from the mesh vertices and face labels directly (not with ``Geometry``'s
-helpers, which the checks themselves use). A check that moved a limit, or measured something
-else than its docstring says, fails one of the pairs below.
+:mod:`skillprior.sim.tasks.rollouts`) from object set 0's real meshes, and the measured
+quantities are computed here from the mesh vertices and face labels directly (not with
+``Geometry``'s helpers, which the checks themselves use). A check that moved a limit, or
+measured something else than its docstring says, fails one of the pairs below.
 """
 
 from __future__ import annotations
@@ -18,7 +18,8 @@ import numpy as np
 import pytest
 
 from skillprior.sim.tasks import get_task
-from skillprior.sim.tasks.base import Geometry, Rollout
+from skillprior.sim.tasks.object_geometry import Geometry
+from skillprior.sim.tasks.rollouts import Rollout
 
 MM = 1e-3
 TABLE_Z = 0.65

@@ -1,4 +1,4 @@
-"""The tasks' check bands (skillprior.sim.tasks.base.Band): one statement of each limit, which
+"""The tasks' check bands (skillprior.sim.tasks.outcomes.Band): one statement of each limit, which
 the checks judge with and the refinement's reward reads."""
 
 import math
@@ -7,8 +7,10 @@ import numpy as np
 import pytest
 
 from skillprior.sim.tasks import TASK_NAMES, get_task
-from skillprior.sim.tasks.base import Band, Geometry, Ref, Rollout, band_terms, place_pose
+from skillprior.sim.tasks.object_geometry import Geometry, place_pose
+from skillprior.sim.tasks.outcomes import Band, Ref, band_terms
 from skillprior.sim.tasks.place import PlaceTask
+from skillprior.sim.tasks.rollouts import Rollout
 from skillprior.sim.world.objects import make_object
 
 # The checks' comparisons as written before the bands (commit c167b28): an independent

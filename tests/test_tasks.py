@@ -15,6 +15,7 @@ import pytest
 import torch
 
 from skillprior.data.task_file import read_task, write_task
+from skillprior.geometry import pose, quat_to_matrix, rot, xyzwxyz_to_poses
 from skillprior.names import WHOLE
 from skillprior.perception.environment import environment_clouds
 from skillprior.perception.local_features import edge_normals
@@ -22,25 +23,18 @@ from skillprior.perception.parts import PerceptionWarning, extract_parts
 from skillprior.robot import pr2_arm
 from skillprior.sim.tasks import (
     TASK_NAMES,
-    ObjectParts,
+    LabelledCloud,
     PartFeatures,
     Waypoint,
+    declared_structure,
     feature_counts,
     get_task,
     pos,
     relevance_fraction,
     size,
-    world_structure,
-)
-from skillprior.sim.tasks.base import (
-    Goal,
-    SkillRule,
-    matrix_from_quat,
-    pose,
-    rot,
-    xyzwxyz_to_poses,
 )
 from skillprior.sim.tasks.pour import PourTask
+from skillprior.sim.tasks.rules import Goal, SkillRule
 from skillprior.sim.teach.demonstrator import (
     DemonstratorConfig,
     check_demo,
@@ -82,7 +76,7 @@ def test_declarations_are_consistent(name):
 
 
 @pytest.mark.parametrize("name", TASK_NAMES)
-def test_world_structure_per_task(name):
+def test_declared_structure_per_task(name):
     """Parts like the paper's (Fig. 6): each object is one part as a whole plus its affordance
     parts; a distractor is the whole only; 4–5 parts per scene, M = 20–35 per component."""
     task = get_task(name)
@@ -101,8 +95,8 @@ def test_world_structure_per_task(name):
         assert pairs // 3 == 6 * n
 
 
-def test_world_structure_figures():
-    ws = world_structure()
+def test_declared_structure_figures():
+    ws = declared_structure()
     assert 4.0 <= ws["parts_per_scene"] <= 5.0, ws
     per_skill = ws["features_per_component"]["per_skill"]
     assert len(per_skill) == 9 and all(20 <= m <= 35 for m in per_skill.values()), per_skill
@@ -119,7 +113,7 @@ def test_world_structure_figures():
     assert ws["relevant_fraction"] == pytest.approx(rel / tot)
     assert ws["per_task"]["tilt"]["parts_per_scene"] == 4
     with pytest.raises(ValueError, match="tasks"):
-        world_structure([])
+        declared_structure([])
 
 
 def test_affordance_labels_by_hand():
@@ -145,7 +139,7 @@ def test_affordance_labels_by_hand():
                                       "inside"), gt)
     with pytest.raises(ValueError, match="outside"):
         task.affordance_labels("o2", bowl, np.array([0, 6]))
-    fp = task.feature_parts("o2", ObjectParts(np.zeros((9, 3)), gt, bowl))
+    fp = task.feature_parts("o2", LabelledCloud(np.zeros((9, 3)), gt, bowl))
     assert fp.part_names == ("opening",)
     np.testing.assert_array_equal(fp.labels, [-1, -1, 0, 0, 0, -1, -1, 0, 0])
 
@@ -159,7 +153,7 @@ def test_affordance_boxes_are_the_unions_of_their_labels():
     parts, poses = {}, {}
     for slot, m in models.items():
         pts, _, lab = m.sample_points(3000, rng)
-        parts[slot] = ObjectParts(pts, lab, m.part_names)
+        parts[slot] = LabelledCloud(pts, lab, m.part_names)
         poses[slot] = pose(rot("z", rng.uniform(-3, 3)), rng.uniform(0.4, 0.8, 3))
     f = PartFeatures.from_clouds(parts, poses, np.zeros(3), task)
     for slot in models:
@@ -437,7 +431,7 @@ def test_attrs_record_rules_sets_and_goals(recorded):
             for skill, g in info["goals"].items():
                 s, e = demo.segments[skill]
                 np.testing.assert_allclose(g["demonstrated"], demo.hand_pos[e] - demo.hand_pos[s])
-        q = matrix_from_quat(data.demos[0].hand_quat[:1])
+        q = quat_to_matrix(data.demos[0].hand_quat[:1])
         assert q.shape == (1, 3, 3)
     assert DemonstratorConfig().rate_hz >= 30
 

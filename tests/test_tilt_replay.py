@@ -13,9 +13,11 @@ import numpy as np
 import pytest
 
 from skillprior.experiments.execution import execution_seed
+from skillprior.geometry import pose, rot
 from skillprior.sim.execute.executor import ExecutionConfig, Executor
 from skillprior.sim.tasks import get_task
-from skillprior.sim.tasks.base import Geometry, SkillContext, pose, rot
+from skillprior.sim.tasks.object_geometry import Geometry
+from skillprior.sim.tasks.rollouts import SkillContext
 from skillprior.sim.tasks.tilt import rest_on_table
 from skillprior.skill.plan import SkillPlan, rule_skill
 

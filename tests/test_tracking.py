@@ -12,6 +12,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from skillprior.geometry import transform_points
 from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.tracking import (
     TrackerConfig,
@@ -25,7 +26,6 @@ from skillprior.perception.tracking import (
     track_objects,
 )
 from skillprior.sim.world.objects import make_object
-from skillprior.sim.world.render import transform_points
 from skillprior.sim.world.scene import SceneObject, TableScene, place_on_table
 
 NAMES = ("box", "mustard_bottle", "bowl")

@@ -28,14 +28,13 @@ import torch
 from skillprior.dmp import fit_demonstrations
 from skillprior.features import ObjectParts, meta_prior_pool, relevance_labels, segment_features
 from skillprior.features import stack_demos as stack_feature_demos
-from skillprior.names import WHOLE
+from skillprior.names import COMPONENTS, WHOLE
 from skillprior.prior import MetaPrior, UniformPrior, select_training_set
 from skillprior.skill import Skill
 from skillprior.ssvs import select_features
 
 log = logging.getLogger(__name__)
 
-COMPONENTS = ("x", "y", "z")
 PARTS_PER_OBJECT = (2, 2, 0)
 """Labelled (affordance) parts per object; every object is also one part as a whole."""
 PART_NAMES = ((WHOLE, "grip", "bottom"), (WHOLE, "top", "side"), (WHOLE,))

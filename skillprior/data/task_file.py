@@ -142,6 +142,8 @@ from typing import Any
 import h5py
 import numpy as np
 
+from skillprior.names import COMPONENTS, KINDS
+
 __all__ = [
     "FORMAT",
     "FORMAT_VERSION",
@@ -170,8 +172,6 @@ MIN_RATE_HZ = 30.0
 UNIT_TOL = 1e-5
 COMPRESS_MIN_SIZE = 1024
 ARMS = ("right", "left")
-COMPONENTS = ("x", "y", "z")
-KINDS = ("pos", "len")
 _PACKAGES = ("numpy", "h5py", "torch", "sapien", "skillprior")
 _HDF5_SIGNATURE = b"\x89HDF\r\n\x1a\n"
 _INT64_MIN, _INT64_MAX = -(2**63), 2**63 - 1

@@ -51,12 +51,12 @@ from skillprior.learn.core import (
 )
 from skillprior.learn.scores import SCORES, flat_summary, selection_scores, summarise
 from skillprior.learn.task_skills import (
-    COMPONENTS,
     SkillData,
     check_targets,
     names_by_component,
     one_torch_thread,
 )
+from skillprior.names import COMPONENTS
 
 NAME = "curriculum"
 LABELS = ("selected", "ground_truth")

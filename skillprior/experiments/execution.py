@@ -72,16 +72,17 @@ import numpy as np
 from skillprior.data.task_file import TaskData, read_task
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
-from skillprior.features.object import AXES
 from skillprior.learn.core import PriorSpec, prior_specs
 from skillprior.learn.task_skills import PARTS, SkillData, task_skills
 from skillprior.learn.training import train_from_skills
+from skillprior.names import AXES, SLOTS
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.reports.paper import PAPER
 from skillprior.runs.folders import clean_json, write_json_atomic, write_text_atomic
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task
-from skillprior.sim.tasks.base import SLOTS, ObjectParts, Task
+from skillprior.sim.tasks.features import LabelledCloud
+from skillprior.sim.tasks.task import Task
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
 from skillprior.skill.plan import (
@@ -223,7 +224,7 @@ def instance_sets(task: Task, scene: PreparedScene) -> tuple[int, ...]:
 
 
 def transferred_parts(library: PartLibrary, task: Task, scene: PreparedScene
-                      ) -> dict[str, ObjectParts]:
+                      ) -> dict[str, LabelledCloud]:
     """slot → the scene's cloud (object frame) labelled with the extracted parts of the demos
     that showed the same instance (:meth:`PartLibrary.transfer`: nearest prototype point); the
     parts are named ``extracted_<i>``. An instance no demo showed raises
@@ -237,7 +238,7 @@ def transferred_parts(library: PartLibrary, task: Task, scene: PreparedScene
         if empty:
             raise ValueError(f"{task.name}/{slot} (object set {k}): extracted parts {empty} got "
                              f"no point of the new cloud ({len(labels)} points)")
-        out[slot] = ObjectParts(cloud.points, labels,
+        out[slot] = LabelledCloud(cloud.points, labels,
                                 tuple(f"extracted_{i + 1}" for i in range(n)))
     return out
 

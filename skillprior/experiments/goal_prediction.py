@@ -80,7 +80,8 @@ from skillprior.learn.core import (
     ssvs_kwargs,
 )
 from skillprior.learn.scores import SCORES, selection_scores, summarise
-from skillprior.learn.task_skills import COMPONENTS, SkillData, check_targets, names_by_component
+from skillprior.learn.task_skills import SkillData, check_targets, names_by_component
+from skillprior.names import COMPONENTS
 
 NAME = "goal_prediction"
 DEFAULT_PRIORS = ("ground_truth", "meta", "uniform", "all")

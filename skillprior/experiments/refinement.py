@@ -96,7 +96,7 @@ from skillprior.learn.task_skills import PARTS, SkillData, task_skills
 from skillprior.learn.training import train_from_skills
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task
-from skillprior.sim.tasks.base import Band
+from skillprior.sim.tasks.outcomes import Band
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
 from skillprior.skill.plan import SkillPlan, plans_from_demos
@@ -217,10 +217,10 @@ def _task_bands() -> dict[str, tuple[Band, ...]]:
 
 BANDS: Mapping[str, tuple[Band, ...]] = MappingProxyType(_task_bands())
 """Skill → the bands of its check's terms, read from its task
-(:meth:`~skillprior.sim.tasks.base.Task.check_bands`: the bands the task's ``success`` /
+(:meth:`~skillprior.sim.tasks.task.Task.check_bands`: the bands the task's ``success`` /
 ``prep_check`` judge with, so the reward and the check share one statement of each limit). A
 band whose number the check did not report is skipped; a term the check names as failed
-(:attr:`~skillprior.sim.tasks.base.Success.failed`) that has no band still counts −1 (cut_prep's
+(:attr:`~skillprior.sim.tasks.outcomes.Success.failed`) that has no band still counts −1 (cut_prep's
 ``over_cut_region``, judged by its two centre bands). Every skill also gets
 :data:`COLLISION_BAND`."""
 

@@ -18,15 +18,7 @@ from skillprior.features.meta import (
     segment_features,
     stack_demos,
 )
-from skillprior.features.object import (
-    AXES,
-    FEATURES_PER_PART,
-    KINDS,
-    FeatureInfo,
-    ObjectParts,
-    feature_name,
-    object_features,
-)
+from skillprior.features.object import FeatureInfo, ObjectParts, object_features
 from skillprior.features.relevance import (
     MetaPool,
     UnmatchedTermWarning,
@@ -35,9 +27,6 @@ from skillprior.features.relevance import (
 )
 
 __all__ = [
-    "AXES",
-    "FEATURES_PER_PART",
-    "KINDS",
     "N_COMPONENTS",
     "N_META",
     "FeatureInfo",
@@ -46,7 +35,6 @@ __all__ = [
     "SegmentFeatures",
     "StackedFeatures",
     "UnmatchedTermWarning",
-    "feature_name",
     "meta_features",
     "meta_prior_pool",
     "object_features",

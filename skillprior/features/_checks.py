@@ -1,4 +1,4 @@
-"""Input checks and quaternion algebra shared by the feature modules.
+"""Input checks shared by the feature modules.
 
 Every error is a ``ValueError`` that names the argument it is about.
 """
@@ -75,16 +75,3 @@ def as_poses(x, name: str, n_steps: int) -> np.ndarray:
         )
     p[:, 3:] /= norm[:, None]
     return p
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from unit quaternions (..., 4) in wxyz order."""
-    w, x, y, z = np.moveaxis(np.asarray(q, dtype=np.float64), -1, 0)
-    return np.stack(
-        [
-            np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-            np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-            np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-        ],
-        -2,
-    )

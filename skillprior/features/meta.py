@@ -23,12 +23,13 @@ from typing import NamedTuple
 
 import numpy as np
 
-from skillprior.features.object import AXES, FeatureInfo, ObjectParts, object_features
+from skillprior.features.object import FeatureInfo, ObjectParts, object_features
+from skillprior.names import COMPONENTS
 
 N_META = 8
 """Meta features per feature and component (ϕ1 … ϕ8); equals skillprior.prior.N_META."""
 
-N_COMPONENTS = len(AXES)
+N_COMPONENTS = len(COMPONENTS)
 """Translational skill components x, y, z (rotations use one constant feature: not here)."""
 
 

@@ -36,17 +36,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from skillprior.features._checks import (
-    as_float_array,
-    as_index,
-    as_int_array,
-    as_poses,
-    quat_to_matrix,
-)
-
-AXES = ("x", "y", "z")
-KINDS = ("pos", "len")
-FEATURES_PER_PART = len(KINDS) * len(AXES)
+from skillprior.features._checks import as_float_array, as_index, as_int_array, as_poses
+from skillprior.geometry import part_box, quat_to_matrix
+from skillprior.names import AXES, KINDS, feature_name
 
 Vec3 = tuple[float, float, float]
 
@@ -75,7 +67,7 @@ class ObjectParts:
         ``gt_part`` (P,), ``part_names``, as :class:`skillprior.data.task_file.ObjectTrack`).
 
         Without ``affordance_labels`` every catalogue part is a labelled part; with them (P,)
-        (e.g. :meth:`skillprior.sim.tasks.base.Task.affordance_labels`), those labels and
+        (e.g. :meth:`skillprior.sim.tasks.task.Task.affordance_labels`), those labels and
         ``n_parts`` affordance parts are used instead."""
         if affordance_labels is None:
             return cls(track.pose, track.points, track.gt_part, len(track.part_names))
@@ -123,15 +115,6 @@ class FeatureInfo:
     def sign(self) -> float:
         """ϕ_7: +1 for a position feature, −1 for a size feature."""
         return 1.0 if self.kind == "pos" else -1.0
-
-
-def feature_name(kind: str, obj: int, part: int, axis: str) -> str:
-    """``f"{kind}_o{obj}_p{part}_{axis}"`` with 1-based ``obj`` and ``part``."""
-    if kind not in KINDS:
-        raise ValueError(f"kind: expected one of {KINDS}, got {kind!r}")
-    if axis not in AXES:
-        raise ValueError(f"axis: expected one of {AXES}, got {axis!r}")
-    return f"{kind}_o{obj}_p{part}_{axis}"
 
 
 def check_segment(hand_positions, start, end) -> tuple[np.ndarray, int, int]:
@@ -238,8 +221,7 @@ def object_features(
         world = points @ r_s.T + t_s  # (P, 3) at the segment start
         for i in range(n_parts + 1):  # part 1: the whole object; part i + 1: label i − 1
             pts = world if i == 0 else world[labels == i - 1]
-            lo, hi = pts.min(axis=0), pts.max(axis=0)
-            centre, extent = (lo + hi) / 2.0, hi - lo
+            centre, extent = part_box(pts)
             centre_end = r_rel @ (centre - t_s) + t_e
             values.append(np.concatenate([centre - p_h, extent]))
             for kind in KINDS:

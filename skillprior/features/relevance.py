@@ -34,7 +34,8 @@ from typing import NamedTuple
 import numpy as np
 
 from skillprior.features.meta import N_COMPONENTS, N_META
-from skillprior.features.object import AXES, KINDS, FeatureInfo
+from skillprior.features.object import FeatureInfo
+from skillprior.names import AXES, KINDS
 
 TERM_KEYS = frozenset({"object", "part", "kind", "axis", "coef"})
 
@@ -144,7 +145,7 @@ def relevance_labels(
         rules: component → list of terms (see the module docstring).
         infos: the M :class:`FeatureInfo` of the task (any one demo's; their keys agree).
         part_names_of_objects: per object o1, o2, …, its ground-truth part names, the whole
-            first (e.g. :attr:`skillprior.sim.tasks.base.Task.task_part_names`).
+            first (e.g. :attr:`skillprior.sim.tasks.task.Task.task_part_names`).
         part_match: ``None`` if ``infos`` were computed on ground-truth parts (feature part
             i + 1 ↔ ``part_names[i]``; every object's feature-part count must equal its number
             of names); else per object, per feature part (the whole first), the ground-truth

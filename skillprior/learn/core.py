@@ -36,8 +36,9 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
-from skillprior.features import FEATURES_PER_PART, MetaPool, meta_prior_pool
-from skillprior.learn.task_skills import COMPONENTS, SkillData, one_torch_thread
+from skillprior.features import MetaPool, meta_prior_pool
+from skillprior.learn.task_skills import SkillData, one_torch_thread
+from skillprior.names import COMPONENTS, FEATURES_PER_PART
 from skillprior.prior import (
     CALIBRATIONS,
     DEFAULT_RIDGE,

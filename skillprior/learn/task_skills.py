@@ -15,7 +15,7 @@ Parts (``parts``). Every object's first feature part is the whole object (all it
 its labelled parts follow (:mod:`skillprior.features.object`):
 
 * ``"oracle"``: the ground-truth affordance parts of each object
-  (:meth:`skillprior.sim.tasks.base.Task.affordance_labels` of the track's catalogue labels;
+  (:meth:`skillprior.sim.tasks.task.Task.affordance_labels` of the track's catalogue labels;
   the definition comes from the file's ``affordance_parts`` attribute, else from the task
   registry for files written by :mod:`skillprior.sim.teach.generate`; files of other origin, e.g.
   :mod:`skillprior.sim.fake`, use each catalogue part as an affordance part). The
@@ -83,11 +83,10 @@ from skillprior.features import (
     segment_features,
     stack_demos,
 )
-from skillprior.names import WHOLE
+from skillprior.names import COMPONENTS, WHOLE
 from skillprior.perception.task_parts import task_parts
 
 PARTS = ("oracle", "extracted")
-COMPONENTS = ("x", "y", "z")
 
 
 def names_by_component(selected: np.ndarray, feature_names: Sequence[str]) -> dict:

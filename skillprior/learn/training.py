@@ -44,7 +44,8 @@ from skillprior.learn.core import (
     varying,
 )
 from skillprior.learn.scores import SCORES, flat_summary, selection_scores
-from skillprior.learn.task_skills import COMPONENTS, SkillData, load_skills, names_by_component
+from skillprior.learn.task_skills import SkillData, load_skills, names_by_component
+from skillprior.names import COMPONENTS
 from skillprior.skill import Skill
 
 NAME = "train"

@@ -39,6 +39,7 @@ import numpy as np
 from skillprior.data.affordance import affordance_definition, track_affordance_labels
 from skillprior.data.task_file import TaskData, read_task
 from skillprior.data.views import DEFAULT_INPUTS, resolve_inputs, with_inputs
+from skillprior.geometry import xyzwxyz_to_poses
 from skillprior.perception.environment import environment_clouds
 from skillprior.perception.metrics import score_parts
 from skillprior.perception.parts import PartConfig
@@ -49,16 +50,6 @@ log = logging.getLogger(__name__)
 
 TARGET_IOU = 0.6
 """The issue's target for every task's mean part IoU."""
-
-def _xyzwxyz_matrices(x: np.ndarray) -> np.ndarray:
-    from scipy.spatial.transform import Rotation
-
-    x = np.asarray(x, float).reshape(-1, 7)
-    T = np.tile(np.eye(4), (len(x), 1, 1))
-    T[:, :3, :3] = Rotation.from_quat(x[:, [4, 5, 6, 3]]).as_matrix()
-    T[:, :3, 3] = x[:, :3]
-    return T
-
 
 def perception_metrics(data: TaskData) -> dict | None:
     """Segmentation and tracking figures of the file's head-Kinect records (None without).
@@ -81,8 +72,8 @@ def perception_metrics(data: TaskData) -> dict | None:
             seen = track.perceived
             vis = np.asarray(seen.visible) > 0
             ious.extend(np.asarray(seen.iou, float)[vis].tolist())
-            est = _xyzwxyz_matrices(seen.frame_pose)
-            true = _xyzwxyz_matrices(np.asarray(track.pose)[idx])
+            est = xyzwxyz_to_poses(seen.frame_pose)
+            true = xyzwxyz_to_poses(np.asarray(track.pose)[idx])
             mm, deg = pose_errors(est, true)
             lost = np.asarray(seen.lost, bool)
             sel = slice(1, None)
@@ -347,7 +338,7 @@ def plot_demo_frames(data: TaskData, demo_index: int, directory) -> list[Path]:
             ax.scatter(pts[sel, a], pts[sel, b], c=colours, s=2, linewidths=0)
             for i, slot in enumerate(slots):
                 seen = demo.objects[slot].perceived
-                T = _xyzwxyz_matrices(seen.frame_pose[f])[0]
+                T = xyzwxyz_to_poses(seen.frame_pose[f])
                 m = np.asarray(seen.model_points) @ T[:3, :3].T + T[:3, 3]
                 ax.scatter(m[::3, a], m[::3, b], s=0.5, c="k", linewidths=0)
                 ax.scatter([], [], color=cmap(i % 10), s=25,  # a 5 pt disc in the legend

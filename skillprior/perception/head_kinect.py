@@ -65,6 +65,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
 from skillprior.data.task_file import KinectFrames, PerceivedObject, TaskData
+from skillprior.geometry import poses_to_xyzwxyz, transform_points
 from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.segmentation import (
     SegmentationConfig,
@@ -83,7 +84,7 @@ from skillprior.perception.tracking import (
     register,
     track_object,
 )
-from skillprior.sim.world.render import Frame, transform_points, voxel_downsample
+from skillprior.sim.world.render import Frame, voxel_downsample
 
 __all__ = ["MODELS", "POSES", "PerceptionConfig", "PerceptionError", "perceive_demo",
            "select_inputs"]
@@ -147,21 +148,6 @@ def _see(raw: Frame, cfg: PerceptionConfig, rng: np.random.Generator,
     visible = {n: int(np.sum(frame.valid & (frame.segmentation == i)))
                for n, i in object_ids.items()}
     return _View(frame, robot, seg, score.iou, visible)
-
-
-def _quat_xyzw_to_wxyz(q: np.ndarray) -> np.ndarray:
-    return np.concatenate([q[..., 3:], q[..., :3]], axis=-1)
-
-
-def _xyzwxyz(T: np.ndarray) -> np.ndarray:
-    """(..., 7) xyz + wxyz of (..., 4, 4) poses."""
-    from scipy.spatial.transform import Rotation
-
-    T = np.asarray(T, dtype=np.float64)
-    flat = T.reshape(-1, 4, 4)
-    q = _quat_xyzw_to_wxyz(Rotation.from_matrix(flat[:, :3, :3]).as_quat())
-    q *= np.where(q[:, :1] < 0, -1.0, 1.0)
-    return np.concatenate([flat[:, :3, 3], q], axis=1).reshape(*T.shape[:-2], 7)
 
 
 def _model(view: _View, clusters: int | Sequence[int], T_base_object: np.ndarray,
@@ -333,8 +319,8 @@ def perceive_demo(
         out[s] = PerceivedObject(
             model_points=p, model_normals=n, model_gt_part=np.asarray(label_points(s, p),
                                                                       dtype=np.int64),
-            model_kind=kind, pose=_xyzwxyz(pose),
-            frame_pose=_xyzwxyz(frame_poses), lost=np.asarray(lost, np.int64),
+            model_kind=kind, pose=poses_to_xyzwxyz(pose),
+            frame_pose=poses_to_xyzwxyz(frame_poses), lost=np.asarray(lost, np.int64),
             fitness=np.clip(np.asarray(fitness, np.float64), 0.0, 1.0),
             iou=np.array([v.iou[s] for v in views]),
             visible=np.array([v.visible[s] for v in views], dtype=np.int64))
@@ -344,7 +330,7 @@ def perceive_demo(
                 "frames": int(F)}
     kinect = KinectFrames(
         frame_index=index,
-        camera_pose=_xyzwxyz(np.stack([v.frame.T_base_camera for v in views])),
+        camera_pose=poses_to_xyzwxyz(np.stack([v.frame.T_base_camera for v in views])),
         table_plane=np.stack([v.seg.plane for v in views]),
         cloud_points=np.concatenate(stored_p) if stored_p else np.zeros((0, 3)),
         cloud_frame=np.concatenate(stored_f) if stored_f else np.zeros(0, np.int64),

@@ -64,7 +64,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from skillprior.sim.world.render import Frame, KinectSpec, transform_points
+from skillprior.geometry import transform_points
+from skillprior.sim.world.render import Frame, KinectSpec
 
 __all__ = [
     "KinectNoise",

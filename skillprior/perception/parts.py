@@ -98,6 +98,7 @@ from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 from sklearn.cluster import SpectralClustering
 
+from skillprior.geometry import quat_to_matrix
 from skillprior.perception.grabcut import REFITS, UnaryCache, grabcut, grabcut_features, potts_edges
 from skillprior.perception.local_features import MIN_POINTS, edge_normals, knn_graph, point_features
 
@@ -117,7 +118,6 @@ __all__ = [
     "match_parts",
     "part_iou",
     "per_part_iou",
-    "quat_to_matrix",
     "reorder_parts",
     "subsample_frames",
 ]
@@ -358,20 +358,6 @@ def bhattacharyya(mean1: np.ndarray, cov1: np.ndarray, mean2: np.ndarray,
 
 # --------------------------------------------------------------------------------------------
 # Poses, frames, interactions
-
-
-def quat_to_matrix(q: np.ndarray) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from quaternions (..., 4) wxyz (normalised here)."""
-    q = np.asarray(q, np.float64)
-    n = np.linalg.norm(q, axis=-1, keepdims=True)
-    if np.any(n <= 1e-12) or not np.all(np.isfinite(q)):
-        raise ValueError("quaternions must be finite and non-zero")
-    w, x, y, z = np.moveaxis(q / n, -1, 0)
-    return np.stack([
-        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
-        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
-        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
-    ], -2)
 
 
 def subsample_frames(time: np.ndarray, rate_hz: float = 1.0,

@@ -22,14 +22,13 @@ import torch
 from scipy.spatial.transform import Rotation, Slerp
 
 from skillprior.data.task_file import TaskData
-from skillprior.features import ObjectParts as FeatureParts
-from skillprior.features import feature_name, object_features
-from skillprior.features.object import AXES, KINDS
-from skillprior.sim.tasks.base import SLOTS, ObjectParts, Task, poses_to_xyzwxyz
+from skillprior.features import ObjectParts, object_features
+from skillprior.geometry import part_box, poses_to_xyzwxyz, quat_to_matrix, transform_points
+from skillprior.names import AXES, COMPONENTS, KINDS, SLOTS, feature_name
+from skillprior.sim.tasks.features import LabelledCloud
+from skillprior.sim.tasks.task import Task
 from skillprior.skill import Skill
 
-COMPONENTS = AXES
-"""The components a skill to execute must have, in order (the hand's x, y, z)."""
 SABOTAGE_DISTANCE = 0.05
 """m: the sabotaged control's goal displacement (issue 10's 5 cm)."""
 SABOTAGE_OFFSET = (SABOTAGE_DISTANCE, 0.0, 0.0)
@@ -115,7 +114,7 @@ def plans_from_demos(data: TaskData, skills: Mapping[str, Skill],
         segs = [d.segments[name] for d in data.demos]
         paths = []
         for d, (s, e) in zip(data.demos, segs, strict=True):
-            R = Rotation.from_quat(np.roll(d.hand_quat[s:e + 1], -1, axis=1)).as_matrix()
+            R = quat_to_matrix(d.hand_quat[s:e + 1])
             paths.append((d.time[s:e + 1], R))
         mean_dur = float(np.mean([d.time[e] - d.time[s] for d, (s, e) in
                                   zip(data.demos, segs, strict=True)]))
@@ -190,7 +189,7 @@ def displace_goal(plan: SkillPlan, offset: Sequence[float] = SABOTAGE_OFFSET) ->
     return SkillPlan(displaced_skill(plan.skill, offset), plan.duration, plan.orientation)
 
 
-def scene_features(hand_pos: np.ndarray, parts: Mapping[str, ObjectParts],
+def scene_features(hand_pos: np.ndarray, parts: Mapping[str, LabelledCloud],
                    poses: Mapping[str, np.ndarray],
                    part_map: Mapping[str, Sequence[int | None]] | None = None
                    ) -> tuple[np.ndarray, list[str]]:
@@ -206,19 +205,18 @@ def scene_features(hand_pos: np.ndarray, parts: Mapping[str, ObjectParts],
     """
     hand = np.asarray(hand_pos, dtype=np.float64)[None]
     if part_map is None:
-        objs = [FeatureParts(poses_to_xyzwxyz(np.asarray(poses[s])[None]), parts[s].points,
-                             parts[s].labels, len(parts[s].part_names)) for s in SLOTS]
+        objs = [ObjectParts(poses_to_xyzwxyz(np.asarray(poses[s])[None]), parts[s].points,
+                            parts[s].labels, len(parts[s].part_names)) for s in SLOTS]
         values, infos = object_features(hand, objs, 0, 0)
         return values, [i.name for i in infos]
     values, names = [], []
     for k, slot in enumerate(SLOTS):
-        T = np.asarray(poses[slot])
-        world = parts[slot].points @ T[:3, :3].T + T[:3, 3]
+        world = transform_points(np.asarray(poses[slot]), parts[slot].points)
         for i, g in enumerate([None, *part_map[slot]]):
             pts = world if not g else world[parts[slot].labels == g - 1]
             if len(pts) == 0:
                 pts = world
-            lo, hi = pts.min(axis=0), pts.max(axis=0)
-            values.append(np.concatenate([(lo + hi) / 2 - hand[0], hi - lo]))
+            centre, extent = part_box(pts)
+            values.append(np.concatenate([centre - hand[0], extent]))
             names += [feature_name(kind, k + 1, i + 1, a) for kind in KINDS for a in AXES]
     return np.concatenate(values), names

@@ -1,6 +1,6 @@
 """Collisions the kinematic executor can see: object boxes that overlap, objects in the table.
 
-:func:`collisions` is the demonstrator's test on a :class:`~skillprior.sim.tasks.base.Rollout`:
+:func:`collisions` is the demonstrator's test on a :class:`~skillprior.sim.tasks.rollouts.Rollout`:
 the objects' world-axis boxes, sample by sample.
 """
 
@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from skillprior.sim.tasks.base import Rollout
+from skillprior.sim.tasks.rollouts import Rollout
 
 
 def collisions(rollout: Rollout, segment: tuple[int, int], allowed: frozenset,

@@ -52,6 +52,8 @@ import numpy as np
 import torch
 
 from skillprior.dmp import rollout as dmp_rollout
+from skillprior.geometry import quat_wxyz
+from skillprior.names import COMPONENTS, SLOTS
 from skillprior.robot import solve_ik, track_ik
 from skillprior.robot.kinematics import ArmKinematics
 from skillprior.sim.execute.collisions import collisions
@@ -63,19 +65,12 @@ from skillprior.sim.execute.physx_world import (
     save_strip,
 )
 from skillprior.sim.tasks import get_task
-from skillprior.sim.tasks.base import (
-    SLOTS,
-    Geometry,
-    LayoutRejected,
-    ObjectParts,
-    ObjectSet,
-    PartFeatures,
-    Rollout,
-    SkillContext,
-    Success,
-    Task,
-    quat_wxyz,
-)
+from skillprior.sim.tasks.features import LabelledCloud, PartFeatures
+from skillprior.sim.tasks.object_geometry import Geometry
+from skillprior.sim.tasks.object_sets import ObjectSet
+from skillprior.sim.tasks.outcomes import Success
+from skillprior.sim.tasks.rollouts import LayoutRejected, Rollout, SkillContext
+from skillprior.sim.tasks.task import Task
 from skillprior.sim.teach.demonstrator import (
     DemoError,
     Demonstrator,
@@ -84,7 +79,7 @@ from skillprior.sim.teach.demonstrator import (
     plan_path,
 )
 from skillprior.sim.world.scene import DEFAULT_JOINTS
-from skillprior.skill.plan import COMPONENTS, OrientationPath, SkillPlan, scene_features
+from skillprior.skill.plan import OrientationPath, SkillPlan, scene_features
 
 log = logging.getLogger(__name__)
 
@@ -257,13 +252,13 @@ class PreparedScene:
     seed: int
     objects: ObjectSet
     object_sets: tuple[int, ...]
-    parts: dict[str, ObjectParts]
+    parts: dict[str, LabelledCloud]
     start: ArmState
     grasp: np.ndarray
     reference: dict[str, SkillRun]
     attempts: int
     rejections: dict[str, int]
-    skill_parts: dict[str, ObjectParts] | None = None
+    skill_parts: dict[str, LabelledCloud] | None = None
     """slot → the scene's cloud labelled with the parts that skills trained on extracted parts
     see (transferred from the demos: :func:`skillprior.perception.part_transfer`); None: such
     skills use ``part_map`` on the ground truth."""
@@ -424,15 +419,15 @@ class Executor:
                            f"layouts from seed {seed} (objects {objects.describe()}); "
                            f"rejections: {dict(rejections)}")
 
-    def _clouds(self, teacher: _SceneTeacher, layout, rng) -> dict[str, ObjectParts]:
+    def _clouds(self, teacher: _SceneTeacher, layout, rng) -> dict[str, LabelledCloud]:
         if self.config.clouds == "kinect":
             clouds = teacher.capture(layout, rng)
-            return {s: ObjectParts(c["points"], c["gt_part"], teacher.models[s].part_names)
+            return {s: LabelledCloud(c["points"], c["gt_part"], teacher.models[s].part_names)
                     for s, c in clouds.items()}
         out = {}
         for s, m in teacher.models.items():
             pts, _, part = m.sample_points(self.config.mesh_points, rng)
-            out[s] = ObjectParts(pts, part.astype(np.int64), m.part_names)
+            out[s] = LabelledCloud(pts, part.astype(np.int64), m.part_names)
         return out
 
     def _initial_q(self, hand: np.ndarray) -> np.ndarray | None:

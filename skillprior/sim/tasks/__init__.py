@@ -2,14 +2,15 @@
 
 Each module declares its object sets, skills, relevance rules (documented in its docstring),
 the demonstrator's way points, how objects move and a success check; see
-:mod:`skillprior.sim.tasks.base` for the contract and the feature conventions.
+:mod:`skillprior.sim.tasks.task` for the contract and :mod:`skillprior.sim.tasks.features`
+for the feature conventions.
 
 >>> task = get_task("pour")
 >>> task.skills, task.relevance()["pour"]["y"]      # the ground-truth relevant features
 >>> relevance_fraction()                            # over all nine skills
 
 ``feature_counts`` / ``relevance_fraction`` count the relevant share of the features a skill
-sees, and :func:`world_structure` gives the figures to compare with the paper's (about 4.5 parts
+sees, and :func:`declared_structure` gives the figures to compare with the paper's (about 4.5 parts
 per scene, 25–31 features per skill component, 9.97 % of them relevant). ``granularity``:
 
 - ``"task"`` (default; ``"paper"`` is the same): the task parts, the paper's granularity (its
@@ -22,29 +23,17 @@ per scene, 25–31 features per skill component, 9.97 % of them relevant). ``gra
 
 from __future__ import annotations
 
-from skillprior.names import WHOLE
-from skillprior.sim.tasks.base import (
-    AXES,
-    Goal,
-    Layout,
-    Linear,
-    ObjectChoice,
-    ObjectParts,
-    ObjectSet,
-    PartFeatures,
-    Rollout,
-    SkillContext,
-    SkillRule,
-    Success,
-    Task,
-    Waypoint,
-    pos,
-    size,
-)
+from skillprior.names import AXES, WHOLE
 from skillprior.sim.tasks.cut import CutTask
+from skillprior.sim.tasks.features import LabelledCloud, PartFeatures
+from skillprior.sim.tasks.object_sets import ObjectChoice, ObjectSet
+from skillprior.sim.tasks.outcomes import Success
 from skillprior.sim.tasks.place import PlaceTask
 from skillprior.sim.tasks.pour import PourTask
 from skillprior.sim.tasks.push import PushTask
+from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint
+from skillprior.sim.tasks.rules import Goal, Linear, SkillRule, pos, size
+from skillprior.sim.tasks.task import Task
 from skillprior.sim.tasks.tilt import TiltTask
 from skillprior.sim.tasks.wipe import WipeTask
 
@@ -54,10 +43,10 @@ __all__ = [
     "WHOLE",
     "CutTask",
     "Goal",
+    "LabelledCloud",
     "Layout",
     "Linear",
     "ObjectChoice",
-    "ObjectParts",
     "ObjectSet",
     "PartFeatures",
     "PlaceTask",
@@ -71,12 +60,12 @@ __all__ = [
     "TiltTask",
     "Waypoint",
     "WipeTask",
+    "declared_structure",
     "feature_counts",
     "get_task",
     "pos",
     "relevance_fraction",
     "size",
-    "world_structure",
 ]
 
 TASKS: dict[str, type[Task]] = {
@@ -127,7 +116,7 @@ def relevance_fraction(tasks=TASK_NAMES, granularity: str = "task") -> float:
     return rel / tot
 
 
-def world_structure(tasks=TASK_NAMES) -> dict:
+def declared_structure(tasks=TASK_NAMES) -> dict:
     """The simulated world's structure beside the paper's (JSON-able).
 
     ``parts_per_scene``: mean over ``tasks`` of the task parts in a scene (whole objects plus

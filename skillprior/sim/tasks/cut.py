@@ -59,7 +59,7 @@ cut region).
 Success: during ``cut`` the blade's edge gets within 8 mm of the table while the blade is over
 the cut region (their boxes overlap in x and y), and the blade slices: from the first sample at
 which its edge is below the cut region's top to the skill's end, the blade draws back (along −x,
-the knife's length) by at least :data:`~skillprior.sim.tasks.base.MIN_STROKE_FRACTION` (half) of
+the knife's length) by at least :data:`~skillprior.sim.tasks.outcomes.MIN_STROKE_FRACTION` (half) of
 the task's draw-back, i.e. by at least ¼ of the blade's length along x (a chop straight down, or
 a cut that ends 5 cm further forward than the task's, fails).
 In PhysX the knife and the banana do not collide (rigid bodies cannot be cut), the knife does
@@ -73,30 +73,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from skillprior.sim.tasks.base import (
-    MIN_STROKE_FRACTION,
-    Band,
-    Goal,
-    Layout,
-    ObjectChoice,
-    ObjectSet,
-    Ref,
-    Rollout,
-    SkillContext,
-    SkillRule,
-    Success,
-    Task,
-    Waypoint,
-    band_terms,
-    footprint_radius,
-    place_pose,
-    pos,
-    pose,
-    rot,
-    sample_free_spot,
-    size,
-    vec,
-)
+from skillprior.geometry import pose, rot, vec
 from skillprior.sim.tasks.motion import (
     FINE_SPEED,
     Manner,
@@ -104,6 +81,12 @@ from skillprior.sim.tasks.motion import (
     move_time,
     object_box,
 )
+from skillprior.sim.tasks.object_geometry import footprint_radius, place_pose
+from skillprior.sim.tasks.object_sets import ObjectChoice, ObjectSet
+from skillprior.sim.tasks.outcomes import MIN_STROKE_FRACTION, Band, Ref, Success, band_terms
+from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint, sample_free_spot
+from skillprior.sim.tasks.rules import Goal, SkillRule, pos, size
+from skillprior.sim.tasks.task import Task
 
 PITCH = math.radians(45.0)
 GRASP_ABOVE_HANDLE = 0.003

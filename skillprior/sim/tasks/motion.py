@@ -3,7 +3,7 @@
 A person who guides the PR2's arm through a task does not replay a template. Their hand passes
 over the objects at heights set by the objects (over a tall can it passes higher), slows down
 for the last centimetres onto a surface, takes longer for a longer move, and varies a little
-from one demonstration to the next. The tasks' :meth:`~skillprior.sim.tasks.base.Task.waypoints`
+from one demonstration to the next. The tasks' :meth:`~skillprior.sim.tasks.task.Task.waypoints`
 write their via points with the helpers below, from the exact geometry of the objects at the
 skill's start (whole-object boxes, :func:`object_box`), the hand's pose and the rule's goal; the
 goal itself (the last way point) is never changed. This module fixes the teacher's manner:
@@ -72,7 +72,7 @@ def turn_time(angle: float, extra: float = 0.0) -> float:
 
 def object_box(ctx, slot: str) -> tuple[np.ndarray, np.ndarray]:
     """Low and high corner (3,) of ``slot``'s whole-object box in base_link at the skill's
-    start (exact mesh geometry, :meth:`~skillprior.sim.tasks.base.Geometry.bounds`)."""
+    start (exact mesh geometry, :meth:`~skillprior.sim.tasks.object_geometry.Geometry.bounds`)."""
     return ctx.geometry[slot].bounds(ctx.poses[slot])
 
 

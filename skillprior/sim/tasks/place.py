@@ -52,28 +52,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from skillprior.sim.tasks.base import (
-    Band,
-    Goal,
-    Layout,
-    ObjectChoice,
-    ObjectSet,
-    Ref,
-    Rollout,
-    SkillContext,
-    SkillRule,
-    Success,
-    Task,
-    Waypoint,
-    band_terms,
-    footprint_radius,
-    place_pose,
-    pos,
-    pose,
-    rot,
-    sample_free_spot,
-    vec,
-)
+from skillprior.geometry import pose, rot, vec
 from skillprior.sim.tasks.motion import (
     FINE_SPEED,
     Manner,
@@ -81,6 +60,12 @@ from skillprior.sim.tasks.motion import (
     move_time,
     object_box,
 )
+from skillprior.sim.tasks.object_geometry import footprint_radius, place_pose
+from skillprior.sim.tasks.object_sets import ObjectChoice, ObjectSet
+from skillprior.sim.tasks.outcomes import Band, Ref, Success, band_terms
+from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint, sample_free_spot
+from skillprior.sim.tasks.rules import Goal, SkillRule, pos
+from skillprior.sim.tasks.task import Task
 
 HAND_START = (0.55, -0.22, 0.93)
 CARRY_CLEARANCE = 0.05  # the cup's bottom over the can's top while carried over it (nominal)

@@ -69,29 +69,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from skillprior.sim.tasks.base import (
-    Band,
-    Goal,
-    Layout,
-    ObjectChoice,
-    ObjectSet,
-    Ref,
-    Rollout,
-    SkillContext,
-    SkillRule,
-    Success,
-    Task,
-    Waypoint,
-    band_terms,
-    footprint_radius,
-    place_pose,
-    pos,
-    pose,
-    rot,
-    sample_free_spot,
-    size,
-    vec,
-)
+from skillprior.geometry import pose, rot, vec
 from skillprior.sim.tasks.motion import (
     Manner,
     hang,
@@ -99,6 +77,12 @@ from skillprior.sim.tasks.motion import (
     object_box,
     turn_time,
 )
+from skillprior.sim.tasks.object_geometry import footprint_radius, place_pose
+from skillprior.sim.tasks.object_sets import ObjectChoice, ObjectSet
+from skillprior.sim.tasks.outcomes import Band, Ref, Success, band_terms
+from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint, sample_free_spot
+from skillprior.sim.tasks.rules import Goal, SkillRule, pos, size
+from skillprior.sim.tasks.task import Task
 
 ANGLE = math.radians(-135.0)
 ABOVE_RIM = 0.015  # the mouth's centre above the bowl opening's top (the rim)

@@ -65,30 +65,8 @@ from types import MappingProxyType
 
 import numpy as np
 
+from skillprior.geometry import pose, rot, vec
 from skillprior.names import WHOLE
-from skillprior.sim.tasks.base import (
-    Band,
-    Goal,
-    Layout,
-    ObjectChoice,
-    ObjectSet,
-    Ref,
-    Rollout,
-    SkillContext,
-    SkillRule,
-    Success,
-    Task,
-    Waypoint,
-    band_terms,
-    footprint_radius,
-    place_pose,
-    pos,
-    pose,
-    rot,
-    sample_free_spot,
-    size,
-    vec,
-)
 from skillprior.sim.tasks.motion import (
     FINE_SPEED,
     PUSH_SPEED,
@@ -96,6 +74,12 @@ from skillprior.sim.tasks.motion import (
     move_time,
     object_box,
 )
+from skillprior.sim.tasks.object_geometry import footprint_radius, place_pose
+from skillprior.sim.tasks.object_sets import ObjectChoice, ObjectSet
+from skillprior.sim.tasks.outcomes import Band, Ref, Success, band_terms
+from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint, sample_free_spot
+from skillprior.sim.tasks.rules import Goal, SkillRule, pos, size
+from skillprior.sim.tasks.task import Task
 
 PITCH = math.radians(15.0)
 PUSH_FRACTION = 0.6

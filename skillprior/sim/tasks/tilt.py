@@ -42,7 +42,7 @@ further from the edge, turns for longer; :mod:`skillprior.sim.tasks.motion`).
 Success: the former ``side_yneg`` face (the supporting side) points down (within 15°), the
 box's lowest point is within [−5, +15] mm of the table, and the box turned about its bottom edge:
 that edge's midpoint on the −y side (from the box's exact box at the skill's start, where it
-stands square) ends less than :data:`~skillprior.sim.tasks.base.POSITION_TOLERANCE` (2 cm)
+stands square) ends less than :data:`~skillprior.sim.tasks.outcomes.POSITION_TOLERANCE` (2 cm)
 from where it started, in x-y (a tilt that also slides or carries the box along the table, the
 paper's "horizontal shifts of the boxes", fails). In PhysX the box turns by its contact with the
 table, the hand lets go at the end and the box must stay on its side after settling.
@@ -55,7 +55,7 @@ would swing its lower edge up to 5 cm into the table top. In PhysX it does not (
 the table: the PD-driven arm gives way to the table's push); the replay models that push as a
 vertical lift of the box by its depth below the table, sample by sample (the hand's path and
 the box's turn unchanged). The demonstrator records
-:meth:`~skillprior.sim.tasks.base.Task.move_objects`
+:meth:`~skillprior.sim.tasks.task.Task.move_objects`
 (the rigid hand-held box) as before.
 """
 
@@ -66,36 +66,19 @@ from types import MappingProxyType
 
 import numpy as np
 
+from skillprior.geometry import pose, rot, vec
 from skillprior.names import WHOLE
-from skillprior.sim.tasks.base import (
-    POSITION_TOLERANCE,
-    ZERO,
-    Band,
-    Goal,
-    Layout,
-    ObjectChoice,
-    ObjectSet,
-    Rollout,
-    SkillContext,
-    SkillRule,
-    Success,
-    Task,
-    Waypoint,
-    band_terms,
-    footprint_radius,
-    place_pose,
-    pos,
-    pose,
-    rot,
-    sample_free_spot,
-    size,
-    vec,
-)
 from skillprior.sim.tasks.motion import (
     PUSH_SPEED,
     REACTION,
     object_box,
 )
+from skillprior.sim.tasks.object_geometry import footprint_radius, place_pose
+from skillprior.sim.tasks.object_sets import ObjectChoice, ObjectSet
+from skillprior.sim.tasks.outcomes import POSITION_TOLERANCE, Band, Success, band_terms
+from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint, sample_free_spot
+from skillprior.sim.tasks.rules import ZERO, Goal, SkillRule, pos, size
+from skillprior.sim.tasks.task import Task
 
 ANGLE = math.pi / 2
 GRASP_YAW = math.radians(-30.0)

@@ -50,13 +50,13 @@ Rules (task frame; ± 3 mm sd noise per component, ± 2 mm in z)::
 ``wipe_prep`` is ready (:meth:`WipeTask.prep_check`) when the sponge's bottom is on the surface
 (−8 to +10 mm, the wipe's own band), its centre over it, and it is at the surface's near end:
 its wiping face's near (−x) edge ends less than
-:data:`~skillprior.sim.tasks.base.POSITION_TOLERANCE` (2 cm) from where the task puts it
+:data:`~skillprior.sim.tasks.outcomes.POSITION_TOLERANCE` (2 cm) from where the task puts it
 (``MARGIN``, 1 cm, inside the surface's near edge), so that the wipe after it can cover the
 surface.
 
 Success: all through ``wipe`` the sponge's bottom stays within [−8, +10] mm of the surface's top
 and its centre over the surface, it travels at least
-:data:`~skillprior.sim.tasks.base.MIN_STROKE_FRACTION` (half) of the free length, and the
+:data:`~skillprior.sim.tasks.outcomes.MIN_STROKE_FRACTION` (half) of the free length, and the
 stroke covers the surface from end to end: the face's near edge at the wipe's start and its far
 (+x) edge at the end are each less than ``POSITION_TOLERANCE`` (2 cm) from ``MARGIN`` inside
 the surface's near and far edge (a stroke that stops short, or runs off the far end, fails).
@@ -69,31 +69,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from skillprior.sim.tasks.base import (
-    MIN_STROKE_FRACTION,
-    POSITION_TOLERANCE,
-    Band,
-    Goal,
-    Layout,
-    ObjectChoice,
-    ObjectSet,
-    Ref,
-    Rollout,
-    SkillContext,
-    SkillRule,
-    Success,
-    Task,
-    Waypoint,
-    band_terms,
-    footprint_radius,
-    place_pose,
-    pos,
-    pose,
-    rot,
-    sample_free_spot,
-    size,
-    vec,
-)
+from skillprior.geometry import pose, rot, vec
 from skillprior.sim.tasks.motion import (
     FINE_SPEED,
     PUSH_SPEED,
@@ -102,6 +78,19 @@ from skillprior.sim.tasks.motion import (
     move_time,
     object_box,
 )
+from skillprior.sim.tasks.object_geometry import footprint_radius, place_pose
+from skillprior.sim.tasks.object_sets import ObjectChoice, ObjectSet
+from skillprior.sim.tasks.outcomes import (
+    MIN_STROKE_FRACTION,
+    POSITION_TOLERANCE,
+    Band,
+    Ref,
+    Success,
+    band_terms,
+)
+from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint, sample_free_spot
+from skillprior.sim.tasks.rules import Goal, SkillRule, pos, size
+from skillprior.sim.tasks.task import Task
 
 PITCH = math.radians(45.0)
 MARGIN = 0.01

@@ -13,7 +13,7 @@ set's three objects). ``demonstrate(seed)`` records one demonstration:
    point
    gets its ground-truth part from the nearest of 20 000 points sampled on the mesh (cKDTree).
 3. **Skills, in order.** At the skill's first step the part features are computed from those
-   clouds (:class:`~skillprior.sim.tasks.base.PartFeatures`: boxes in the task frame, origin at
+   clouds (:class:`~skillprior.sim.tasks.features.PartFeatures`: boxes in the task frame, origin at
    the hand); the hand's goal is the task's rule plus the teacher's error (a few mm); the task
    adds via points that depend on the objects (heights over the objects' tops, strokes relative
    to their sizes) and gives each segment a duration that grows with its length
@@ -69,28 +69,23 @@ from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
 from skillprior.data.task_file import Demo, ObjectTrack
+from skillprior.geometry import pose, poses_to_xyzwxyz, quat_wxyz, xyzwxyz_to_poses
+from skillprior.names import SLOTS
 from skillprior.perception.head_kinect import PerceptionConfig, PerceptionError, perceive_demo
 from skillprior.robot import IKError, solve_ik, track_ik
 from skillprior.robot.kinematics import ArmKinematics, JointLimits
-from skillprior.sim.tasks.base import (
-    SLOTS,
-    Geometry,
+from skillprior.sim.tasks.features import LabelledCloud, PartFeatures
+from skillprior.sim.tasks.object_geometry import Geometry, place_pose
+from skillprior.sim.tasks.outcomes import Success
+from skillprior.sim.tasks.rollouts import (
     Layout,
     LayoutRejected,
-    ObjectParts,
-    PartFeatures,
     Rollout,
     SkillContext,
-    Success,
-    Task,
     Waypoint,
     min_jerk,
-    place_pose,
-    pose,
-    poses_to_xyzwxyz,
-    quat_wxyz,
-    xyzwxyz_to_poses,
 )
+from skillprior.sim.tasks.task import Task
 from skillprior.sim.world.render import fuse_object_views
 from skillprior.sim.world.scene import DEFAULT_JOINTS, SceneObject, TableScene, TableSpec
 
@@ -263,7 +258,7 @@ def skill_features(demo: Demo, skill: str, task: Task | None = None) -> PartFeat
     """The part features at the start of ``skill`` of a recorded demo (see the task docs):
     the whole objects, their catalogue parts and, given ``task``, its affordance parts."""
     s, _ = demo.segments[skill]
-    parts = {slot: ObjectParts(o.points, o.gt_part, tuple(o.part_names))
+    parts = {slot: LabelledCloud(o.points, o.gt_part, tuple(o.part_names))
              for slot, o in demo.objects.items()}
     poses = {slot: xyzwxyz_to_poses(o.pose[s:s + 1])[0] for slot, o in demo.objects.items()}
     return PartFeatures.from_clouds(parts, poses, demo.hand_pos[s], task)
@@ -402,7 +397,7 @@ class Demonstrator:
                 ) -> tuple[Demo, DemoInfo]:
         cfg = self.config
         clouds = self.capture(layout, rng)
-        parts = {slot: ObjectParts(c["points"], c["gt_part"], self.models[slot].part_names)
+        parts = {slot: LabelledCloud(c["points"], c["gt_part"], self.models[slot].part_names)
                  for slot, c in clouds.items()}
         q_prev = self._initial_configuration(layout.hand)
         start = self.kin.matrix(torch.as_tensor(q_prev)).numpy()  # the hand as the arm holds it

@@ -51,12 +51,11 @@ import torch
 
 from skillprior.data.task_file import DatasetError, Demo, TaskData, read_task
 from skillprior.dmp import DMPConstants, fit_demonstrations
+from skillprior.geometry import part_box, transform_points, xyzwxyz_to_poses
+from skillprior.names import AXES, WHOLE
 from skillprior.sim.tasks import get_task
-from skillprior.sim.tasks.base import Task, transform, xyzwxyz_to_poses
+from skillprior.sim.tasks.task import Task
 
-WHOLE = "whole"
-
-AXES = ("x", "y", "z")
 RIDGE = 1.0
 """Ridge penalty on the standardised features (the intercept is not penalised)."""
 FEATURE_SETS = ("rule", "objects", "distractors", "all")
@@ -150,7 +149,7 @@ def part_boxes(demo: Demo, step: int, task: Task | None = None
     affordance parts (where its mapping fits the file's labels)."""
     out = {}
     for slot, obj in demo.objects.items():
-        world = transform(xyzwxyz_to_poses(obj.pose[step:step + 1])[0], obj.points)
+        world = transform_points(xyzwxyz_to_poses(obj.pose[step:step + 1])[0], obj.points)
         labels = np.asarray(obj.gt_part)
         groups = {WHOLE: np.ones(len(world), bool)}
         groups |= {name: labels == i for i, name in enumerate(obj.part_names)}
@@ -164,8 +163,7 @@ def part_boxes(demo: Demo, step: int, task: Task | None = None
                 groups[name] = aff == i
         for name, mask in groups.items():
             if mask.any():
-                lo, hi = world[mask].min(axis=0), world[mask].max(axis=0)
-                out[(slot, name)] = ((lo + hi) / 2, hi - lo)
+                out[(slot, name)] = part_box(world[mask])
     return out
 
 
@@ -183,7 +181,7 @@ def _feature_parts(demo: Demo, task: Task | None) -> dict[str, tuple[str, ...]]:
 
 
 def feature_value(boxes, origin: np.ndarray, key: tuple[str, str, str, str]) -> float:
-    """A task-frame feature (slot, part, "pos" | "len", axis): see skillprior.sim.tasks.base."""
+    """A task-frame feature (slot, part, "pos" | "len", axis): see skillprior.sim.tasks.features."""
     slot, part, kind, axis = key
     centre, extent = boxes[(slot, part)]
     a = AXES.index(axis)
@@ -272,13 +270,9 @@ def planned_shapes(task: str | Task, n_per_set: int = 10, seed: int = 0,
     (with their part labels), the rule's goal with the teacher's error, ``task.waypoints`` and
     :func:`~skillprior.sim.teach.demonstrator.plan_path`, objects moved by ``task.move_objects``.
     A quick check of the via-point rules (~0.1 s per demo); seeds as the generator's."""
-    from skillprior.sim.tasks.base import (
-        Geometry,
-        LayoutRejected,
-        ObjectParts,
-        PartFeatures,
-        SkillContext,
-    )
+    from skillprior.sim.tasks.features import LabelledCloud, PartFeatures
+    from skillprior.sim.tasks.object_geometry import Geometry
+    from skillprior.sim.tasks.rollouts import LayoutRejected, SkillContext
     from skillprior.sim.teach.demonstrator import DemonstratorConfig, plan_path
     from skillprior.sim.teach.generate import demo_seed
 
@@ -293,7 +287,7 @@ def planned_shapes(task: str | Task, n_per_set: int = 10, seed: int = 0,
         clouds = {}
         for slot, m in models.items():
             pts, _, lab = m.sample_points(n_points, cloud_rng)
-            clouds[slot] = ObjectParts(pts, np.asarray(lab, np.int64), m.part_names)
+            clouds[slot] = LabelledCloud(pts, np.asarray(lab, np.int64), m.part_names)
         for i in range(n_per_set):
             rng = np.random.default_rng(demo_seed(seed, task.name, k, i))
             for _ in range(cfg.max_attempts):

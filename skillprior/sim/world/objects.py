@@ -15,7 +15,6 @@ API
   int64, ``mass`` (kg), ``collision`` (convex hulls), ``density``, ``extents``, ``part_id(name)``,
   ``part_areas()`` (P,), ``contains(points)`` and
   ``sample_points(n, rng) -> points (n, 3), normals (n, 3), part (n,)``.
-* ``part_boxes(points, part) -> centres (P, 3), extents (P, 3)``: per-part bounding boxes.
 * ``load_object`` / ``save_object``: a user's mesh with a part-label file (below).
 
 Frame convention (every object, metres, float64)
@@ -133,7 +132,6 @@ __all__ = [
     "list_objects",
     "load_object",
     "make_object",
-    "part_boxes",
     "save_object",
     "winding_number",
 ]
@@ -289,33 +287,6 @@ def winding_number(mesh: trimesh.Trimesh, points: _ARRAY, chunk: int = 256) -> _
         )
         out[s : s + chunk] = np.arctan2(det, den).sum(axis=1) / (2.0 * np.pi)
     return out
-
-
-def part_boxes(
-    points: _ARRAY, part: _ARRAY, n_parts: int | None = None
-) -> tuple[_ARRAY, _ARRAY]:
-    """Axis-aligned bounding box of each part's points (the paper's part features, Sec. III-B).
-
-    Args:
-        points: (n, 3). part: (n,) int part index per point.
-        n_parts: number of parts P (default ``part.max() + 1``).
-
-    Returns:
-        centres (P, 3) and extents (P, 3); rows of parts without points are NaN.
-    """
-    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
-    part = np.asarray(part).reshape(-1)
-    if len(part) != len(points):
-        raise ValueError(f"{len(points)} points but {len(part)} part labels")
-    n_parts = int(part.max()) + 1 if n_parts is None and len(part) else int(n_parts or 0)
-    centres = np.full((n_parts, 3), np.nan)
-    extents = np.full((n_parts, 3), np.nan)
-    for i in range(n_parts):
-        sel = points[part == i]
-        if len(sel):
-            lo, hi = sel.min(axis=0), sel.max(axis=0)
-            centres[i], extents[i] = (lo + hi) / 2.0, hi - lo
-    return centres, extents
 
 
 # --------------------------------------------------------------------------------------------

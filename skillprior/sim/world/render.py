@@ -36,6 +36,8 @@ from pathlib import Path
 import numpy as np
 from scipy.spatial import cKDTree
 
+from skillprior.geometry import transform_points
+
 SETUP_HINT = (
     "SAPIEN found no Vulkan rendering device. On a machine without a GPU, SAPIEN renders through "
     "Mesa's lavapipe, which needs Mesa >= 24.3 (Debian 12 ships 22.3): run "
@@ -209,11 +211,6 @@ def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec,
 # ---------------------------------------------------------------------------------------------
 # Point-cloud helpers
 # ---------------------------------------------------------------------------------------------
-
-
-def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """(..., 3) points mapped by the 4×4 pose ``T``."""
-    return points @ T[:3, :3].T + T[:3, 3]
 
 
 def _sum_by(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:

@@ -40,6 +40,7 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from skillprior.geometry import quat_wxyz, xyzwxyz_to_poses
 from skillprior.robot.urdf import pr2_urdf_path
 from skillprior.sim.world.render import (
     Frame,
@@ -162,12 +163,7 @@ def pose_matrix(pose) -> np.ndarray:
     if arr.shape == (4, 4):
         return arr.copy()
     if arr.shape == (7,):
-        T = np.eye(4)
-        T[:3, :3] = trimesh.transformations.quaternion_matrix(arr[3:] / np.linalg.norm(arr[3:]))[
-            :3, :3
-        ]
-        T[:3, 3] = arr[:3]
-        return T
+        return xyzwxyz_to_poses(arr)
     raise ValueError(f"a pose is a (4, 4) matrix or (7,) xyz + wxyz, got shape {arr.shape}")
 
 
@@ -176,7 +172,7 @@ def sapien_pose(pose):
     import sapien
 
     T = pose_matrix(pose)
-    q = trimesh.transformations.quaternion_from_matrix(T)  # wxyz
+    q = quat_wxyz(T[:3, :3])
     return sapien.Pose(T[:3, 3].astype(np.float32), q.astype(np.float32))
 
 
