@@ -9,15 +9,9 @@ import pytest
 import trimesh
 
 from skillprior.geometry import part_boxes
-from skillprior.sim.world.objects import (
-    CATALOGUE,
-    ObjectModel,
-    list_objects,
-    load_object,
-    make_object,
-    save_object,
-    winding_number,
-)
+from skillprior.sim.world.object_model import ObjectModel, winding_number
+from skillprior.sim.world.objects import CATALOGUE, list_objects, make_object
+from skillprior.sim.world.user_meshes import load_object, save_object
 
 NAMES = list_objects()
 TOOLS = {"banana", "knife", "screwdriver", "spatula"}  # no part called "bottom"

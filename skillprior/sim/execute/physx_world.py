@@ -44,7 +44,7 @@ from skillprior.sim.execute.physx_arm import (
     PhysicsRunner,
     revolved_shell,
 )
-from skillprior.sim.world.objects import ObjectModel
+from skillprior.sim.world.object_model import ObjectModel
 from skillprior.sim.world.scene import SceneObject, TableScene, TableSpec
 
 FRICTION = (0.6, 0.5)

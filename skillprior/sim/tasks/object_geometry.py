@@ -7,7 +7,7 @@ import math
 import numpy as np
 
 from skillprior.geometry import part_box, pose, rot, transform_points
-from skillprior.sim.world.objects import ObjectModel
+from skillprior.sim.world.object_model import ObjectModel
 
 
 class Geometry:

@@ -6,7 +6,8 @@ from collections.abc import Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
-from skillprior.sim.world.objects import ObjectModel, make_object
+from skillprior.sim.world.object_model import ObjectModel
+from skillprior.sim.world.objects import make_object
 
 
 @dataclass(frozen=True)
