@@ -39,7 +39,7 @@ from pathlib import Path
 from skillprior.data.task_file import read_task
 from skillprior.data.views import DEFAULT_INPUTS, INPUTS, resolve_inputs, with_inputs
 from skillprior.perception.evaluate import evaluate_task
-from skillprior.perception.parts import PartConfig
+from skillprior.perception.part_sets import PartConfig
 from skillprior.perception.task_parts import CACHE_ENV, task_parts
 from skillprior.runs.folders import write_json_atomic
 

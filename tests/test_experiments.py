@@ -537,7 +537,7 @@ def test_aggregate_execution_runs_per_skill_with_success_in_percent(tmp_path):
 
 def test_extracted_parts_hook_runs_on_a_small_fake_task():
     from skillprior.learn.task_skills import task_skills
-    from skillprior.perception.parts import PerceptionWarning
+    from skillprior.perception.part_sets import PerceptionWarning
 
     data = fake.fake_task("place", n_per_set=2, n_sets=1)
     with pytest.warns(PerceptionWarning, match="o3 never interacts .* in 2 of 2 demos"):

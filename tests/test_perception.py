@@ -13,24 +13,22 @@ from scipy.integrate import trapezoid
 
 from skillprior.geometry import quat_to_matrix
 from skillprior.perception.grabcut import energy, grabcut, grabcut_features, min_cut
-from skillprior.perception.local_features import MIN_POINTS, knn_graph, point_features
-from skillprior.perception.parts import (
-    PartConfig,
-    PartSet,
-    PerceptionWarning,
-    bhattacharyya,
-    bhattacharyya_matrix,
-    cluster_estimates,
-    extract_parts,
-    fit_part_gaussian,
+from skillprior.perception.interactions import (
     interacting_gt_parts,
     interacting_points,
-    match_parts,
-    part_iou,
-    per_part_iou,
-    reorder_parts,
     subsample_frames,
 )
+from skillprior.perception.local_features import MIN_POINTS, knn_graph, point_features
+from skillprior.perception.part_clusters import cluster_estimates
+from skillprior.perception.part_gaussians import (
+    bhattacharyya,
+    bhattacharyya_matrix,
+    fit_part_gaussian,
+)
+from skillprior.perception.part_iou import part_iou, per_part_iou
+from skillprior.perception.part_matching import match_parts, reorder_parts
+from skillprior.perception.part_sets import PartConfig, PartSet, PerceptionWarning
+from skillprior.perception.parts import extract_parts
 
 # --------------------------------------------------------------------------------------------
 # Synthetic scenes

@@ -9,14 +9,11 @@ import pytest
 import trimesh
 
 from skillprior.perception.environment import box_surface, environment_clouds
+from skillprior.perception.interactions import interacting_points
 from skillprior.perception.local_features import edge_normals
-from skillprior.perception.parts import (
-    PartConfig,
-    PerceptionWarning,
-    extract_parts,
-    interacting_points,
-    per_part_iou,
-)
+from skillprior.perception.part_iou import per_part_iou
+from skillprior.perception.part_sets import PartConfig, PerceptionWarning
+from skillprior.perception.parts import extract_parts
 
 TABLE_Z = 0.70
 BOX = (0.2, 0.12, 0.08)

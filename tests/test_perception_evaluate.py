@@ -11,7 +11,7 @@ from test_perception import place_demo
 
 from skillprior.data.task_file import Demo, ObjectTrack, TaskData, read_task, write_task
 from skillprior.perception.evaluate import evaluate, evaluate_task, task_files
-from skillprior.perception.parts import per_part_iou
+from skillprior.perception.part_iou import per_part_iou
 
 BOX_PARTS = ["top", "bottom", "side_xpos", "side_xneg", "side_ypos", "side_yneg"]
 CUP_PARTS = ["bottom", "side", "top"]

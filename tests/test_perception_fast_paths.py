@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy.spatial import cKDTree
 
+from skillprior.perception.interactions import interacting_points
 from skillprior.perception.local_features import edge_normals
-from skillprior.perception.parts import interacting_points
 from skillprior.perception.task_parts import WORKERS_ENV, extract_task_parts, part_workers
 from skillprior.sim import fake
 

@@ -9,7 +9,7 @@ import pytest
 from skillprior.perception.grabcut import grabcut, grabcut_features, potts_edges
 from skillprior.perception.local_features import knn_graph, point_features
 from skillprior.perception.metrics import as_masks, score_parts
-from skillprior.perception.parts import PartConfig
+from skillprior.perception.part_sets import PartConfig
 
 # --------------------------------------------------------------------------------------------
 # score_parts by hand

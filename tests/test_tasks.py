@@ -19,7 +19,8 @@ from skillprior.geometry import pose, quat_to_matrix, rot, xyzwxyz_to_poses
 from skillprior.names import WHOLE
 from skillprior.perception.environment import environment_clouds
 from skillprior.perception.local_features import edge_normals
-from skillprior.perception.parts import PerceptionWarning, extract_parts
+from skillprior.perception.part_sets import PerceptionWarning
+from skillprior.perception.parts import extract_parts
 from skillprior.robot import pr2_arm
 from skillprior.sim.tasks import (
     TASK_NAMES,

@@ -218,7 +218,7 @@ def extracted_parts(data: TaskData, inputs: str = DEFAULT_INPUTS):
 def _extracted(data: TaskData, inputs: str = DEFAULT_INPUTS):
     """:func:`extracted_parts` and, per demo, {object key: (n_parts,) bool}: the parts the
     matching filled in because that demo's extraction did not find them
-    (:attr:`skillprior.perception.parts.PartSet.filled`)."""
+    (:attr:`skillprior.perception.part_sets.PartSet.filled`)."""
     data = with_inputs(data, resolve_inputs(data, inputs))
     matched = task_parts(data).matched
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))

@@ -4,7 +4,11 @@
   edges.
 * `skillprior.perception.environment`: the static environment (the table) as a partner.
 * `skillprior.perception.grabcut`: GMM + Potts + min-cut segmentation from a seed.
-* `skillprior.perception.parts`: interactions, per-frame part estimates, clustering, matching.
+* `skillprior.perception.parts`: part extraction from one demonstration (the pipeline), on
+  `~skillprior.perception.interactions`, `~skillprior.perception.part_gaussians` and
+  `~skillprior.perception.part_clusters`; its types in `~skillprior.perception.part_sets`.
+* `skillprior.perception.part_matching`: parts matched across a task's demonstrations.
+* `skillprior.perception.part_iou`: extracted parts scored against ground-truth parts.
 * `skillprior.perception.metrics`: extracted parts scored against the affordance parts.
 """
 
@@ -23,16 +27,11 @@ from skillprior.perception.local_features import (
     point_features,
 )
 from skillprior.perception.metrics import PartScore, score_parts
-from skillprior.perception.parts import (
-    MatchReport,
-    PartConfig,
-    PartSet,
-    PerceptionWarning,
-    bhattacharyya,
-    extract_parts,
-    match_parts,
-    part_iou,
-)
+from skillprior.perception.part_gaussians import bhattacharyya
+from skillprior.perception.part_iou import part_iou
+from skillprior.perception.part_matching import MatchReport, match_parts
+from skillprior.perception.part_sets import PartConfig, PartSet, PerceptionWarning
+from skillprior.perception.parts import extract_parts
 
 __all__ = [
     "GrabCutResult",

@@ -42,7 +42,7 @@ from skillprior.data.views import DEFAULT_INPUTS, resolve_inputs, with_inputs
 from skillprior.geometry import xyzwxyz_to_poses
 from skillprior.perception.environment import environment_clouds
 from skillprior.perception.metrics import score_parts
-from skillprior.perception.parts import PartConfig
+from skillprior.perception.part_sets import PartConfig
 from skillprior.perception.task_parts import task_parts
 from skillprior.perception.tracking import error_summary, pose_errors
 

@@ -63,14 +63,9 @@ import numpy as np
 
 from skillprior.cores import available_cores, job_budget
 from skillprior.perception.environment import environment_clouds
-from skillprior.perception.parts import (
-    MatchReport,
-    PartConfig,
-    PartSet,
-    PerceptionWarning,
-    extract_parts,
-    match_parts,
-)
+from skillprior.perception.part_matching import MatchReport, match_parts
+from skillprior.perception.part_sets import PartConfig, PartSet, PerceptionWarning
+from skillprior.perception.parts import extract_parts
 
 log = logging.getLogger(__name__)
 
