@@ -39,7 +39,7 @@ import numpy as np
 from skillprior.data.affordance import affordance_definition, track_affordance_labels
 from skillprior.data.task_file import TaskData, read_task
 from skillprior.data.views import DEFAULT_INPUTS, resolve_inputs, with_inputs
-from skillprior.geometry import xyzwxyz_to_poses
+from skillprior.geometry import transform_points, xyzwxyz_to_poses
 from skillprior.perception.environment import environment_clouds
 from skillprior.perception.metrics import score_parts
 from skillprior.perception.part_sets import PartConfig
@@ -339,7 +339,7 @@ def plot_demo_frames(data: TaskData, demo_index: int, directory) -> list[Path]:
             for i, slot in enumerate(slots):
                 seen = demo.objects[slot].perceived
                 T = xyzwxyz_to_poses(seen.frame_pose[f])
-                m = np.asarray(seen.model_points) @ T[:3, :3].T + T[:3, 3]
+                m = transform_points(T, np.asarray(seen.model_points))
                 ax.scatter(m[::3, a], m[::3, b], s=0.5, c="k", linewidths=0)
                 ax.scatter([], [], color=cmap(i % 10), s=25,  # a 5 pt disc in the legend
                            label=f"{slot} {demo.objects[slot].name}"

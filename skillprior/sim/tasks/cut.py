@@ -73,7 +73,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from skillprior.geometry import pose, rot, vec
+from skillprior.geometry import part_box, pose, rot, vec
 from skillprior.sim.tasks.motion import (
     FINE_SPEED,
     Manner,
@@ -172,7 +172,7 @@ class CutTask(Task):
         hand_p = self.hand_start(rng, (0.56, -0.22, 0.92))
         hand = pose(rot("y", PITCH), hand_p)
         handle = geometry["o1"].part_vertices("handle")
-        centre = 0.5 * (handle.min(axis=0) + handle.max(axis=0))
+        centre = part_box(handle)[0]
         centre[2] = handle[:, 2].max() + GRASP_ABOVE_HANDLE
         # the knife level in the world (blade down, tip forward), the handle's middle (along x,
         # y) in the hand, its top GRASP_ABOVE_HANDLE below the tool frame

@@ -65,7 +65,7 @@ from types import MappingProxyType
 
 import numpy as np
 
-from skillprior.geometry import pose, rot, vec
+from skillprior.geometry import part_box, pose, rot, vec
 from skillprior.names import WHOLE
 from skillprior.sim.tasks.motion import (
     FINE_SPEED,
@@ -159,7 +159,7 @@ class PushTask(Task):
         # the handle's centre between the fingers, shifted along the handle by up to ±1 cm
         g = geometry["o1"]
         handle = g.part_vertices("handle")
-        centre = 0.5 * (handle.min(axis=0) + handle.max(axis=0))
+        centre = part_box(handle)[0]
         along = rng.uniform(-0.01, 0.01)
         T_tool = hand @ pose(None, [along, 0.0, 0.0]) @ pose(None, -centre)
         # keep the distractor off the push path (ahead of the block, behind it)
@@ -199,7 +199,7 @@ class PushTask(Task):
             return out
         g_tool, g_block = ctx.geometry["o1"], ctx.geometry["o2"]
         tip = g_tool.part_vertices("tip")
-        tip_front = np.array([tip[:, 0].max(), *(0.5 * (tip.min(0) + tip.max(0)))[1:]])
+        tip_front = np.array([tip[:, 0].max(), *part_box(tip)[0][1:]])
         front = np.einsum("nij,j->ni", out["o1"][:, :3, :3], tip_front) + out["o1"][:, :3, 3]
         B0 = ctx.poses["o2"]
         lo, hi = g_block.vertices.min(axis=0), g_block.vertices.max(axis=0)
@@ -254,6 +254,6 @@ def _tip_front(rollout: Rollout, i: int) -> np.ndarray:
     """(3,) the tool tip's front (its most forward point along the tool's x, centred on the tip's
     box in y and z) in base_link at sample ``i``."""
     tip = rollout.geometry["o1"].part_vertices("tip")
-    front = np.array([tip[:, 0].max(), *(0.5 * (tip.min(0) + tip.max(0)))[1:]])
+    front = np.array([tip[:, 0].max(), *part_box(tip)[0][1:]])
     T = rollout.poses["o1"][i]
     return T[:3, :3] @ front + T[:3, 3]
