@@ -15,7 +15,7 @@ Parts (``parts``). Every object's first feature part is the whole object (all it
 its labelled parts follow (:mod:`skillprior.features.object`):
 
 * ``"oracle"``: the ground-truth affordance parts of each object
-  (:meth:`skillprior.sim.tasks.base.Task.affordance_labels` of the track's catalogue labels;
+  (:meth:`skillprior.sim.tasks.task.Task.affordance_labels` of the track's catalogue labels;
   the definition comes from the file's ``affordance_parts`` attribute, else from the task
   registry for files written by :mod:`skillprior.sim.teach.generate`; files of other origin, e.g.
   :mod:`skillprior.sim.fake`, use each catalogue part as an affordance part). The
@@ -140,7 +140,7 @@ def extracted_parts(data: TaskData, inputs: str = DEFAULT_INPUTS):
 def _extracted(data: TaskData, inputs: str = DEFAULT_INPUTS):
     """:func:`extracted_parts` and, per demo, {object key: (n_parts,) bool}: the parts the
     matching filled in because that demo's extraction did not find them
-    (:attr:`skillprior.perception.parts.PartSet.filled`)."""
+    (:attr:`skillprior.perception.part_sets.PartSet.filled`)."""
     data = with_inputs(data, resolve_inputs(data, inputs))
     matched = task_parts(data).matched
     keys = sorted(data.demos[0].objects, key=lambda k: int(k[1:]))
