@@ -1,5 +1,5 @@
 # Part extraction evaluated against the tasks' ground-truth affordance parts
-# (python -m skillprior.perception.evaluate; the metric: skillprior.perception.metrics).
+# (python -m skillprior.apps.evaluate; the metric: skillprior.perception.metrics).
 # The last line printed is JSON: mean_part_iou / _precision / _recall and per_task.
 data: ???        # a task file (.h5) or a directory of them
 mode: grabcut    # grabcut | oracle | oracle_interacting (the affordance parts themselves)

@@ -19,7 +19,7 @@ defaults:
 
 seed: 0
 parts: oracle            # oracle: ground-truth parts | extracted: skillprior.perception (hook)
-data_dir: outputs/data   # the task files <data_dir>/<task>.h5 (python -m skillprior.sim.teach.generate)
+data_dir: outputs/data   # the task files <data_dir>/<task>.h5 (python -m skillprior.apps.generate)
 # The meta prior's pool and the uniform prior's c: the skills of these tasks' files
 # (<pool_dir>/<task>.h5) besides those of task.tasks, a skill's own task always left out (as
 # train and execution). So task=<one> runs, e.g. task=push scores push_prep and push with a

@@ -1,6 +1,6 @@
 # Demonstrations of the paper's six tasks, one HDF5 file per task:
-#   python -m skillprior.sim.teach.generate task=<name> seed=<s> out=<file.h5>
-#   python -m skillprior.sim.teach.generate task=all seed=<s>          # ${data_dir}/<task>.h5
+#   python -m skillprior.apps.generate task=<name> seed=<s> out=<file.h5>
+#   python -m skillprior.apps.generate task=all seed=<s>          # ${data_dir}/<task>.h5
 # `task` is the shared config group conf/task/ (task.tasks lists the tasks to generate; each
 # task.<name>.file is where the training and experiment apps read it).
 defaults:

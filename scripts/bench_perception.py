@@ -25,6 +25,7 @@ import time
 
 import numpy as np
 
+from skillprior.apps.generate import perceive
 from skillprior.perception.tracking import error_summary, pose_errors
 from skillprior.runs.folders import write_json_atomic
 from skillprior.sim.tasks import TASK_NAMES, get_task
@@ -43,7 +44,7 @@ def bench_task(name: str, n_demos: int) -> dict:
     for i in range(n_demos):
         seed = demo_seed(0, name, 0, i)
         start = time.perf_counter()
-        demo, info = on.demonstrate(seed)
+        demo, info, _ = on.demonstrate(seed, perceive)
         with_s.append(time.perf_counter() - start)
         start = time.perf_counter()
         off.demonstrate(seed)

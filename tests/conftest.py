@@ -163,10 +163,11 @@ def rendered_task(shared_data) -> Callable[..., Path]:
     """``rendered_task(task, seed=0, n_per_set=1, object_sets=None, perceive=False) -> file``:
     a task file rendered in SAPIEN by the demonstrator (:func:`skillprior.sim.teach.generate.
     generate_task`). ``perceive``: with the head Kinect's frames, models and tracked poses
-    (the demonstrations are the same either way)."""
+    (:func:`skillprior.apps.generate.perceive`; the demonstrations are the same either way)."""
 
     def get(task: str, seed: int = 0, n_per_set: int = 1,
             object_sets: Sequence[int] | None = None, perceive: bool = False) -> Path:
+        from skillprior.apps.generate import perceive as perceive_frames
         from skillprior.data.task_file import write_task
         from skillprior.sim.teach.demonstrator import DemonstratorConfig
         from skillprior.sim.teach.generate import generate_task
@@ -177,7 +178,8 @@ def rendered_task(shared_data) -> Callable[..., Path]:
         def build(d: Path) -> None:
             data = generate_task(task, seed=seed, n_per_set=n_per_set,
                                  object_sets=None if object_sets is None else list(object_sets),
-                                 config=DemonstratorConfig(perceive=perceive), progress=False)
+                                 config=DemonstratorConfig(perceive=perceive), progress=False,
+                                 perception=perceive_frames)
             write_task(d / f"{task}.h5", data)
 
         return shared_data.get(key, build) / f"{task}.h5"
@@ -205,8 +207,9 @@ def place_physx(shared_data) -> dict[str, tuple]:
 
     def build(d: Path) -> None:
         from skillprior.experiments.execution import execution_seed
+        from skillprior.sim.execute.controls import rule_skill
         from skillprior.sim.execute.executor import ExecutionConfig, Executor
-        from skillprior.skill.plan import SkillPlan, displace_goal, rule_skill
+        from skillprior.skill.plan import SkillPlan, displace_goal
 
         ex = Executor("place", ExecutionConfig(clouds="mesh", png=False, physics=True))
         scene = ex.prepare(execution_seed(0, "place", 0), 0)

@@ -607,7 +607,7 @@ def test_files_of_older_versions_are_refused_with_a_clear_error(good: Path, vers
     assert validate(good) == [
         f"{good}: data attribute 'format_version' is {version}: the file predates format "
         "version 3 (the head Kinect's frames, single-view models and tracked poses) and is no "
-        "longer read; generate it again (python -m skillprior.sim.teach.generate)"]
+        "longer read; generate it again (python -m skillprior.apps.generate)"]
     with pytest.raises(DatasetError, match="generate it again"):
         read_task(good)
 

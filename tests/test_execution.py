@@ -22,6 +22,7 @@ from skillprior.experiments.execution import (
 from skillprior.features import ObjectParts as FeatureParts
 from skillprior.features import object_features
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
+from skillprior.sim.execute.controls import feature_names_of, rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, draw_objects
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import SLOTS, poses_to_xyzwxyz
@@ -32,8 +33,6 @@ from skillprior.skill.plan import (
     OrientationPath,
     SkillPlan,
     displaced_skill,
-    feature_names_of,
-    rule_skill,
     scene_features,
 )
 

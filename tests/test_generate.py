@@ -19,11 +19,12 @@ import pytest
 from app_in_process import run_app
 from hydra import compose, initialize_config_dir
 
+from skillprior.apps.generate import main as generate_main
+from skillprior.apps.generate import perceive
 from skillprior.data.task_file import read_task, write_task
 from skillprior.sim.tasks import TASK_NAMES
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
-from skillprior.sim.teach.generate import _targets, demo_seed, generate_task, write_tasks
-from skillprior.sim.teach.generate import main as generate_main
+from skillprior.sim.teach.generate import demo_seed, generate_task, task_paths, write_tasks
 
 ROOT = Path(__file__).resolve().parents[1]
 PLAIN = DemonstratorConfig(perceive=False)
@@ -68,12 +69,12 @@ def test_demo_seeds_differ_and_repeat():
 
 
 def test_output_paths():
-    assert _targets(["pour"], None) == [("pour", Path("outputs/data/pour.h5"))]
-    assert _targets(["pour"], "x/p.h5") == [("pour", Path("x/p.h5"))]
+    assert task_paths(["pour"], None) == [("pour", Path("outputs/data/pour.h5"))]
+    assert task_paths(["pour"], "x/p.h5") == [("pour", Path("x/p.h5"))]
     both = [("cut", Path("d/cut.h5")), ("tilt", Path("d/tilt.h5"))]
-    assert _targets(["cut", "tilt"], "d") == both
+    assert task_paths(["cut", "tilt"], "d") == both
     with pytest.raises(ValueError, match="directory"):
-        _targets(["cut", "tilt"], "d/both.h5")
+        task_paths(["cut", "tilt"], "d/both.h5")
     with pytest.raises(ValueError, match="unknown task"):
         write_tasks("stack", out="d")
 
@@ -90,7 +91,7 @@ def test_same_seed_same_file(rendered_task, tmp_path):
     """Every dataset and attribute, the head Kinect's frames, models and tracks included (that
     another seed gives other demos: the main job's test below, which generates seed 6)."""
     first = rendered_task("tilt", **TILT5, perceive=True)
-    again = generate_task("tilt", **TILT5, progress=False)
+    again = generate_task("tilt", **TILT5, progress=False, perception=perceive)
     second = write_task(tmp_path / "tilt.h5", again)
     _assert_same(_contents(first), _contents(second))
 
@@ -155,9 +156,9 @@ def test_app_writes_the_library_file(rendered_task, tmp_path):
 
 @pytest.mark.slow
 def test_cli_end_to_end(rendered_task, tmp_path):
-    """``python -m skillprior.sim.teach.generate`` in its own process writes the same file."""
+    """``python -m skillprior.apps.generate`` in its own process writes the same file."""
     out = tmp_path / "cli" / "tilt.h5"
-    cmd = [sys.executable, "-m", "skillprior.sim.teach.generate", *TILT5_APP, f"out={out}",
+    cmd = [sys.executable, "-m", "skillprior.apps.generate", *TILT5_APP, f"out={out}",
            f"hydra.run.dir={tmp_path / 'run'}"]
     env = {**os.environ, "PYTHONPATH": str(ROOT)}
     res = subprocess.run(cmd, cwd=ROOT, env=env, capture_output=True, text=True, timeout=300)

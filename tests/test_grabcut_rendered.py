@@ -21,7 +21,7 @@ import trimesh
 
 from skillprior.perception.grabcut import grabcut, grabcut_features
 from skillprior.perception.local_features import knn_graph, point_features
-from skillprior.sim.world.render import estimate_normals, voxel_downsample
+from skillprior.point_clouds import estimate_normals, voxel_downsample
 from skillprior.sim.world.scene import SceneObject, TableScene, TableSpec, place_on_table
 
 BOX = np.array([0.20, 0.12, 0.08])

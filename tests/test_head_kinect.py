@@ -15,7 +15,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from skillprior.data.task_file import TaskData, read_task, write_task
-from skillprior.perception.head_kinect import select_inputs
+from skillprior.data.views import select_inputs
 from skillprior.perception.tracking import pose_errors
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import xyzwxyz_to_poses
@@ -23,15 +23,16 @@ from skillprior.sim.tasks.base import xyzwxyz_to_poses
 
 @pytest.fixture(scope="module")
 def recorded():
+    from skillprior.apps.generate import perceive
     from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig
 
     task = get_task("place")
     teacher = Demonstrator(task, 0)
-    demo, info = teacher.demonstrate(1)
+    demo, info, _ = teacher.demonstrate(1, perceive)
     plain_teacher = Demonstrator(task, 0, DemonstratorConfig(perceive=False))
-    plain, _ = plain_teacher.demonstrate(1)
+    plain, _, _ = plain_teacher.demonstrate(1)
     # a teacher's later demos too (generate_task records several per teacher)
-    later = teacher.demonstrate(2)[0], plain_teacher.demonstrate(2)[0]
+    later = teacher.demonstrate(2, perceive)[0], plain_teacher.demonstrate(2)[0]
     return task, teacher, demo, info, plain, later
 
 
@@ -143,3 +144,24 @@ def test_the_file_holds_it_and_inputs_can_be_chosen(recorded, tmp_path):
         select_inputs(bare)
     with pytest.raises(ValueError, match="model must be one of"):
         select_inputs(back, model="360")
+
+
+def test_a_perception_that_rejects_the_demo_draws_another_layout():
+    """The demonstrator hands each recorded demo's frames to the perception it is given; a
+    DemoError there rejects the layout (counted under its reason) and the next is drawn."""
+    from skillprior.apps.generate import perceive
+    from skillprior.sim.teach.demonstrator import DemoError, Demonstrator
+
+    seen = []
+
+    def refuse_the_first(demo, frames):
+        seen.append(frames)
+        if len(seen) == 1:
+            raise DemoError("perception", "o1: no segment of it in its model's picture")
+        perceive(demo, frames)
+
+    demo, info, frames = Demonstrator(get_task("tilt"), 0).demonstrate(5, refuse_the_first)
+    assert len(seen) == 2 and frames is seen[-1]
+    assert info.attempts == 2 and info.rejections == {"perception": 1}
+    assert demo.kinect is not None and all(o.perceived is not None for o in demo.objects.values())
+    assert [t for t, _ in frames.frames] == list(demo.kinect.frame_index)

@@ -13,6 +13,7 @@ import numpy as np
 import pytest
 from scipy.stats import norm
 
+from skillprior.data.frames import Frame, KinectSpec
 from skillprior.perception.kinect import (
     KinectNoise,
     apply_noise,
@@ -21,7 +22,6 @@ from skillprior.perception.kinect import (
     noisy_depth,
     pixel_rays,
 )
-from skillprior.sim.world.render import Frame, KinectSpec
 
 SPEC = KinectSpec()
 K = SPEC.intrinsics

@@ -21,7 +21,7 @@ def _labels(parts):
 
 def test_second_call_reads_the_cache_and_gives_the_same_parts(data, tmp_path):
     first = task_parts(data, directory=tmp_path)
-    assert not first.cached and len(list(tmp_path.glob("*.pkl"))) == 1
+    assert not first.cached and len(list(tmp_path.glob("*.npz"))) == 1
     second = task_parts(data, directory=tmp_path)
     assert second.cached
     for a, b in zip(_labels(first), _labels(second), strict=True):
@@ -58,7 +58,7 @@ def test_key_changes_with_config_mode_environment_and_data(data):
 
 def test_an_unreadable_entry_is_recomputed_and_replaced(data, tmp_path):
     task_parts(data, mode="oracle", directory=tmp_path)
-    (entry,) = tmp_path.glob("*.pkl")
+    (entry,) = tmp_path.glob("*.npz")
     entry.write_bytes(b"truncated")
     again = task_parts(data, mode="oracle", directory=tmp_path)
     assert not again.cached
@@ -87,3 +87,60 @@ def test_an_object_without_parts_is_reported_once_per_task(data, tmp_path):
         assert f"{sorted(without)[0]} never interacts" in messages[0]
         assert f"in {n} of {len(data.demos)} demos" in messages[0]
     assert parts.cached
+
+
+def _same(a, b, where="entry") -> None:
+    """``a`` and ``b`` equal all the way down (arrays exactly, with their dtypes; the same
+    types: a tuple stays a tuple, a numpy scalar a numpy scalar)."""
+    import dataclasses
+
+    assert type(a) is type(b), (where, type(a), type(b))
+    if isinstance(a, np.ndarray):
+        assert a.dtype == b.dtype and a.shape == b.shape, where
+        np.testing.assert_array_equal(a, b, err_msg=where)
+    elif dataclasses.is_dataclass(a):
+        for f in dataclasses.fields(a):
+            _same(getattr(a, f.name), getattr(b, f.name), f"{where}.{f.name}")
+    elif isinstance(a, list | tuple):
+        assert len(a) == len(b), where
+        for i, (x, y) in enumerate(zip(a, b, strict=True)):
+            _same(x, y, f"{where}[{i}]")
+    elif isinstance(a, dict):
+        assert list(a) == list(b), where
+        for k in a:
+            _same(a[k], b[k], f"{where}[{k!r}]")
+    else:
+        assert a == b or (a != a and b != b), (where, a, b)  # NaN equals NaN here
+
+
+def test_a_cached_entry_is_the_computed_result(data, tmp_path):
+    first = task_parts(data, directory=tmp_path)
+    second = task_parts(data, directory=tmp_path)
+    assert second.cached
+    _same(first.matched, second.matched, "matched")
+    _same(first.report, second.report, "report")
+    _same(first.seconds, second.seconds, "seconds")
+
+
+def test_a_pickle_planted_in_the_cache_is_never_loaded(data, tmp_path):
+    """A shared cache folder cannot be made to run code: a pickle at an entry's path (raw, or
+    as an object array inside an .npz) is not unpickled, and the parts are recomputed."""
+    import pickle
+
+    marker = tmp_path / "ran"
+
+    class Payload:
+        def __reduce__(self):
+            return exec, (f"open({str(marker)!r}, 'w').write('code ran')",)
+
+    task_parts(data, mode="oracle", directory=tmp_path)
+    (entry,) = tmp_path.glob("*.npz")
+    for planted in ("raw", "npz"):
+        if planted == "raw":
+            entry.write_bytes(pickle.dumps({"format": 2, "task": data.task, "x": Payload()}))
+        else:
+            with entry.open("wb") as f:
+                np.savez(f, entry=np.array([Payload()], dtype=object))
+        again = task_parts(data, mode="oracle", directory=tmp_path)
+        assert not again.cached and not marker.exists(), planted
+        assert task_parts(data, mode="oracle", directory=tmp_path).cached  # replaced

@@ -126,7 +126,7 @@ def test_the_task_declares_its_own_ground_truth():
 
     task = get_task("place")
     data = fake_task(1)
-    aff = task_affordance("place")
+    aff = task_affordance(task)
     for key, track in data.demos[0].objects.items():
         lab, names = aff(key, track)
         assert lab.shape == track.gt_part.shape
@@ -136,7 +136,7 @@ def test_the_task_declares_its_own_ground_truth():
 
 def test_cli_prints_json_last(task_file, tmp_path):
     proc = subprocess.run(
-        [sys.executable, "-m", "skillprior.perception.evaluate", f"data={task_file}",
+        [sys.executable, "-m", "skillprior.apps.evaluate", f"data={task_file}",
          f"hydra.run.dir={tmp_path}/run"], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0, proc.stderr[-2000:]
     last = json.loads(proc.stdout.strip().splitlines()[-1])

@@ -110,8 +110,8 @@ def voxel_bowl():
     the 4 mm wall, are left out), each voxel labelled by its nearest sample's part."""
     from scipy.spatial import cKDTree
 
+    from skillprior.point_clouds import voxel_downsample
     from skillprior.sim.world.objects import make_object
-    from skillprior.sim.world.render import voxel_downsample
 
     model = make_object("bowl")
     p, n, lab = model.sample_points(80_000, np.random.default_rng(0))

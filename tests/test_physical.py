@@ -84,8 +84,9 @@ def control_runs(request):
     """One new scene of the task in PhysX, executed by the rules and by the rules with the goal
     displaced by 5 cm along x (the sabotaged control); orientation from the task's schedule."""
     from skillprior.experiments.execution import execution_seed
+    from skillprior.sim.execute.controls import rule_skill
     from skillprior.sim.execute.executor import ExecutionConfig, Executor
-    from skillprior.skill.plan import SkillPlan, displace_goal, rule_skill
+    from skillprior.skill.plan import SkillPlan, displace_goal
 
     name = request.param
     ex = Executor(name, ExecutionConfig(clouds="mesh", png=False, physics=True,
@@ -118,9 +119,10 @@ def test_an_execution_does_not_depend_on_the_strips_drawn_before_it(tmp_path):
     wipe followed the same joint path up to 0.2 rad apart and failed). The same scene and
     plans give the same PhysX rows bit for bit, before and after a strip."""
     from skillprior.experiments.execution import execution_seed
+    from skillprior.sim.execute.controls import rule_skill
     from skillprior.sim.execute.executor import ExecutionConfig, Executor
     from skillprior.sim.execute.physx_arm import ARM_JOINTS
-    from skillprior.skill.plan import SkillPlan, rule_skill
+    from skillprior.skill.plan import SkillPlan
 
     ex = Executor("wipe", ExecutionConfig(clouds="mesh", png=False, physics=True,
                                           orientation="task"))

@@ -410,8 +410,9 @@ def test_in_a_real_scene_the_reward_ranks_the_rule_above_displaced_goals():
         execution_reward,
         search_seed,
     )
+    from skillprior.sim.execute.controls import rule_skill
     from skillprior.sim.execute.executor import ExecutionConfig, Executor
-    from skillprior.skill.plan import SkillPlan, rule_skill
+    from skillprior.skill.plan import SkillPlan
 
     ex = Executor("place", ExecutionConfig(clouds="mesh", png=False))
     scene = ex.prepare(search_seed(0, "place", 0, 0, 0), 0)

@@ -13,13 +13,13 @@ import numpy as np
 import pytest
 
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
+from skillprior.sim.execute.controls import rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig
 from skillprior.skill.plan import (
     DIRECTIONS,
     SABOTAGE_OFFSET,
     SkillPlan,
     displace_goal,
-    rule_skill,
     sabotage_directions,
 )
 

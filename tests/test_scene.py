@@ -14,15 +14,10 @@ import pytest
 import sapien
 import trimesh
 
+from skillprior.data.frames import KinectSpec
+from skillprior.point_clouds import estimate_normals, voxel_downsample
 from skillprior.sim.world import render
-from skillprior.sim.world.render import (
-    KinectSpec,
-    ObjectView,
-    RendererUnavailableError,
-    estimate_normals,
-    fuse_object_views,
-    voxel_downsample,
-)
+from skillprior.sim.world.render import ObjectView, RendererUnavailableError, fuse_object_views
 from skillprior.sim.world.scene import (
     DEFAULT_HEAD_TILT,
     FLOOR_BELOW_BASE,

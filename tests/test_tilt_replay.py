@@ -13,11 +13,12 @@ import numpy as np
 import pytest
 
 from skillprior.experiments.execution import execution_seed
+from skillprior.sim.execute.controls import rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig, Executor
 from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.base import Geometry, SkillContext, pose, rot
 from skillprior.sim.tasks.tilt import rest_on_table
-from skillprior.skill.plan import SkillPlan, rule_skill
+from skillprior.skill.plan import SkillPlan
 
 TABLE_Z = 0.7
 

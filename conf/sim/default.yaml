@@ -1,7 +1,7 @@
-# The simulated world's demonstrations (skillprior.sim.teach.generate): the paper's 15 per task, 5 per
+# The simulated world's demonstrations (skillprior.apps.generate): the paper's 15 per task, 5 per
 # object set, recorded by the teacher at 30 Hz with the head Kinect's fused clouds, and seen by
 # the head Kinect during each demo (noise, segmentation, single-view models, tracked poses).
-#   python -m skillprior.sim.teach.generate task=all sim=quick        # a smaller world, for a first try
+#   python -m skillprior.apps.generate task=all sim=quick        # a smaller world, for a first try
 n_per_set: 5       # demos per object set (3 sets per task: 15 demos)
 object_sets: null  # e.g. [0] to generate only the first set; null: all three
 demonstrator:      # skillprior.sim.teach.demonstrator.DemonstratorConfig (any of its fields)

@@ -50,6 +50,7 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
     ``conf/sim/`` config; None: the defaults) and valid files the simulator did not make (other
     data, e.g. a real robot's, is never overwritten); generate the rest. A file that is not a
     valid task file is kept as ``<task>.invalid.h5`` before its task is generated."""
+    from skillprior.apps.generate import perceive
     from skillprior.data.task_file import DatasetError, write_task
     from skillprior.learn.task_skills import read_task_file
     from skillprior.sim.tasks import TASK_NAMES
@@ -74,7 +75,8 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
             log.info("reusing %s", path)
         else:
             log.info("generating %s (seed %d)", path, seed)
-            write_task(path, generate_task(task, seed, progress=progress, **settings))
+            write_task(path, generate_task(task, seed, progress=progress, perception=perceive,
+                                           **settings))
         files[task] = path
     return files
 

@@ -1184,7 +1184,7 @@ def _read_open(f: h5py.File, P: _Problems,
         P.add("data attribute 'format_version'",
               f"is {version}: the file predates format version {FORMAT_VERSION} (the head "
               f"Kinect's frames, single-view models and tracked poses) and is no longer read; "
-              f"generate it again (python -m skillprior.sim.teach.generate)")
+              f"generate it again (python -m skillprior.apps.generate)")
         return None
     if version not in READ_VERSIONS:
         P.add("data attribute 'format_version'",

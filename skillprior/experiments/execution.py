@@ -79,18 +79,13 @@ from skillprior.learn.training import train_from_skills
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.reports.paper import PAPER
 from skillprior.runs.folders import clean_json, write_json_atomic, write_text_atomic
+from skillprior.sim.execute.controls import rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task
 from skillprior.sim.tasks.base import SLOTS, ObjectParts, Task
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
-from skillprior.skill.plan import (
-    SABOTAGE_OFFSET,
-    SkillPlan,
-    displace_goal,
-    plans_from_demos,
-    rule_skill,
-)
+from skillprior.skill.plan import SABOTAGE_OFFSET, SkillPlan, displace_goal, plans_from_demos
 
 log = logging.getLogger(__name__)
 

@@ -1,8 +1,8 @@
 """Evaluate part extraction on task files against the ground-truth affordance parts.
 
-    python -m skillprior.perception.evaluate data=outputs/data/place.h5
-    python -m skillprior.perception.evaluate data=outputs/data            # every task file there
-    python -m skillprior.perception.evaluate data=... mode=oracle         # the ground truth itself
+    python -m skillprior.apps.evaluate data=outputs/data/place.h5
+    python -m skillprior.apps.evaluate data=outputs/data            # every task file there
+    python -m skillprior.apps.evaluate data=... mode=oracle         # the ground truth itself
 
 For each task: parts are extracted from every demonstration (:func:`extract_parts`, with the
 task file's static environment, the table, as an interaction partner when the file records one in
@@ -124,12 +124,10 @@ def file_affordance(data: TaskData) -> Affordance:
                        lambda slot, track: track_affordance_labels(data, slot, track, definition))
 
 
-def task_affordance(task_name: str) -> Affordance:
-    """The ground-truth affordance parts of the registered task ``task_name``
-    (``Task.affordance_parts[slot]``: ordered {name: catalogue labels})."""
-    from skillprior.sim.tasks import get_task
-
-    task = get_task(task_name)
+def task_affordance(task) -> Affordance:
+    """The ground-truth affordance parts of ``task`` (a registered task, e.g.
+    ``skillprior.sim.tasks.get_task(name)``: its ``affordance_parts[slot]``, ordered {name:
+    catalogue labels}, and ``affordance_labels``)."""
     return _affordance(lambda slot: task.affordance_parts.get(slot, {}),
                        lambda slot, track: task.affordance_labels(slot, list(track.part_names),
                                                                   track.gt_part))
@@ -453,24 +451,3 @@ def evaluate(data, out_dir, mode: str = "grabcut", environment: bool = True,
     tmp.write_text(json.dumps(summary, indent=2, allow_nan=False))
     os.replace(tmp, out / "metrics.json")
     return summary
-
-
-def main() -> None:
-    import hydra
-    from hydra.core.hydra_config import HydraConfig
-
-    @hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
-    def app(cfg) -> None:
-        perception = cfg.get("perception") or {}
-        summary = evaluate(cfg.data, HydraConfig.get().runtime.output_dir, mode=cfg.mode,
-                           environment=bool(cfg.get("environment", True)),
-                           cache=bool(cfg.get("cache", True)),
-                           inputs=str(perception.get("inputs", "single_view_tracked")),
-                           frame_pngs=bool(perception.get("frame_pngs", True)))
-        print(json.dumps(summary, allow_nan=False))
-
-    app()
-
-
-if __name__ == "__main__":
-    main()

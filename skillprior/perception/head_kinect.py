@@ -47,10 +47,9 @@ API
 ---
 * ``PerceptionConfig``: frozen settings (noise, segmentation, extrusion, tracker, ...).
 * ``perceive_demo(frames, model_view, ...) -> (KinectFrames, {slot: PerceivedObject})``.
-* ``select_inputs(data, model="single_view", poses="tracked") -> TaskData``: the task with each
-  object's ``points``/``normals``/``gt_part`` and ``pose`` taken from what perception made of
-  it (``model="fused"``: the 4-view fused model the file holds as ``points``; ``poses="true"``:
-  the true poses), so that code written for the fused model and true poses runs on either.
+
+Which of the file's models and poses the rest of the code works from (perceived or true) is
+:mod:`skillprior.data.views`' choice (``select_inputs``).
 """
 
 from __future__ import annotations
@@ -64,7 +63,8 @@ from scipy import ndimage
 from scipy.optimize import linear_sum_assignment
 from scipy.spatial import cKDTree
 
-from skillprior.data.task_file import KinectFrames, PerceivedObject, TaskData
+from skillprior.data.frames import Frame
+from skillprior.data.task_file import KinectFrames, PerceivedObject
 from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.segmentation import (
     SegmentationConfig,
@@ -83,13 +83,10 @@ from skillprior.perception.tracking import (
     register,
     track_object,
 )
-from skillprior.sim.world.render import Frame, transform_points, voxel_downsample
+from skillprior.point_clouds import voxel_downsample
+from skillprior.sim.world.render import transform_points
 
-__all__ = ["MODELS", "POSES", "PerceptionConfig", "PerceptionError", "perceive_demo",
-           "select_inputs"]
-
-MODELS = ("single_view", "fused")
-POSES = ("tracked", "true")
+__all__ = ["PerceptionConfig", "PerceptionError", "perceive_demo"]
 
 
 class PerceptionError(RuntimeError):
@@ -351,37 +348,3 @@ def perceive_demo(
         cloud_object=np.concatenate(stored_o) if stored_o else np.zeros(0, np.int64),
         settings=settings)
     return kinect, out
-
-
-def select_inputs(data: TaskData, model: str = "single_view", poses: str = "tracked"
-                  ) -> TaskData:
-    """``data`` with each object's model and poses taken from perception or the truth.
-
-    ``model``: "single_view" (``perceived.model_*``) or "fused" (the file's ``points``);
-    ``poses``: "tracked" (``perceived.pose``) or "true" (the file's ``pose``). ValueError if
-    the file holds no perception records and they are asked for.
-    """
-    if model not in MODELS:
-        raise ValueError(f"model must be one of {MODELS}, got {model!r}")
-    if poses not in POSES:
-        raise ValueError(f"poses must be one of {POSES}, got {poses!r}")
-    if model == "fused" and poses == "true":
-        return data
-    demos = []
-    for i, demo in enumerate(data.demos):
-        objects = {}
-        for slot, track in demo.objects.items():
-            seen = track.perceived
-            if seen is None:
-                raise ValueError(f"demo {i}, {slot}: the file holds no perception records "
-                                 f"(model={model!r}, poses={poses!r} need them); generate "
-                                 "it with the head Kinect on, or use model=fused poses=true")
-            kw = {}
-            if model == "single_view":
-                kw |= {"points": seen.model_points, "normals": seen.model_normals,
-                       "gt_part": seen.model_gt_part}
-            if poses == "tracked":
-                kw["pose"] = seen.pose
-            objects[slot] = dataclasses.replace(track, **kw)
-        demos.append(dataclasses.replace(demo, objects=objects))
-    return dataclasses.replace(data, demos=demos)

@@ -1,7 +1,7 @@
 """A Kinect-like depth noise model, applied to a rendered (noise-free) head-camera picture.
 
 The simulator renders exact depth; the PR2's Kinect (first generation, structured light) does
-not. :func:`apply_noise` turns a :class:`~skillprior.sim.world.render.Frame` into what such a sensor
+not. :func:`apply_noise` turns a :class:`~skillprior.data.frames.Frame` into what such a sensor
 would have returned, pixel by pixel, in this order:
 
 1. **Incidence angle** θ of every pixel: the angle between the viewing ray and the surface
@@ -24,7 +24,7 @@ would have returned, pixel by pixel, in this order:
      the projector's shadow and the mixed pixels at an outline; our choice: 2 % of the depth,
      1 px, always);
    - where the sensed pixel had no return, or the noisy depth leaves the sensor's range
-     (:class:`~skillprior.sim.world.render.KinectSpec`'s ``min_range`` .. ``max_range``).
+     (:class:`~skillprior.data.frames.KinectSpec`'s ``min_range`` .. ``max_range``).
 4. **Axial noise** (Nguyen et al. 2012, eq. for σ_z): Gaussian along the optical axis with
    ``σ_z(z, θ) = axial_c0 + axial_c1 (z − axial_z0)² + axial_angle / √z · θ² / (π/2 − θ)²``
    metres (0.0012 + 0.0019 (z − 0.4)², plus 0.0001/√z · θ²/(π/2 − θ)²: the paper fits the
@@ -64,7 +64,8 @@ from dataclasses import dataclass, replace
 
 import numpy as np
 
-from skillprior.sim.world.render import Frame, KinectSpec, transform_points
+from skillprior.data.frames import Frame, KinectSpec
+from skillprior.sim.world.render import transform_points
 
 __all__ = [
     "KinectNoise",
@@ -316,7 +317,7 @@ def apply_noise(frame: Frame, noise: KinectNoise, rng: np.random.Generator,
     each pixel sensed), for scoring.
     """
     if not isinstance(frame, Frame):
-        raise TypeError("frame must be a skillprior.sim.world.render.Frame, got "
+        raise TypeError("frame must be a skillprior.data.frames.Frame, got "
                         f"{type(frame).__name__}")
     out = noisy_depth(frame.depth, frame.valid, frame.intrinsics, noise, rng, spec)
     H, W = out.depth.shape

@@ -56,7 +56,7 @@ import numpy as np
 from scipy import ndimage
 from scipy.spatial import cKDTree
 
-from skillprior.sim.world.render import estimate_normals, voxel_downsample
+from skillprior.point_clouds import estimate_normals, voxel_downsample
 
 __all__ = ["DIRECTIONS", "ExtrusionConfig", "SingleViewModel", "extrude"]
 

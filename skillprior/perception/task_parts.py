@@ -12,8 +12,12 @@ in a cache directory, keyed by a digest of everything the result depends on:
 * the source of :mod:`skillprior.perception` itself, so that a code change is a cache miss.
 
 The cache directory is ``$SKILLPRIOR_CACHE_DIR/parts`` (default ``~/.cache/skillprior/parts``);
-``cache=False`` bypasses it. Entries are pickles written atomically (a crashed write leaves no
-entry), and an entry that cannot be read is recomputed and replaced.
+``cache=False`` bypasses it. An entry is an ``.npz`` of plain arrays (its structure a JSON
+document of them, read back into :class:`PartSet`, :class:`PartEstimate` and
+:class:`MatchReport` only), read with ``allow_pickle=False``: a shared cache folder cannot be
+made to run code. Entries are written atomically (a crashed write leaves no entry), and an
+entry that cannot be read (truncated, of an older format, or holding anything else) is
+recomputed and replaced.
 
 The demos are independent, so a task's extraction runs them in ``workers`` processes
 (``workers=None``: ``$SKILLPRIOR_PART_WORKERS``, else the default of :func:`part_workers`: 1 in
@@ -43,12 +47,13 @@ EM steps, 6816 k-means runs: the arithmetic of the re-fit, ``skillprior.percepti
 from __future__ import annotations
 
 import atexit
+import dataclasses
 import functools
 import hashlib
+import json
 import logging
 import multiprocessing
 import os
-import pickle
 import tempfile
 import time
 import warnings
@@ -66,6 +71,7 @@ from skillprior.perception.environment import environment_clouds
 from skillprior.perception.parts import (
     MatchReport,
     PartConfig,
+    PartEstimate,
     PartSet,
     PerceptionWarning,
     extract_parts,
@@ -77,7 +83,9 @@ log = logging.getLogger(__name__)
 CACHE_ENV = "SKILLPRIOR_CACHE_DIR"
 WORKERS_ENV = "SKILLPRIOR_PART_WORKERS"
 MAX_WORKERS = 2  # the machine the pipeline is sized for has two cores
-FORMAT = 1  # bump when TaskParts changes shape
+FORMAT = 2  # bump when TaskParts changes shape (2: arrays in an .npz, no pickle)
+_STORED = {cls.__name__: cls for cls in (PartSet, PartEstimate, MatchReport)}
+"""The classes an entry may hold (built from their fields; nothing else is constructed)."""
 
 
 @dataclass(frozen=True)
@@ -262,6 +270,88 @@ def _warn_without_parts(data, report: MatchReport) -> None:
                       "there", PerceptionWarning, stacklevel=3)
 
 
+class _Arrays:
+    """Encodes an entry as JSON-able values and a list of arrays (tagged ``{"__kind__": ...}``:
+    arrays, numpy scalars, tuples, dicts with any keys, the dataclasses of :data:`_STORED`)."""
+
+    def __init__(self) -> None:
+        self.arrays: list[np.ndarray] = []
+
+    def _array(self, kind: str, a: np.ndarray) -> dict:
+        if a.dtype.hasobject:
+            raise TypeError(f"cannot store an array of dtype {a.dtype} without pickle")
+        self.arrays.append(a)
+        return {"__kind__": kind, "index": len(self.arrays) - 1}
+
+    def encode(self, x):
+        if isinstance(x, np.ndarray):
+            return self._array("array", x)
+        if isinstance(x, np.generic):
+            return self._array("scalar", np.asarray(x))
+        if x is None or isinstance(x, bool | int | float | str):
+            return x
+        if isinstance(x, list):
+            return [self.encode(v) for v in x]
+        if isinstance(x, tuple):
+            return {"__kind__": "tuple", "items": [self.encode(v) for v in x]}
+        if isinstance(x, Mapping):
+            return {"__kind__": "dict",
+                    "items": [[self.encode(k), self.encode(v)] for k, v in x.items()]}
+        name = type(x).__name__
+        if dataclasses.is_dataclass(x) and _STORED.get(name) is type(x):
+            return {"__kind__": "dataclass", "class": name,
+                    "fields": {f.name: self.encode(getattr(x, f.name))
+                               for f in dataclasses.fields(x) if f.init}}
+        raise TypeError(f"cannot store a {type(x).__qualname__} in the part cache")
+
+
+def _decode(x, arrays: Mapping[str, np.ndarray]):
+    """The value :meth:`_Arrays.encode` encoded (``arrays``: the ``.npz``'s, ``a<index>``);
+    ValueError on anything it does not write."""
+    if isinstance(x, list):
+        return [_decode(v, arrays) for v in x]
+    if not isinstance(x, dict):
+        return x
+    kind = x.get("__kind__")
+    if kind in ("array", "scalar"):
+        a = arrays[f"a{int(x['index'])}"]
+        return a[()] if kind == "scalar" else a
+    if kind == "tuple":
+        return tuple(_decode(v, arrays) for v in x["items"])
+    if kind == "dict":
+        return {_decode(k, arrays): _decode(v, arrays) for k, v in x["items"]}
+    if kind == "dataclass" and x.get("class") in _STORED:
+        return _STORED[x["class"]](**{k: _decode(v, arrays) for k, v in x["fields"].items()})
+    raise ValueError(f"not a part cache value: {str(x)[:80]}")
+
+
+def _write_entry(path: Path, entry: dict) -> None:
+    """``entry`` as ``path`` (an ``.npz``: ``entry``, its JSON as UTF-8 bytes, and ``a<i>``,
+    its arrays), written atomically."""
+    packer = _Arrays()
+    document = json.dumps(packer.encode(entry)).encode()
+    arrays = {f"a{i}": a for i, a in enumerate(packer.arrays)}
+    path.parent.mkdir(parents=True, exist_ok=True)
+    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
+    try:
+        with os.fdopen(fd, "wb") as f:
+            np.savez(f, entry=np.frombuffer(document, np.uint8), **arrays)
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def _read_entry(path: Path) -> dict:
+    """The entry :func:`_write_entry` wrote (no pickle is ever loaded: ``allow_pickle=False``)."""
+    with np.load(path, allow_pickle=False) as z:
+        arrays = {k: z[k] for k in z.files}
+    entry = _decode(json.loads(arrays.pop("entry").tobytes().decode()), arrays)
+    if not isinstance(entry, dict):
+        raise ValueError("not a part cache entry")
+    return entry
+
+
 def task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
                environment: bool = True, progress: bool = False, cache: bool = True,
                directory: str | os.PathLike | None = None,
@@ -273,12 +363,11 @@ def task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
     if not cache:
         return extract_task_parts(data, mode, config, environment, progress, workers)
     path = Path(directory or cache_dir()) / f"{data.task}-{mode}-" \
-        f"{cache_key(data, mode, config, environment)[:32]}.pkl"
+        f"{cache_key(data, mode, config, environment)[:32]}.npz"
     if path.is_file():
         try:
-            with path.open("rb") as f:
-                entry = pickle.load(f)
-            if isinstance(entry, Mapping) and entry.get("format") == FORMAT:
+            entry = _read_entry(path)
+            if entry.get("format") == FORMAT:
                 log.info("parts of %s from the cache (%s)", data.task, path)
                 _warn_without_parts(data, entry["report"])
                 return TaskParts(entry["matched"], entry["report"], entry["seconds"], True)
@@ -287,15 +376,8 @@ def task_parts(data, mode: str = "grabcut", config: PartConfig | None = None,
     result = extract_task_parts(data, mode, config, environment, progress, workers)
     entry = {"format": FORMAT, "task": data.task, "matched": result.matched,
              "report": result.report, "seconds": result.seconds}
-    tmp = None
     try:
-        path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name, suffix=".tmp")
-        with os.fdopen(fd, "wb") as f:
-            pickle.dump(entry, f, protocol=pickle.HIGHEST_PROTOCOL)
-        os.replace(tmp, path)
-    except OSError as err:  # a read-only or full disk costs speed, not results
+        _write_entry(path, entry)
+    except (OSError, TypeError) as err:  # a read-only or full disk costs speed, not results
         log.warning("could not cache the parts of %s in %s (%s)", data.task, path.parent, err)
-        if tmp is not None and os.path.exists(tmp):
-            os.unlink(tmp)
     return result

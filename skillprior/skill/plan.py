@@ -4,12 +4,12 @@
   hand's :class:`OrientationPath` (the skills learn only translation, like the paper; the
   orientation follows the demos' mean path over normalised time);
   :func:`plans_from_demos` builds them from a task file's demos.
-* :func:`rule_skill` — a skill whose goal offset is the task's noise-free rule (the harness's
-  reference, the ground-truth control); :func:`displace_goal` — a plan whose goal is moved by
-  a fixed offset in the task frame (:data:`SABOTAGE_OFFSET` for the sabotaged control;
-  :func:`sabotage_directions` for its sweep over the six axis directions).
+* :func:`displace_goal` — a plan whose goal is moved by a fixed offset in the task frame
+  (:data:`SABOTAGE_OFFSET` for the sabotaged control, whose reference is the task's rule skill,
+  :func:`skillprior.sim.execute.controls.rule_skill`; :func:`sabotage_directions` for its
+  sweep over the six axis directions).
 * :func:`scene_features` — the object features (M,) of a scene at one instant, in the training
-  order (:func:`feature_names_of`).
+  order (:func:`skillprior.sim.execute.controls.feature_names_of`).
 """
 
 from __future__ import annotations
@@ -25,7 +25,8 @@ from skillprior.data.task_file import TaskData
 from skillprior.features import ObjectParts as FeatureParts
 from skillprior.features import feature_name, object_features
 from skillprior.features.object import AXES, KINDS
-from skillprior.sim.tasks.base import SLOTS, ObjectParts, Task, poses_to_xyzwxyz
+from skillprior.names import SLOTS
+from skillprior.sim.tasks.base import ObjectParts, poses_to_xyzwxyz
 from skillprior.skill import Skill
 
 COMPONENTS = AXES
@@ -122,42 +123,6 @@ def plans_from_demos(data: TaskData, skills: Mapping[str, Skill],
         dur = float(durations[name]) if durations and name in durations else mean_dur
         out[name] = SkillPlan(skill, dur, OrientationPath.from_paths(paths))
     return out
-
-
-def feature_names_of(task: Task) -> list[str]:
-    """The task's feature names in the training order (object-major, part, pos xyz, len xyz)."""
-    names = []
-    for k, slot in enumerate(SLOTS):
-        for i, _ in enumerate(task.part_names[slot]):
-            names += [feature_name(kind, k + 1, i + 1, a) for kind in KINDS for a in AXES]
-    return names
-
-
-def rule_skill(task: Task, skill: str, feature_names: Sequence[str] | None = None,
-               shape_bias: np.ndarray | None = None, n_basis: int = 4) -> Skill:
-    """A :class:`Skill` whose goal offset is the task's noise-free rule exactly.
-
-    ``w_j0`` = the rule's coefficient of feature j, ``b_0`` = its constant; the Gaussians' weights
-    are ``shape_bias`` (3, K) (default zero: a straight, minimum-jerk-like path). Used as the
-    harness's reference (it must succeed) and to test the execution without learning.
-    """
-    names = list(feature_names or feature_names_of(task))
-    index = {n: j for j, n in enumerate(names)}
-    weights = np.zeros((len(names), 3, n_basis + 1))
-    bias = np.zeros((3, n_basis + 1))
-    if shape_bias is not None:
-        bias[:, 1:] = shape_bias
-    parts = task.part_names
-    for d, goal in enumerate(task.rules[skill].goals()):
-        bias[d, 0] = goal.expr.const
-        for (slot, part, kind, axis), coef in goal.expr.coefs.items():
-            k = SLOTS.index(slot)
-            name = feature_name(kind, k + 1, parts[slot].index(part) + 1, axis)
-            weights[index[name], d, 0] = coef
-    selected = np.abs(weights).sum(axis=2).T > 0
-    return Skill(names, list(COMPONENTS), torch.as_tensor(weights), torch.as_tensor(bias),
-                 torch.as_tensor(selected),
-                 metadata={"task": task.name, "skill": skill, "prior": "rule"})
 
 
 def displaced_skill(skill: Skill, offset: Sequence[float]) -> Skill:

@@ -29,22 +29,20 @@ set's three objects). ``demonstrate(seed)`` records one demonstration:
 5. **Objects.** o1 moves rigidly with the recorded hand; other objects follow the task's script
    (a pushed block); objects must not overlap (except pairs the task allows to touch) nor sink
    into the table, and the task's success check must pass, else the scene is drawn again.
-6. **The head Kinect** (``perceive``, on by default; :mod:`skillprior.perception.head_kinect`):
-   the accepted demonstration is replayed kinematically and the head camera renders it at
-   ``kinect_hz`` (1 Hz) and at every skill segment's first and last sample (so the first and
-   last sample of the demo); the pictures go through the Kinect noise model and the table-top
-   segmentation, each object gets a single-view model (o1's from its first capture view, alone
-   on the table; the others' from the first frame) and a tracked pose (o1 with the hand's
-   forward kinematics after a registration at the first frame). They are stored beside the
-   fused models and the true poses (``Demo.kinect``, ``ObjectTrack.perceived``); the seconds it
-   took go to ``DemoInfo.perception_s``. An object not held that has no segment in the first
-   frame (a spatula flatter than the segmentation's 1 cm) keeps its fused model as a stand-in
-   (``model_kind`` 3) and is never tracked; a held object without one rejects the layout
-   ("perception"). The noise has its own random stream (from the demo's
+6. **The head Kinect** (``perceive``, on by default): the accepted demonstration is replayed
+   kinematically and the head camera renders it at ``kinect_hz`` (1 Hz) and at every skill
+   segment's first and last sample (so the first and last sample of the demo), plus o1's first
+   capture view (alone on the table): a :class:`~skillprior.data.frames.DemoFrames`, noise-free.
+   ``demonstrate``'s ``perception`` (the generate app's,
+   :func:`skillprior.apps.generate.perceive`) turns them into what the robot perceived, stored
+   in the demo (``Demo.kinect``, ``ObjectTrack.perceived``), or raises :class:`DemoError` to
+   reject the layout (e.g. a held object without a segment: "perception"); the seconds of both
+   go to ``DemoInfo.perception_s``. The perception has its own random streams (from the demo's
    seed), so a demo is the same with and without it.
 
-The result is a :class:`~skillprior.data.task_file.Demo` and a :class:`DemoInfo` (rule and
-demonstrated goal per skill, success details, how many layouts were rejected and why).
+The result is a :class:`~skillprior.data.task_file.Demo`, a :class:`DemoInfo` (rule and
+demonstrated goal per skill, success details, how many layouts were rejected and why) and the
+demo's :class:`~skillprior.data.frames.DemoFrames` (None with ``perceive`` off).
 
 Reading a recorded demo back (from the dataset file, no renderer needed):
 :func:`skill_features` (the task-frame part features at a skill's start, from the demo's clouds
@@ -59,6 +57,7 @@ import logging
 import math
 import time
 from collections import Counter
+from collections.abc import Callable
 from dataclasses import asdict, dataclass, field
 from pathlib import Path
 from typing import Any
@@ -68,8 +67,8 @@ import torch
 from scipy.spatial import cKDTree
 from scipy.spatial.transform import Rotation
 
+from skillprior.data.frames import DemoFrames
 from skillprior.data.task_file import Demo, ObjectTrack
-from skillprior.perception.head_kinect import PerceptionConfig, PerceptionError, perceive_demo
 from skillprior.robot import IKError, solve_ik, track_ik
 from skillprior.robot.kinematics import ArmKinematics, JointLimits
 from skillprior.sim.tasks.base import (
@@ -121,6 +120,11 @@ _LIVE_SCENE: list[TableScene] = []
 recompile the renderer's shaders (~6 s on lavapipe)."""
 
 
+Perception = Callable[[Demo, DemoFrames], None]
+"""``perception(demo, frames)``: what the robot perceives of ``demo`` from its head-Kinect
+``frames``, stored in ``demo``; raises :class:`DemoError` to reject the demo's layout."""
+
+
 class DemoError(RuntimeError):
     """A demonstration could not be recorded (its scene is then drawn again)."""
 
@@ -162,7 +166,7 @@ class DemoInfo:
     success: dict[str, float] = field(default_factory=dict)
     attempts: int = 1
     rejections: dict[str, int] = field(default_factory=dict)
-    perception_s: float = 0.0  # wall seconds of step 6 (render, noise, segment, model, track)
+    perception_s: float = 0.0  # wall seconds of step 6 (render, then the perception)
 
     def as_dict(self) -> dict[str, Any]:
         return asdict(self)
@@ -336,7 +340,8 @@ class Demonstrator:
     """Records demonstrations of ``task`` with its object set ``object_set`` (0, 1 or 2).
 
     >>> from skillprior.sim.tasks import get_task
-    >>> demo, info = Demonstrator(get_task("place"), 0).demonstrate(seed=1)
+    >>> from skillprior.apps.generate import perceive
+    >>> demo, info, frames = Demonstrator(get_task("place"), 0).demonstrate(1, perceive)
     """
 
     def __init__(self, task: Task, object_set: int, config: DemonstratorConfig | None = None,
@@ -355,7 +360,7 @@ class Demonstrator:
         self.q_ready = self.kin.limits.clamp(torch.tensor(
             [DEFAULT_JOINTS[j] for j in self.kin.joint_names], dtype=self.kin.dtype))
         self._scene: TableScene | None = None
-        self._dense: dict[str, tuple[cKDTree, np.ndarray]] = {}
+        self._part_samples: dict[str, tuple[np.ndarray, np.ndarray]] = {}
 
     @property
     def environment(self) -> dict[str, dict[str, Any]]:
@@ -374,14 +379,19 @@ class Demonstrator:
 
     # -- one demonstration ---------------------------------------------------------------------
 
-    def demonstrate(self, seed: int) -> tuple[Demo, DemoInfo]:
-        """Record one demonstration from ``seed`` (drawing new layouts until one works)."""
+    def demonstrate(self, seed: int, perception: Perception | None = None
+                    ) -> tuple[Demo, DemoInfo, DemoFrames | None]:
+        """Record one demonstration from ``seed`` (drawing new layouts until one works).
+
+        With ``perceive`` on, each recorded demo's frames go to ``perception`` (when given),
+        which may reject the layout; returns the demo, its info and its frames (None with
+        ``perceive`` off)."""
         rng = np.random.default_rng(seed)
         rejections: Counter[str] = Counter()
         for attempt in range(1, self.config.max_attempts + 1):
             try:
                 layout = self.task.sample_layout(self.geometry, rng)
-                demo, info = self._record(layout, rng, seed)
+                demo, info, frames = self._record(layout, rng, seed, perception)
             except LayoutRejected as err:
                 rejections["layout"] += 1
                 log.debug("%s/%d: layout rejected: %s", self.task.name, seed, err)
@@ -392,14 +402,14 @@ class Demonstrator:
                 continue
             info.attempts = attempt
             info.rejections = dict(sorted(rejections.items()))
-            return demo, info
+            return demo, info, frames
         raise RuntimeError(
             f"{self.task.name} (object set {self.object_set}, seed {seed}): no usable "
             f"demonstration in {self.config.max_attempts} layouts; rejections: "
             f"{dict(rejections)}")
 
-    def _record(self, layout: Layout, rng: np.random.Generator, seed: int
-                ) -> tuple[Demo, DemoInfo]:
+    def _record(self, layout: Layout, rng: np.random.Generator, seed: int,
+                perception: Perception | None) -> tuple[Demo, DemoInfo, DemoFrames | None]:
         cfg = self.config
         clouds = self.capture(layout, rng)
         parts = {slot: ObjectParts(c["points"], c["gt_part"], self.models[slot].part_names)
@@ -466,14 +476,14 @@ class Demonstrator:
             seed=int(seed),
             joint_names=list(self.kin.joint_names),
         )
+        frames = None
         if cfg.perceive:
             start_s = time.perf_counter()
-            kinect, perceived = self._perceive(demo, hand_all, poses, clouds, seed)
-            demo.kinect = kinect
-            for slot, seen in perceived.items():
-                demo.objects[slot].perceived = seen
+            frames = self._frames(demo, hand_all, poses, clouds)
+            if perception is not None:
+                perception(demo, frames)
             info.perception_s = time.perf_counter() - start_s
-        return demo, info
+        return demo, info, frames
 
     # -- the head Kinect during the demo -------------------------------------------------------
 
@@ -489,8 +499,10 @@ class Demonstrator:
             idx |= {int(s), int(e)}
         return sorted(idx)
 
-    def _perceive(self, demo: Demo, hand: np.ndarray, poses: dict[str, np.ndarray],
-                  clouds: dict[str, dict[str, Any]], seed: int):
+    def _frames(self, demo: Demo, hand: np.ndarray, poses: dict[str, np.ndarray],
+                clouds: dict[str, dict[str, Any]]) -> DemoFrames:
+        """The head Kinect's pictures of ``demo`` (at :meth:`kinect_indices`) and what
+        perceiving and scoring them needs (see :class:`~skillprior.data.frames.DemoFrames`)."""
         scene = self.scene
         frames = []
         for t in self.kinect_indices(len(demo.time), demo.segments):
@@ -504,25 +516,21 @@ class Demonstrator:
         view = clouds["o1"]["view"]
         centres = {slot: T[:, :3, :3] @ self.models[slot].mesh.centroid + T[:, :3, 3]
                    for slot, T in poses.items()}
-        try:
-            return perceive_demo(
-                frames, ("o1", view["frame"], view["pose"]), times=demo.time, hand=hand,
-                true_poses=poses, centres=centres, held="o1", object_ids=scene.object_ids,
-                robot_ids=scene.robot_ids, label_points=self._label_points,
-                rng=np.random.default_rng([int(seed), 1]), config=PerceptionConfig(),
-                fallback={s: (c["points"], c["normals"]) for s, c in clouds.items()})
-        except PerceptionError as err:
-            raise DemoError("perception", str(err)) from err
+        return DemoFrames(
+            frames=frames, model_view=("o1", view["frame"], view["pose"]), held="o1",
+            hand=hand, true_poses=poses, centres=centres, object_ids=scene.object_ids,
+            robot_ids=scene.robot_ids,
+            part_samples={slot: self.part_samples(slot) for slot in poses},
+            fused={s: (c["points"], c["normals"]) for s, c in clouds.items()})
 
-    def _label_points(self, slot: str, points: np.ndarray) -> np.ndarray:
-        """(Q,) the ground-truth part of each point (object frame): the nearest of the mesh's
-        ``label_samples`` points (sampled once per object, seed 0)."""
-        if slot not in self._dense:
+    def part_samples(self, slot: str) -> tuple[np.ndarray, np.ndarray]:
+        """(points (S, 3) object frame, part (S,) int): ``label_samples`` points sampled on the
+        mesh of ``slot`` with their parts (once per object, seed 0)."""
+        if slot not in self._part_samples:
             dense, _, part = self.models[slot].sample_points(self.config.label_samples,
                                                              np.random.default_rng(0))
-            self._dense[slot] = (cKDTree(dense), part)
-        tree, part = self._dense[slot]
-        return part[tree.query(points)[1]].astype(np.int64)
+            self._part_samples[slot] = (dense, part)
+        return self._part_samples[slot]
 
     # -- the object models ---------------------------------------------------------------------
 

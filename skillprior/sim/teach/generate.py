@@ -1,25 +1,19 @@
 """Generate the demonstration datasets of the six tasks (issue 3 §6).
 
-    python -m skillprior.sim.teach.generate task=place seed=0 out=outputs/data/place.h5
-    python -m skillprior.sim.teach.generate task=all seed=0             # outputs/data/<task>.h5
-    python -m skillprior.sim.teach.generate task=cut sim.n_per_set=1 png=true
-    python -m skillprior.sim.teach.generate task=all sim=quick           # 2 demos per object set
-    python -m skillprior.sim.teach.generate task=all jobs=2              # two tasks at a time
+The app is :mod:`skillprior.apps.generate` (``python -m skillprior.apps.generate task=place
+seed=0``); what it does is importable here without Hydra:
 
-A Hydra app (``conf/generate.yaml``; run directory under ``outputs/generate/``). ``task`` is the
-project's ``conf/task/`` group (``task=all`` composes the six); without ``out`` each task goes
-to its ``task.<name>.file`` (``${data_dir}/<name>.h5``), where the training and experiment apps
-read it. Everything it does is importable without Hydra:
-
-* ``generate_task(task, seed, n_per_set=5, ...) -> TaskData``: 3 object sets × ``n_per_set``
-  demonstrations of one task (:class:`~skillprior.sim.teach.demonstrator.Demonstrator`);
+* ``generate_task(task, seed, n_per_set=5, ..., perception=None) -> TaskData``: 3 object sets
+  × ``n_per_set`` demonstrations of one task
+  (:class:`~skillprior.sim.teach.demonstrator.Demonstrator`);
 * ``write_tasks(tasks, seed, out, ...) -> list[Path]``: generate and write one HDF5 file per
   task (:func:`~skillprior.data.task_file.write_task`, atomic);
 * the head Kinect during each demo (``sim.demonstrator.perceive``, on by default, at
-  ``kinect_hz``): every demo also holds its frames, single-view models and tracked poses
-  (:mod:`skillprior.perception.head_kinect`); the 4-view fused models and the true poses stay
-  beside them (``perception.head_kinect.select_inputs`` picks either). The log line of each
-  task says how many of its seconds the perception took;
+  ``kinect_hz``): its frames go to ``perception`` (the app's
+  :func:`skillprior.apps.generate.perceive`), so every demo also holds its frames,
+  single-view models and tracked poses (:mod:`skillprior.perception.head_kinect`); the 4-view
+  fused models and the true poses stay beside them (``skillprior.data.views.select_inputs``
+  picks either). The log line of each task says how many of its seconds the perception took;
 * ``demo_seed(seed, task, object_set, index) -> int``: the seed of one demonstration (a numpy
   ``SeedSequence`` of the run's seed, the task, the set and the index), so every demo can be
   redone alone and tasks do not share random streams.
@@ -47,14 +41,11 @@ from dataclasses import fields
 from pathlib import Path
 from typing import Any
 
-import hydra
 import numpy as np
-from hydra.core.hydra_config import HydraConfig
-from omegaconf import DictConfig
 
 from skillprior.data.task_file import TaskData, write_task
 from skillprior.sim.tasks import TASK_NAMES, Task, get_task, relevance_fraction
-from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig
+from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig, Perception
 
 log = logging.getLogger(__name__)
 
@@ -103,11 +94,14 @@ def generate_task(
     config: DemonstratorConfig | None = None,
     png_dir: str | Path | None = None,
     progress: bool = True,
+    perception: Perception | None = None,
 ) -> TaskData:
     """Demonstrations of one task: ``n_per_set`` per object set (default all three sets).
 
     ``png_dir``: write the first and last frame of each set's first demo there (head Kinect
-    colour image and depth cloud). ``progress``: a tqdm bar over the demos.
+    colour image and depth cloud). ``progress``: a tqdm bar over the demos. ``perception``:
+    what the robot perceives of each demo from its head-Kinect frames (needed with
+    ``config.perceive``; :func:`skillprior.apps.generate.perceive`).
     """
     from tqdm import tqdm
 
@@ -124,6 +118,9 @@ def generate_task(
     if bad or not sets or len(set(sets)) != len(sets):
         raise ValueError(f"object_sets must be distinct indices in 0..{n_sets - 1} of task "
                          f"{task.name!r}'s object sets, got {list(object_sets)}")
+    if config.perceive and perception is None:
+        raise ValueError("config.perceive needs a perception of the head Kinect's frames "
+                         "(skillprior.apps.generate.perceive)")
     if png_dir is not None:
         check_writable(Path(png_dir) / "probe.png", "png_dir")
     bar = tqdm(total=len(sets) * n_per_set, desc=task.name, unit="demo", disable=not progress)
@@ -136,7 +133,7 @@ def generate_task(
         environment = teacher.environment  # the same table for every object set
         for i in range(n_per_set):
             s = demo_seed(seed, task.name, k, i)
-            demo, info = teacher.demonstrate(s)
+            demo, info, _ = teacher.demonstrate(s, perception)
             demos.append(demo)
             record = info.as_dict()
             perception_s.append(record.pop("perception_s"))  # a wall time: not in the file
@@ -172,7 +169,9 @@ def generate_task(
                     relevance=task.relevance(), seed=int(seed), attrs=attrs)
 
 
-def _targets(tasks: Iterable[str], out: str | Path | None) -> list[tuple[str, Path]]:
+def task_paths(tasks: Iterable[str], out: str | Path | None) -> list[tuple[str, Path]]:
+    """(task, file) of each task: ``out`` itself (one task, a .h5 path), ``<out>/<task>.h5``
+    (a directory) or ``outputs/data/<task>.h5`` (None)."""
     tasks = list(tasks)
     if out is None:
         return [(t, DEFAULT_OUT_DIR / f"{t}.h5") for t in tasks]
@@ -216,7 +215,7 @@ def _generate_and_write(task: str, path: Path, seed: int, kwargs: dict[str, Any]
     return written, time.perf_counter() - start
 
 
-def _write_parallel(targets: list[tuple[str, Path]], seed: int, jobs: int,
+def write_parallel(targets: list[tuple[str, Path]], seed: int, jobs: int,
                     kwargs: dict[str, Any]) -> list[Path]:
     """Each task in its own process (spawned, one thread each; :data:`SINGLE_THREADED`), at
     most ``jobs`` at a time; every task's demos and file are those of a sequential run."""
@@ -249,20 +248,20 @@ def write_tasks(tasks: str | Iterable[str], seed: int = 0, out: str | Path | Non
     """Generate each task (``"all"`` for the six) and write ``<out>`` / ``<out>/<task>.h5``
     (default ``outputs/data/<task>.h5``); ``kwargs`` go to :func:`generate_task`. The seed and
     every output path are checked before anything is generated. ``jobs`` > 1: the tasks in
-    that many processes at once (:func:`_write_parallel`; the same files)."""
+    that many processes at once (:func:`write_parallel`; the same files)."""
     names = list(TASK_NAMES) if tasks == "all" else [tasks] if isinstance(tasks, str) \
         else list(tasks)
     unknown = [t for t in names if t not in TASK_NAMES]
     if unknown:
         raise ValueError(f"unknown task(s) {unknown}; known: {', '.join(TASK_NAMES)} or 'all'")
     seed = check_seed(seed)
-    targets = _targets(names, out)
+    targets = task_paths(names, out)
     for _, path in targets:
         check_writable(path)
     if isinstance(jobs, bool) or not isinstance(jobs, int) or jobs < 1:
         raise ValueError(f"jobs must be an integer >= 1, got {jobs!r}")
     if jobs > 1 and len(targets) > 1:
-        return _write_parallel(targets, seed, min(jobs, len(targets)), kwargs)
+        return write_parallel(targets, seed, min(jobs, len(targets)), kwargs)
     written = []
     for name, path in targets:
         data = generate_task(name, seed, **kwargs)
@@ -315,32 +314,3 @@ def made_with(data: TaskData, seed: int, settings: Mapping[str, Any]) -> bool:
     return (data.seed == int(seed) and made.get("n_per_set") == settings["n_per_set"]
             and list(made.get("object_sets") or []) == sets
             and made.get("demonstrator") == settings["config"].as_dict())
-
-
-@hydra.main(config_path="../../../conf", config_name="generate", version_base="1.3")
-def main(cfg: DictConfig) -> None:
-    """The Hydra entry point (``conf/generate.yaml``; ``task`` is the ``conf/task/`` group)."""
-    names = [str(t) for t in cfg.task.tasks]
-    png_dir = None
-    if cfg.png:
-        png_dir = Path(HydraConfig.get().runtime.output_dir) / "png"
-    if cfg.out is None:  # where the other apps read each task (conf/task/<name>.yaml)
-        targets = [(n, Path(cfg.task[n].file) if n in cfg.task and "file" in cfg.task[n]
-                    else Path(cfg.data_dir) / f"{n}.h5") for n in names]
-    else:
-        targets = _targets(names, cfg.out)
-    kwargs = {**sim_settings(cfg.sim), "png_dir": png_dir, "progress": bool(cfg.progress)}
-    seed = check_seed(cfg.seed)
-    for _, path in targets:  # every file's directory, before the first demo is generated
-        check_writable(path)
-    jobs = int(cfg.get("jobs", 1))
-    if jobs > 1 and len(targets) > 1:
-        for path in _write_parallel(targets, seed, min(jobs, len(targets)), kwargs):
-            print(path)
-        return
-    for name, path in targets:
-        print(write_tasks(name, seed=seed, out=path, **kwargs)[0])
-
-
-if __name__ == "__main__":
-    main()

@@ -6,11 +6,11 @@ scene and calls it. It holds
 - the renderer check: :func:`create_render_system` makes SAPIEN's Vulkan render system and turns
   "no device" into a :class:`RendererUnavailableError` that says how to fix it (CPU machines need
   Mesa ≥ 24.3's lavapipe, installed by ``scripts/setup_system.sh``);
-- :class:`KinectSpec` (640×480, 58° horizontal field of view) and :class:`Frame`, one rendered
-  picture turned into numpy arrays in the robot's ``base_link`` frame;
-- plain numpy/scipy point-cloud functions: :func:`voxel_downsample`, :func:`estimate_normals`
-  (PCA of the k nearest neighbours, oriented towards a viewpoint) and :func:`fuse_object_views`
-  (an object's cloud model in its own frame from one or more views);
+- :func:`frame_from_camera`: one rendered picture turned into a
+  :class:`~skillprior.data.frames.Frame` (numpy arrays in the robot's ``base_link`` frame; the
+  camera is a :class:`~skillprior.data.frames.KinectSpec`);
+- :func:`fuse_object_views`: an object's cloud model in its own frame from one or more views
+  (with :mod:`skillprior.point_clouds`' voxel downsampling and normals);
 - :func:`save_scene_png`, a picture for a person: colour image and depth cloud side by side.
 
 Frames and conventions (see also :mod:`skillprior.sim.world.scene`):
@@ -34,7 +34,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 import numpy as np
-from scipy.spatial import cKDTree
+
+from skillprior.data.frames import Frame, KinectSpec
+from skillprior.point_clouds import estimate_normals, voxel_downsample
 
 SETUP_HINT = (
     "SAPIEN found no Vulkan rendering device. On a machine without a GPU, SAPIEN renders through "
@@ -92,79 +94,6 @@ def renderer_available() -> bool:
     return True
 
 
-@dataclass(frozen=True)
-class KinectSpec:
-    """The simulated head Kinect: image size, field of view, clipping and valid depth range.
-
-    The real sensor has 640×480 pixels and about 58° × 45° field of view; pixels are square, so
-    the vertical field of view follows from the horizontal one. Depth outside
-    [``min_range``, ``max_range``] (metres along the optical axis) counts as no return, as on the
-    real sensor. ``mount_xyz`` is the camera's offset from ``head_plate_frame`` (the URDF has no
-    Kinect link; the real sensor sat on top of the head plate), in that frame's axes.
-    """
-
-    width: int = 640
-    height: int = 480
-    fovx_deg: float = 58.0
-    near: float = 0.05
-    far: float = 10.0
-    min_range: float = 0.3
-    max_range: float = 5.0
-    mount_xyz: tuple[float, float, float] = (0.0, 0.0, 0.05)
-
-    @property
-    def fovy(self) -> float:
-        """Vertical field of view in radians (square pixels)."""
-        half = np.tan(np.deg2rad(self.fovx_deg) / 2) * self.height / self.width
-        return float(2 * np.arctan(half))
-
-    @property
-    def intrinsics(self) -> np.ndarray:
-        """(3, 3) pinhole matrix K (OpenCV convention, principal point at the image centre)."""
-        f = (self.width / 2) / np.tan(np.deg2rad(self.fovx_deg) / 2)
-        return np.array([[f, 0, self.width / 2], [0, f, self.height / 2], [0, 0, 1.0]])
-
-
-@dataclass(frozen=True)
-class Frame:
-    """One head-camera picture as numpy arrays (H = height, W = width of the image).
-
-    - ``color``: (H, W, 3) uint8 RGB, or None when the picture was taken without it (the
-      head Kinect's depth pictures: reading the colour costs a third of a frame's read-back).
-    - ``points``: (H, W, 3) float64, the surface point seen by each pixel in ``base`` (zeros where
-      ``valid`` is false, and outside the entities asked for when the picture was taken for
-      some entities' points only).
-    - ``depth``: (H, W) float64 metres along the optical axis (0 where not valid).
-    - ``valid``: (H, W) bool, the pixel has a depth return within the sensor's range.
-    - ``segmentation``: (H, W) int64, the SAPIEN ``per_scene_id`` of the entity seen (0: none).
-    - ``T_base_camera``: (4, 4) camera optical frame (OpenCV axes) → ``base``.
-    - ``intrinsics``: (3, 3) K.
-    """
-
-    color: np.ndarray | None
-    points: np.ndarray
-    depth: np.ndarray
-    valid: np.ndarray
-    segmentation: np.ndarray
-    T_base_camera: np.ndarray
-    intrinsics: np.ndarray
-
-    @property
-    def camera_origin(self) -> np.ndarray:
-        """(3,) the camera's optical centre in ``base``."""
-        return self.T_base_camera[:3, 3].copy()
-
-    def mask(self, ids: int | Sequence[int]) -> np.ndarray:
-        """(H, W) bool: valid pixels that see one of the entities with these ``per_scene_id``."""
-        ids = np.atleast_1d(np.asarray(ids, dtype=np.int64))
-        return self.valid & np.isin(self.segmentation, ids)
-
-    def cloud(self, ids: int | Sequence[int] | None = None) -> np.ndarray:
-        """(P, 3) points in ``base``: of the given entities, or every valid pixel when ``None``."""
-        mask = self.valid if ids is None else self.mask(ids)
-        return self.points[mask]
-
-
 def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec,
                       color: bool = True, points_of: Sequence[int] | None = None) -> Frame:
     """Read the pictures of a SAPIEN camera that has taken its picture into a :class:`Frame`.
@@ -214,75 +143,6 @@ def frame_from_camera(camera, T_base_world: np.ndarray, spec: KinectSpec,
 def transform_points(T: np.ndarray, points: np.ndarray) -> np.ndarray:
     """(..., 3) points mapped by the 4×4 pose ``T``."""
     return points @ T[:3, :3].T + T[:3, 3]
-
-
-def _sum_by(index: np.ndarray, values: np.ndarray, n: int) -> np.ndarray:
-    """(n, 3) the rows of ``values`` (P, 3) summed per ``index`` (P,) in input order: what
-    ``np.add.at`` gives, bit for bit (one float64 sum per column, the same order), faster."""
-    return np.stack([np.bincount(index, weights=values[:, i], minlength=n) for i in range(3)],
-                    axis=1)
-
-
-def voxel_downsample(
-    points: np.ndarray, voxel: float, normals: np.ndarray | None = None
-) -> tuple[np.ndarray, np.ndarray | None]:
-    """One point per occupied voxel: the mean of the points in it (and their mean normal).
-
-    ``points``: (P, 3); ``voxel``: edge length in metres; ``normals``: optional (P, 3), averaged per
-    voxel and renormalised. Returns ``(points (Q, 3), normals (Q, 3) or None)``, Q ≤ P, in the
-    order of the voxels' integer coordinates (deterministic).
-    """
-    points = np.asarray(points, dtype=np.float64)
-    if voxel <= 0:
-        raise ValueError(f"voxel must be positive, got {voxel}")
-    if len(points) == 0:
-        return points.reshape(0, 3), None if normals is None else np.zeros((0, 3))
-    keys = np.floor(points / voxel).astype(np.int64)
-    _, inverse, counts = np.unique(keys, axis=0, return_inverse=True, return_counts=True)
-    inverse = inverse.reshape(-1)
-    out_points = _sum_by(inverse, points, len(counts)) / counts[:, None]
-    if normals is None:
-        return out_points, None
-    nsum = _sum_by(inverse, np.asarray(normals, dtype=np.float64), len(counts))
-    norm = np.linalg.norm(nsum, axis=1, keepdims=True)
-    out_normals = np.divide(nsum, norm, out=np.zeros_like(nsum), where=norm > 1e-12)
-    return out_points, out_normals
-
-
-def estimate_normals(
-    points: np.ndarray,
-    k: int = 16,
-    viewpoint: np.ndarray | None = None,
-    reference: np.ndarray | None = None,
-) -> np.ndarray:
-    """(P, 3) unit normals of a cloud from PCA of each point's k nearest neighbours.
-
-    The normal is the covariance's eigenvector of least eigenvalue. Its sign is chosen so that it
-    points towards ``viewpoint`` ((3,), e.g. the camera centre in the cloud's frame; one point per
-    cloud, or (P, 3) one per point), or, if ``reference`` ((P, 3) normals) is given instead, so that
-    it agrees with the reference normal. With neither, the sign is arbitrary.
-    """
-    points = np.asarray(points, dtype=np.float64)
-    n = len(points)
-    if n == 0:
-        return np.zeros((0, 3))
-    if n < 3:
-        raise ValueError(f"need at least 3 points to estimate normals, got {n}")
-    k = min(k, n)
-    _, idx = cKDTree(points).query(points, k=k)
-    neigh = points[idx]  # (P, k, 3)
-    centred = neigh - neigh.mean(axis=1, keepdims=True)
-    cov = np.einsum("pki,pkj->pij", centred, centred) / k
-    _, vecs = np.linalg.eigh(cov)  # eigenvalues ascending
-    normals = vecs[:, :, 0]
-    if viewpoint is not None:
-        towards = np.broadcast_to(np.asarray(viewpoint, dtype=np.float64), points.shape) - points
-        flip = np.einsum("pi,pi->p", normals, towards) < 0
-        normals[flip] *= -1
-    elif reference is not None:
-        flip = np.einsum("pi,pi->p", normals, np.asarray(reference, dtype=np.float64)) < 0
-        normals[flip] *= -1
-    return normals
 
 
 @dataclass(frozen=True)

@@ -40,10 +40,9 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from skillprior.data.frames import Frame, KinectSpec
 from skillprior.robot.urdf import pr2_urdf_path
 from skillprior.sim.world.render import (
-    Frame,
-    KinectSpec,
     ObjectCloud,
     ObjectView,
     create_render_system,
