@@ -24,6 +24,7 @@ from skillprior.features import object_features
 from skillprior.geometry import poses_to_xyzwxyz
 from skillprior.names import SLOTS
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
+from skillprior.sim.execute.controls import feature_names_of, rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, draw_objects
 from skillprior.sim.tasks import get_task
 from skillprior.sim.teach.generate import demo_seed
@@ -33,8 +34,6 @@ from skillprior.skill.plan import (
     OrientationPath,
     SkillPlan,
     displaced_skill,
-    feature_names_of,
-    rule_skill,
     scene_features,
 )
 
@@ -313,7 +312,7 @@ def test_transferred_parts_on_a_new_pose_match_the_demo_labels():
 def test_an_object_no_demo_showed_has_no_parts_to_transfer():
     from types import SimpleNamespace
 
-    from skillprior.sim.tasks.features import LabelledCloud
+    from skillprior.data.affordance import LabelledCloud
 
     task = get_task("place")
     pts = np.random.default_rng(0).normal(size=(50, 3))

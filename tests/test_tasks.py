@@ -15,6 +15,7 @@ import pytest
 import torch
 
 from skillprior.data import read_task, write_task
+from skillprior.data.affordance import LabelledCloud
 from skillprior.geometry import pose, quat_to_matrix, rot, xyzwxyz_to_poses
 from skillprior.names import WHOLE
 from skillprior.perception.environment import environment_clouds
@@ -24,7 +25,6 @@ from skillprior.perception.parts import extract_parts
 from skillprior.robot import pr2_arm
 from skillprior.sim.tasks import (
     TASK_NAMES,
-    LabelledCloud,
     PartFeatures,
     Waypoint,
     declared_structure,

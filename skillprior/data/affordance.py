@@ -13,13 +13,14 @@ parts (:mod:`skillprior.learn.task_skills`) read the ground truth through here, 
 from __future__ import annotations
 
 from collections.abc import Mapping, Sequence
+from dataclasses import dataclass
 
 import numpy as np
 
 from skillprior.data.demonstration import TaskData
 from skillprior.names import WHOLE
 
-__all__ = ["affordance_definition", "affordance_labels", "gt_part_names",
+__all__ = ["LabelledCloud", "affordance_definition", "affordance_labels", "gt_part_names",
            "track_affordance_labels"]
 
 
@@ -73,3 +74,13 @@ def affordance_labels(parts: Mapping[str, Sequence[str]], catalogue_part_names: 
                 raise ValueError(f"{where}: catalogue part {label!r} is in two affordance parts")
             lut[names.index(label)] = i
     return lut[gt.astype(np.int64)]
+
+
+@dataclass(frozen=True)
+class LabelledCloud:
+    """An object's point-cloud model (object frame) labelled with parts: a part index per point
+    (catalogue parts, or a task's affordance parts after :meth:`Task.feature_parts`)."""
+
+    points: np.ndarray  # (P, 3)
+    labels: np.ndarray  # (P,) int, index into part_names
+    part_names: tuple[str, ...]

@@ -70,6 +70,7 @@ from typing import Any
 import numpy as np
 
 from skillprior.data import TaskData, read_task
+from skillprior.data.affordance import LabelledCloud
 from skillprior.data.skill_data import SkillData
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
@@ -80,19 +81,13 @@ from skillprior.names import AXES, SLOTS
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.reports.paper import PAPER
 from skillprior.runs.folders import clean_json, write_json_atomic, write_text_atomic
+from skillprior.sim.execute.controls import rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task
-from skillprior.sim.tasks.features import LabelledCloud
 from skillprior.sim.tasks.task import Task
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
-from skillprior.skill.plan import (
-    SABOTAGE_OFFSET,
-    SkillPlan,
-    displace_goal,
-    plans_from_demos,
-    rule_skill,
-)
+from skillprior.skill.plan import SABOTAGE_OFFSET, SkillPlan, displace_goal, plans_from_demos
 
 log = logging.getLogger(__name__)
 

@@ -51,6 +51,7 @@ from typing import Any
 import numpy as np
 import torch
 
+from skillprior.data.affordance import LabelledCloud
 from skillprior.dmp import rollout as dmp_rollout
 from skillprior.geometry import quat_wxyz
 from skillprior.names import COMPONENTS, SLOTS
@@ -65,7 +66,7 @@ from skillprior.sim.execute.physx_world import (
     save_strip,
 )
 from skillprior.sim.tasks import get_task
-from skillprior.sim.tasks.features import LabelledCloud, PartFeatures
+from skillprior.sim.tasks.features import PartFeatures
 from skillprior.sim.tasks.object_geometry import Geometry
 from skillprior.sim.tasks.object_sets import ObjectSet
 from skillprior.sim.tasks.outcomes import Success

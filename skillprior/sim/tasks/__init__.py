@@ -23,9 +23,10 @@ per scene, 25–31 features per skill component, 9.97 % of them relevant). ``gra
 
 from __future__ import annotations
 
+from skillprior.data.affordance import LabelledCloud
 from skillprior.names import AXES, WHOLE
 from skillprior.sim.tasks.cut import CutTask
-from skillprior.sim.tasks.features import LabelledCloud, PartFeatures
+from skillprior.sim.tasks.features import PartFeatures
 from skillprior.sim.tasks.object_sets import ObjectChoice, ObjectSet
 from skillprior.sim.tasks.outcomes import Success
 from skillprior.sim.tasks.place import PlaceTask

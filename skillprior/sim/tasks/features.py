@@ -19,26 +19,19 @@ skill's segment.
 from __future__ import annotations
 
 from collections.abc import Mapping
-from dataclasses import dataclass
 from typing import TYPE_CHECKING
 
 import numpy as np
 
+from skillprior.data.affordance import LabelledCloud
 from skillprior.geometry import part_box, transform_points
 from skillprior.names import AXES, WHOLE
-from skillprior.sim.tasks.rules import FeatureKey
 
 if TYPE_CHECKING:
     from skillprior.sim.tasks.task import Task
 
-@dataclass(frozen=True)
-class LabelledCloud:
-    """An object's point-cloud model (object frame) labelled with parts: a part index per point
-    (catalogue parts, or a task's affordance parts after :meth:`Task.feature_parts`)."""
-
-    points: np.ndarray  # (P, 3)
-    labels: np.ndarray  # (P,) int, index into part_names
-    part_names: tuple[str, ...]
+FeatureKey = tuple[str, str, str, str]
+"""A part feature's key: (object slot, part, kind, axis)."""
 
 
 class PartFeatures:

@@ -19,11 +19,10 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from skillprior.names import AXES, KINDS, SLOTS
+from skillprior.sim.tasks.features import FeatureKey
 
 if TYPE_CHECKING:
     from skillprior.sim.tasks.features import PartFeatures
-
-FeatureKey = tuple[str, str, str, str]  # (object slot, part, kind, axis)
 
 DEFAULT_GOAL_NOISE = 0.003
 """Standard deviation (m) of the teacher's error on each goal component (a few mm)."""

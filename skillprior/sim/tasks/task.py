@@ -34,9 +34,8 @@ from typing import Any, ClassVar
 
 import numpy as np
 
-from skillprior.data.affordance import affordance_labels
+from skillprior.data.affordance import LabelledCloud, affordance_labels
 from skillprior.names import SLOTS, WHOLE
-from skillprior.sim.tasks.features import LabelledCloud
 from skillprior.sim.tasks.object_geometry import Geometry, place_pose
 from skillprior.sim.tasks.object_sets import ObjectSet
 from skillprior.sim.tasks.outcomes import Band, Success

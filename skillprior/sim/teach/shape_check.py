@@ -270,7 +270,8 @@ def planned_shapes(task: str | Task, n_per_set: int = 10, seed: int = 0,
     (with their part labels), the rule's goal with the teacher's error, ``task.waypoints`` and
     :func:`~skillprior.sim.teach.demonstrator.plan_path`, objects moved by ``task.move_objects``.
     A quick check of the via-point rules (~0.1 s per demo); seeds as the generator's."""
-    from skillprior.sim.tasks.features import LabelledCloud, PartFeatures
+    from skillprior.data.affordance import LabelledCloud
+    from skillprior.sim.tasks.features import PartFeatures
     from skillprior.sim.tasks.object_geometry import Geometry
     from skillprior.sim.tasks.rollouts import LayoutRejected, SkillContext
     from skillprior.sim.teach.demonstrator import DemonstratorConfig, plan_path

@@ -40,11 +40,10 @@ from pathlib import Path
 import numpy as np
 import trimesh
 
+from skillprior.data.frames import Frame, KinectSpec
 from skillprior.geometry import quat_wxyz, xyzwxyz_to_poses
 from skillprior.robot.urdf import pr2_urdf_path
 from skillprior.sim.world.render import (
-    Frame,
-    KinectSpec,
     ObjectCloud,
     ObjectView,
     create_render_system,
