@@ -18,7 +18,7 @@ data_dir: ${paths.data}
 n_demos: null            # null: all demos of the task file (paper Sec. V-D: 15); else a subset
 pool_tasks: [place, push, tilt, cut, pour, wipe]   # the task being trained is left out
 pool_dir: ${data_dir}
-# The skill's regression on the selected features (skillprior.learn.core.regress); 0 and
+# The skill's regression on the selected features (skillprior.learn.regression.regress); 0 and
 # null give the plain least squares that select_features ends with:
 min_feature_std: 0.001   # m: selected features varying less across the demos are left out
 pinv_rtol: 0.01          # singular values of the standardised design below 1 % are dropped

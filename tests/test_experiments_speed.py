@@ -1,5 +1,5 @@
 """What makes the main job's experiment runs faster gives the same numbers: loading once
-(experiments.data.loaded_once: each task file read once, each kind of parts' skills computed once)
+(learn.task_skills.loaded_once: each task file read once, each kind of parts' skills computed once)
 and the padded features' prior (skillprior.learn.batch.PAD_PRIOR)."""
 
 from __future__ import annotations

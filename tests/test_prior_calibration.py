@@ -169,7 +169,7 @@ def test_default_is_the_plain_fit_bit_for_bit():
 
 
 # --------------------------------------------------------------------------------------------
-# Through experiments.core and the configs
+# Through learn.priors and the configs
 
 
 @pytest.fixture(scope="module")

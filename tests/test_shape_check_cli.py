@@ -1,4 +1,4 @@
-"""`python -m skillprior.sim.teach.shape_check`: its rows are explained on the console, and a wrong
+"""`python -m skillprior.apps.shape_check`: its rows are explained on the console, and a wrong
 file or task name is one clear line (argparse's error, exit status 2), not a traceback."""
 
 from __future__ import annotations
@@ -7,7 +7,8 @@ import json
 
 import pytest
 
-from skillprior.sim.teach.shape_check import HEADER, main
+from skillprior.apps.shape_check import main
+from skillprior.sim.teach.shape_check import HEADER
 
 
 def test_the_rows_come_under_a_header_and_end_in_json(capsys):

@@ -13,7 +13,7 @@ experiment:
   skills: null
   n_train: 5
   repetitions: 10
-  # The regression of every method (skillprior.learn.core.regress); 0 and null give
+  # The regression of every method (skillprior.learn.regression.regress); 0 and null give
   # the plain least squares that select_features ends with:
   min_feature_std: 0.001   # m: features varying less across the 5 training demos are left out
   pinv_rtol: 0.01          # singular values of the standardised design below 1 % are dropped

@@ -1,5 +1,5 @@
 # @package task
-# The cut task: its skills in execution order and its task file (skillprior.data.task_file).
+# The cut task: its skills in execution order and its task file (skillprior.data.hdf5).
 # `task=cut` selects it alone (task.tasks = [cut]); task=all composes all six.
 cut:
   skills: [cut_prep, cut]

@@ -1,5 +1,5 @@
 # @package task
-# The place task: its skills in execution order and its task file (skillprior.data.task_file).
+# The place task: its skills in execution order and its task file (skillprior.data.hdf5).
 # `task=place` selects it alone (task.tasks = [place]); task=all composes all six.
 place:
   skills: [place]

@@ -1,5 +1,5 @@
 # @package task
-# The pour task: its skills in execution order and its task file (skillprior.data.task_file).
+# The pour task: its skills in execution order and its task file (skillprior.data.hdf5).
 # `task=pour` selects it alone (task.tasks = [pour]); task=all composes all six.
 pour:
   skills: [pour]

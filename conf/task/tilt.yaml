@@ -1,5 +1,5 @@
 # @package task
-# The tilt task: its skills in execution order and its task file (skillprior.data.task_file).
+# The tilt task: its skills in execution order and its task file (skillprior.data.hdf5).
 # `task=tilt` selects it alone (task.tasks = [tilt]); task=all composes all six.
 tilt:
   skills: [tilt]

@@ -1,5 +1,5 @@
 # @package task
-# The wipe task: its skills in execution order and its task file (skillprior.data.task_file).
+# The wipe task: its skills in execution order and its task file (skillprior.data.hdf5).
 # `task=wipe` selects it alone (task.tasks = [wipe]); task=all composes all six.
 wipe:
   skills: [wipe_prep, wipe]

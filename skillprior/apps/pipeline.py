@@ -63,7 +63,7 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
         data = None
         if path.is_file():
             try:
-                data = read_task_file(path)  # read once inside experiments.data.loaded_once
+                data = read_task_file(path)  # read once inside learn.task_skills.loaded_once
             except DatasetError as err:
                 kept = path.with_name(f"{task}.invalid.h5")
                 log.warning("%s is not a valid task file (%s); kept as %s", path, err, kept)

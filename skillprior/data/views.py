@@ -5,7 +5,7 @@
 
 The task file (format 3) holds both: each object's 4-view fused model and true poses, and what
 perception made of the demo (the single-view model and the tracked poses,
-:class:`~skillprior.data.task_file.PerceivedObject`). :func:`with_inputs` returns the task with
+:class:`~skillprior.data.PerceivedObject`). :func:`with_inputs` returns the task with
 each object's ``points`` / ``normals`` / ``gt_part`` / ``pose`` the chosen ones
 (:func:`select_inputs`), so parts, matching and features run unchanged on either.
 """

@@ -146,7 +146,7 @@ def read_task_files(task_files: Mapping[str, str | os.PathLike],
     for t, p in files.items():
         if not p.is_file():
             raise FileNotFoundError(f"task file {p} not found (write it with "
-                                    f"`python -m skillprior.sim.teach.generate task={t}`)")
+                                    f"`python -m skillprior.apps.generate task={t}`)")
     data = {t: read_task(p) for t, p in files.items()}
     for t, d in data.items():
         if d.task != t:
@@ -172,7 +172,7 @@ def check_rules(data: TaskData, task: Task, path: str | os.PathLike = "the task 
                     for s in differ}
         raise ValueError(f"{path}: its demos followed other rules for {differ} than "
                          f"skillprior.sim.tasks.{task.name} has now (file, code): {formulas}; "
-                         "regenerate it (python -m skillprior.sim.teach.generate "
+                         "regenerate it (python -m skillprior.apps.generate "
                          f"task={task.name})")
 
 

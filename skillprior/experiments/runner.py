@@ -92,7 +92,7 @@ def _with_artefacts(run_dir: Path, result: dict) -> dict:
     result = dict(result)
     result["artefacts"] = [*result.get("artefacts", []),
                            *(str(p.relative_to(run_dir)) for p in paths)]
-    # the thread pools the run had (a sweep's jobs split the cores: experiments.threads)
+    # the thread pools the run had (a sweep's jobs split the cores: runs.threads)
     result["threads"] = {**thread_counts(), "budget": job_budget()[0],
                          "budget_from": job_budget()[1]}
     return result

@@ -64,7 +64,7 @@ class ObjectParts:
     def ground_truth(cls, track, affordance_labels=None,
                      n_parts: int | None = None) -> ObjectParts:
         """From a demo's object record with ground-truth parts (duck-typed: ``pose``, ``points``,
-        ``gt_part`` (P,), ``part_names``, as :class:`skillprior.data.task_file.ObjectTrack`).
+        ``gt_part`` (P,), ``part_names``, as :class:`skillprior.data.ObjectTrack`).
 
         Without ``affordance_labels`` every catalogue part is a labelled part; with them (P,)
         (e.g. :meth:`skillprior.sim.tasks.task.Task.affordance_labels`), those labels and

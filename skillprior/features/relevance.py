@@ -11,7 +11,7 @@ naming the object (1-based, o1 the held object), its ground-truth part by name (
 ``"whole"`` or one of the object's affordance parts), the feature's
 kind and axis, and its coefficient (other keys are ignored). A term with ``coef == 0`` does not
 make anything relevant; a component absent from ``rules`` has no relevant feature. This is the
-format of ``TaskData.relevance[skill]`` in :mod:`skillprior.data.task_file`.
+format of ``TaskData.relevance[skill]`` in :mod:`skillprior.data.hdf5`.
 
 An object's features are those of its whole (feature part 1) and of its labelled parts
 (:mod:`skillprior.features.object`), so its ground-truth part names list the whole first

@@ -1,7 +1,7 @@
 """From task files to what the experiments need per skill: Φ, meta features, labels, W̃, goals.
 
 ``load_skills(files, parts="oracle") -> dict[skill, SkillData]`` reads each task file
-(:func:`skillprior.data.task_file.read_task`), takes every demo's segment of every skill, and
+(:func:`skillprior.data.read_task`), takes every demo's segment of every skill, and
 computes, per skill over all its N demos:
 
 * the object features Φ (M, N) and meta features (3, N, M, 8) of the segment
@@ -46,7 +46,7 @@ constants); later calls return the same :class:`SkillData` (its arrays made read
 main job's four experiment runs on two kinds of parts read the six files once and compute the
 features twice instead of four times. A file is known by its resolved path, inode, size and
 modification time, so a file rewritten inside the block
-(:func:`skillprior.data.task_file.write_task`
+(:func:`skillprior.data.write_task`
 replaces it) is read again. Outside the block nothing is kept. A load that is reused does not
 warn again: its warnings came from the first load.
 """
@@ -268,7 +268,7 @@ def _file_key(path: Path) -> tuple:
 
 
 def read_task_file(path: str | os.PathLike) -> TaskData:
-    """:func:`skillprior.data.task_file.read_task`, read once per file inside
+    """:func:`skillprior.data.read_task`, read once per file inside
     :func:`loaded_once`."""
     path = Path(path)
     if _LOADED is None:
@@ -325,8 +325,8 @@ def load_skills(files: Mapping[str, str | os.PathLike] | Iterable[str | os.PathL
         if not path.is_file():
             raise FileNotFoundError(
                 f"task file {path} not found (write the task files with "
-                "`python -m skillprior.sim.teach.generate`, or fake ones with "
-                "`python -m skillprior.sim.fake --out DIR` and set data_dir=DIR)")
+                "`python -m skillprior.apps.generate`, or fake ones with "
+                "`python -m skillprior.apps.fake --out DIR` and set data_dir=DIR)")
         file_skills = _file_skills(path, name, parts, constants, inputs)
         for skill, sd in file_skills.items():
             if skill in out:

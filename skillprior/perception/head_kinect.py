@@ -4,8 +4,8 @@ Input: the head camera's pictures of the demonstration (rendered, noise-free, at
 indices the caller chose, e.g. 1 Hz plus the first and last sample), one extra picture of the
 grasped object standing alone on the table (where it was before it was handed over), the hand's
 forward kinematics, and — for scoring and the few steps listed below only — the simulator's
-ids and true poses. Output: :class:`~skillprior.data.task_file.KinectFrames` and one
-:class:`~skillprior.data.task_file.PerceivedObject` per object, as the task file stores them.
+ids and true poses. Output: :class:`~skillprior.data.KinectFrames` and one
+:class:`~skillprior.data.PerceivedObject` per object, as the task file stores them.
 
 Per picture:
 

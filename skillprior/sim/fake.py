@@ -1,8 +1,8 @@
 """Fake task files: small, fast stand-ins for the simulated demonstrations, with clear relevance.
 
-The experiments read task files (:mod:`skillprior.data.task_file`) written by the SAPIEN
+The experiments read task files (:mod:`skillprior.data.hdf5`) written by the SAPIEN
 demonstrator (:mod:`skillprior.sim.teach.generate`). To test and time them without that pipeline,
-:func:`fake_task` builds a :class:`~skillprior.data.task_file.TaskData` of the same layout from
+:func:`fake_task` builds a :class:`~skillprior.data.TaskData` of the same layout from
 boxes: the paper's six tasks and nine skills (:data:`TASK_SKILLS`), three objects per scene
 (o1 held, o2 the target, o3 a distractor; each object a part as a whole, o1 and o2 also one
 affordance part each, :data:`AFFORDANCE_PARTS`: 2 + 2 + 1 parts, so M = 30 features), three

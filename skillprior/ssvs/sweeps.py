@@ -595,7 +595,7 @@ def _paper_parallel(phi, y, logit_prior, gamma, sigma2, w, spike, slab, a_post, 
 
 def runs_in_parallel(n_problems: int, n_sweeps: int) -> bool:
     """Whether a run of ``n_sweeps`` sweeps over ``n_problems`` problems uses numba's threads
-    (as many as ``numba.get_num_threads()``, which ``experiments.threads`` limits in sweeps)."""
+    (as many as ``numba.get_num_threads()``, which ``runs.threads`` limits in sweeps)."""
     return n_problems >= 2 and n_problems * n_sweeps >= PARALLEL_MIN_WORK
 
 

@@ -40,7 +40,7 @@ set's three objects). ``demonstrate(seed)`` records one demonstration:
    go to ``DemoInfo.perception_s``. The perception has its own random streams (from the demo's
    seed), so a demo is the same with and without it.
 
-The result is a :class:`~skillprior.data.task_file.Demo`, a :class:`DemoInfo` (rule and
+The result is a :class:`~skillprior.data.Demo`, a :class:`DemoInfo` (rule and
 demonstrated goal per skill, success details, how many layouts were rejected and why) and the
 demo's :class:`~skillprior.data.frames.DemoFrames` (None with ``perceive`` off).
 

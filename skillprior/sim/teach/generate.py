@@ -7,7 +7,7 @@ seed=0``); what it does is importable here without Hydra:
   × ``n_per_set`` demonstrations of one task
   (:class:`~skillprior.sim.teach.demonstrator.Demonstrator`);
 * ``write_tasks(tasks, seed, out, ...) -> list[Path]``: generate and write one HDF5 file per
-  task (:func:`~skillprior.data.task_file.write_task`, atomic);
+  task (:func:`~skillprior.data.write_task`, atomic);
 * the head Kinect during each demo (``sim.demonstrator.perceive``, on by default, at
   ``kinect_hz``): its frames go to ``perception`` (the app's
   :func:`skillprior.apps.generate.perceive`), so every demo also holds its frames,

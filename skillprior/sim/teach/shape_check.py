@@ -31,17 +31,14 @@ demos), so files written by older code can be compared with new ones. :func:`pla
 measures the teacher's planned paths without rendering or IK (a quick check of the via-point
 rules)::
 
-    python -m skillprior.sim.teach.shape_check after/place.h5 --before before/place.h5 --png
+    python -m skillprior.apps.shape_check after/place.h5 --before before/place.h5 --png
     place.png
-    python -m skillprior.sim.teach.shape_check place --planned 10       # 10 planned demos per set
+    python -m skillprior.apps.shape_check place --planned 10       # 10 planned demos per set
 """
 
 from __future__ import annotations
 
-import argparse
-import json
 import math
-import sys
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
@@ -49,7 +46,7 @@ from pathlib import Path
 import numpy as np
 import torch
 
-from skillprior.data import DatasetError, Demo, TaskData, read_task
+from skillprior.data import Demo, TaskData
 from skillprior.dmp import DMPConstants, fit_demonstrations
 from skillprior.geometry import part_box, transform_points, xyzwxyz_to_poses
 from skillprior.names import AXES, WHOLE
@@ -427,37 +424,9 @@ HEADER = ("leave-one-out R² of the standardised shape parameters w̃_1..K on ea
           "the means as JSON")
 
 
-def main(argv: Sequence[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m skillprior.sim.teach.shape_check",
-                                 description=__doc__.split("\n\n")[0])
-    ap.add_argument("data", help="task file (HDF5) to measure, or a task name with --planned")
-    ap.add_argument("--before", help="a task file of the same task to compare with")
-    ap.add_argument("--planned", type=int, default=0, metavar="N",
-                    help="measure N planned demos per object set of the task named by data")
-    ap.add_argument("--png", help="write a bar chart here")
-    ap.add_argument("--features", default="rule", choices=FEATURE_SETS)
-    ap.add_argument("--shuffles", type=int, default=200)
-    ap.add_argument("--seed", type=int, default=0)
-    args = ap.parse_args(argv)
-    reports = []
-    if args.planned:
-        try:
-            get_task(args.data)
-        except KeyError as err:  # an unknown task name
-            ap.error(err.args[0])
-    try:
-        if args.before:
-            reports.append(("before", shape_report(read_task(args.before), args.shuffles,
-                                                   args.seed)))
-        if args.planned:
-            rep = shape_report(planned_shapes(args.data, args.planned, args.seed),
-                               args.shuffles, args.seed, task=args.data)
-        else:
-            rep = shape_report(read_task(args.data), args.shuffles, args.seed)
-    except DatasetError as err:  # a missing, damaged or old task file
-        ap.error(str(err))
-    reports.append(("after" if args.before else "demos", rep))
-    print(HEADER)
+def report_lines(reports: Sequence[tuple[str, dict]]) -> list[str]:
+    """One console row per (label, skill, component) of ``reports`` ((label, shape_report))."""
+    rows = []
     for label, rep in reports:
         for skill, per in rep["skills"].items():
             for comp, sets in per.items():
@@ -465,12 +434,5 @@ def main(argv: Sequence[str] | None = None) -> int:
                                   f"beyond {v['beyond_goal']:+.2f} "
                                   f"({v['beyond_goal_shuffled']:+.2f}) p={v['p']}"
                                   for w, v in sets.items())
-                print(f"{label:6s} {skill:10s} {comp}  {cells}")
-    if args.png:
-        plot_reports(reports, args.png, args.features)
-    print(json.dumps({label: rep["mean"] for label, rep in reports}))
-    return 0
-
-
-if __name__ == "__main__":
-    sys.exit(main())
+                rows.append(f"{label:6s} {skill:10s} {comp}  {cells}")
+    return rows
