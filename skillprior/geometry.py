@@ -34,16 +34,21 @@ def pose(rotation: np.ndarray | None = None, translation: Sequence[float] = (0, 
     return T
 
 
-def quat_to_matrix(q) -> np.ndarray:
-    """Rotation matrices (..., 3, 3) from quaternions (..., 4) wxyz (normalised here).
+def quat_to_matrix(q, normalise: bool = True) -> np.ndarray:
+    """Rotation matrices (..., 3, 3) from quaternions (..., 4) wxyz, in closed form.
 
-    Raises ValueError for a non-finite or zero quaternion."""
+    ``normalise``: divide by the norm first (False for quaternions already made unit, e.g. by a
+    check that renormalised them). Raises ValueError for a non-finite or zero quaternion."""
     q = np.asarray(q, dtype=np.float64)
-    flat = q.reshape(-1, 4)
-    if not np.all(np.isfinite(flat)) or np.any(np.linalg.norm(flat, axis=1) <= 1e-12):
+    n = np.linalg.norm(q, axis=-1, keepdims=True)
+    if not np.all(np.isfinite(q)) or np.any(n <= 1e-12):
         raise ValueError("quaternions must be finite and non-zero")
-    R = Rotation.from_quat(flat[:, [1, 2, 3, 0]]).as_matrix()
-    return R.reshape(*q.shape[:-1], 3, 3)
+    w, x, y, z = np.moveaxis(q / n if normalise else q, -1, 0)
+    return np.stack([
+        np.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)], -1),
+        np.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)], -1),
+        np.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)], -1),
+    ], -2)
 
 
 def quat_wxyz(R: np.ndarray) -> np.ndarray:

@@ -215,8 +215,8 @@ def object_features(
     infos: list[FeatureInfo] = []
     eye = np.eye(3)
     for k, (pose, points, labels, n_parts) in enumerate(checked):
-        r_s, t_s = quat_to_matrix(pose[s, 3:]), pose[s, :3]
-        r_e, t_e = quat_to_matrix(pose[e, 3:]), pose[e, :3]
+        r_s, t_s = quat_to_matrix(pose[s, 3:], normalise=False), pose[s, :3]
+        r_e, t_e = quat_to_matrix(pose[e, 3:], normalise=False), pose[e, :3]
         r_rel = r_e @ r_s.T  # the object's rotation over the segment, in base_link
         world = points @ r_s.T + t_s  # (P, 3) at the segment start
         for i in range(n_parts + 1):  # part 1: the whole object; part i + 1: label i − 1
