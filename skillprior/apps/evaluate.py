@@ -17,11 +17,13 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 
 from skillprior.perception.evaluate import evaluate
+from skillprior.runs.paths import use_cache_dir
 
 
 @hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     """The Hydra entry point (``conf/evaluate.yaml``)."""
+    use_cache_dir(cfg)
     perception = cfg.get("perception") or {}
     summary = evaluate(cfg.data, HydraConfig.get().runtime.output_dir, mode=cfg.mode,
                        environment=bool(cfg.get("environment", True)),

@@ -91,8 +91,10 @@ def main() -> None:
     def app(cfg) -> None:
         from skillprior.reports.pipeline import console_table
         from skillprior.runs.console import WarningLog, quiet_console, shown_path
+        from skillprior.runs.paths import use_cache_dir
         from skillprior.sim.tasks import TASK_NAMES, get_task
 
+        use_cache_dir(cfg)
         run_dir = Path(HydraConfig.get().runtime.output_dir)
         caught = WarningLog(run_dir, {t: get_task(t).skills for t in TASK_NAMES})
         with quiet_console():  # INFO lines in the job's log only

@@ -31,6 +31,7 @@ from skillprior.experiments.registry import get_experiment
 from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.training import train_skills
 from skillprior.runs.folders import dumps, run_once, write_json_atomic
+from skillprior.runs.paths import use_cache_dir
 from skillprior.runs.threads import job_budget, thread_counts
 
 log = logging.getLogger(__name__)
@@ -101,6 +102,7 @@ def _with_artefacts(run_dir: Path, result: dict) -> dict:
 def run_experiment(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:
     """Run (or resume) the experiment ``cfg.experiment.name`` in ``run_dir``."""
     run_dir = Path(run_dir)
+    use_cache_dir(cfg)
     config = chosen_prior(job_config(cfg))
     _save_resolved(run_dir, config)
     name = config["experiment"]["name"]
@@ -111,6 +113,7 @@ def run_experiment(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:
 def run_train(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:
     """Train every skill of ``cfg.task.tasks`` with ``cfg.prior`` in ``run_dir``."""
     run_dir = Path(run_dir)
+    use_cache_dir(cfg)
     config = job_config(cfg)
     _save_resolved(run_dir, config)
     pool_dir = Path(config.get("pool_dir") or config["data_dir"])
