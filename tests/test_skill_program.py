@@ -19,11 +19,16 @@ import torch
 from app_in_process import run_app
 
 from skillprior.dmp import DMPConstants
-from skillprior.skill import PROGRAM_FORMAT, PROGRAM_INFO, Skill
+from skillprior.dmp import rollout
+from skillprior.names import AXES, KINDS, feature_name
+from skillprior.skill import Skill
+from skillprior.skill.export import PROGRAM_FORMAT, PROGRAM_INFO, export_skill, rollout_grid
 
 F64 = torch.float64
 SITE = str(Path(torch.__file__).resolve().parents[1])  # where torch (and only the deps) come from
 REPO = str(Path(__file__).resolve().parents[1])
+DURATION = 1.2  # s
+NAMES = [feature_name(kind, k, 1, a) for k in (1, 2) for kind in KINDS for a in AXES]
 
 CONTROLLER = r'''
 import importlib.util, json, sys
@@ -62,7 +67,7 @@ def make_skill(seed: int, m: int = 7) -> Skill:
     k1 = DMPConstants().n_basis + 1
     selected = torch.rand(3, m, generator=g) < 0.5
     selected[:, 0] = True
-    return Skill([f"feat{j}" for j in range(m)], ["x", "y", "z"],
+    return Skill(NAMES[:m], ["x", "y", "z"],
                  torch.randn(m, 3, k1, generator=g, dtype=F64),
                  torch.randn(3, k1, generator=g, dtype=F64), selected, num_steps=25,
                  metadata={"skill": f"s{seed}"})
@@ -74,25 +79,31 @@ def cases_for(m: int, seed: int = 0) -> list[tuple]:
              0.5 + torch.rand(b, generator=g, dtype=F64)) for b in (1, 4)]
 
 
-def expected(skill: Skill, case: tuple) -> tuple:
+def expected(skill: Skill, case: tuple, grid: tuple[int, float] | None = None) -> tuple:
+    """The goal offset and the roll-out the executor runs (on ``grid``, default the one for a
+    plan of DURATION)."""
     features, y0, duration = case
-    return (skill(features), *skill.rollout(features, y0, duration))
+    n, horizon = grid or rollout_grid(DURATION)
+    t, y, _ = rollout(skill.shape_parameters(features), y0, duration, n, skill.constants,
+                      horizon=horizon)
+    return skill(features), t, y
 
 
 def test_exported_skill_runs_without_skillprior_and_matches_the_module(tmp_path):
     skill, other = make_skill(1), make_skill(2)
-    path = skill.export(tmp_path / "out" / "skill.pt2")
+    path = export_skill(skill, tmp_path / "out" / "skill.pt2", DURATION)
     assert path.is_file() and not list(path.parent.glob(".*.tmp"))
     cases = cases_for(7)
     (out,) = run_without_skillprior([(path, cases)], tmp_path / "clean")
     info = out["info"]
     assert info["format"] == PROGRAM_FORMAT and info["feature_names"] == skill.feature_names
-    assert info["components"] == ["x", "y", "z"] and info["num_steps"] == 25
+    n = rollout_grid(DURATION)[0]
+    assert info["components"] == ["x", "y", "z"] and info["rollout"]["num_steps"] == n
     assert info["metadata"] == {"skill": "s1"} and info["dtype"] == "float64"
     for case, got in zip(cases, out["outputs"], strict=True):
         want = expected(skill, case)
         b = case[0].shape[0]
-        assert [tuple(g.shape) for g in got] == [(b, 3), (b, 25), (b, 25, 3)]
+        assert [tuple(g.shape) for g in got] == [(b, 3), (b, n), (b, n, 3)]
         for g, w in zip(got, want, strict=True):
             torch.testing.assert_close(g, w, rtol=0, atol=1e-12)
         # the comparison can fail: another skill's outputs differ from this program's
@@ -122,16 +133,18 @@ def test_trained_skills_are_written_as_programs(tmp_path, fake_tasks):
     for name, skill, cs, out in zip(names, skills, cases, outs, strict=True):
         assert out["info"]["feature_names"] == skill.feature_names
         assert out["info"]["metadata"]["skill"] == name
+        grid = rollout_grid(out["info"]["duration"])
+        assert (out["info"]["rollout"]["num_steps"], out["info"]["rollout"]["horizon"]) == grid
         for case, got in zip(cs, out["outputs"], strict=True):
-            for g, w in zip(got, expected(skill, case), strict=True):
+            for g, w in zip(got, expected(skill, case, grid), strict=True):
                 torch.testing.assert_close(g, w, rtol=0, atol=1e-12)
 
 
 def test_export_is_atomic_and_checks_its_argument(tmp_path, monkeypatch):
     skill = make_skill(3)
     with pytest.raises(ValueError, match="example_batch"):
-        skill.export(tmp_path / "a.pt2", example_batch=1)
-    good = skill.export(tmp_path / "skill.pt2")
+        export_skill(skill, tmp_path / "a.pt2", DURATION, example_batch=1)
+    good = export_skill(skill, tmp_path / "skill.pt2", DURATION)
     before = good.read_bytes()
 
     def broken(*args, **kwargs):
@@ -139,7 +152,7 @@ def test_export_is_atomic_and_checks_its_argument(tmp_path, monkeypatch):
 
     monkeypatch.setattr(torch.export, "save", broken)
     with pytest.raises(RuntimeError, match="disk full"):
-        make_skill(4).export(good)
+        export_skill(make_skill(4), good, DURATION)
     assert good.read_bytes() == before and not list(tmp_path.glob(".*.tmp"))
     assert PROGRAM_INFO == "skill.json"
 
@@ -159,7 +172,7 @@ def test_a_skill_made_from_views_exports_without_warnings(tmp_path):
     batch_bias.zero_()  # the skill keeps its own copy of its inputs
     with warnings.catch_warnings():
         warnings.simplefilter("error")
-        path = skill.export(tmp_path / "skill.pt2")
+        path = export_skill(skill, tmp_path / "skill.pt2", DURATION)
     program = torch.export.load(path).module()
     for case in cases_for(len(skill.feature_names)):
         for got, want in zip(program(*case), expected(base, case), strict=True):

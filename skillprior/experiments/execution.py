@@ -58,6 +58,7 @@ summary so far (:data:`PARTIAL_FILE`).
 
 from __future__ import annotations
 
+import itertools
 import logging
 import os
 import time
@@ -76,7 +77,7 @@ from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
 from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.task_skills import PARTS, task_skills
-from skillprior.learn.training import train_from_skills
+from skillprior.learn.training import PROGRAM_FILE, train_from_skills
 from skillprior.names import AXES, SLOTS
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.reports.paper import PAPER
@@ -87,6 +88,7 @@ from skillprior.sim.tasks import TASK_NAMES, get_task
 from skillprior.sim.tasks.task import Task
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
+from skillprior.skill.export import export_plan
 from skillprior.skill.plan import SABOTAGE_OFFSET, SkillPlan, displace_goal, plans_from_demos
 
 log = logging.getLogger(__name__)
@@ -342,7 +344,8 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     and skill the failure rate and reasons) and ``out_dir`` the markdown table
     ``sabotage_directions.md``; without it the result is as before.
 
-    Writes the skills (``skills/<prior>/<skill>/skill.pt``) and, with ``config.png``, a PNG per
+    Writes the skills (``skills/<prior>/<skill>/skill.pt``, and ``skill.pt2`` with the plan
+    executed: :func:`skillprior.skill.export.export_plan`) and, with ``config.png``, a PNG per
     skill of the priors' executions (the head camera's first, contact and last frame; a
     kinematic run: its end state): ``png/<task>_e<i>[_<prior>].png`` for the main skill of
     execution i, ``png/<task>_e<i>_<prep>[_<prior>].png`` for its prep skill (the prior's name
@@ -404,6 +407,12 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
         d = data[t]
         task = get_task(t)
         plans = {n: plans_from_demos(d, {s: learned[n][s] for s in d.skills}) for n in specs}
+        if skill_dir is None:  # each trained skill also as the program of the plan executed
+            for n, s in itertools.product(specs, d.skills):
+                program = Path("skills") / n / s / PROGRAM_FILE
+                export_plan(plans[n][s], out_dir / program, settle=config.settle,
+                            rate_hz=config.rate_hz)
+                artefacts.append(str(program))
         plans.update(control_plans(d, task, controls, sabotage_offset))
         if sweep:  # the direction sweep: the rules, displaced along each axis direction
             rule = control_plans(d, task, ["ground_truth"])["ground_truth"]

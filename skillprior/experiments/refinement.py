@@ -94,12 +94,13 @@ from skillprior.experiments.execution import (
 )
 from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.task_skills import PARTS, task_skills
-from skillprior.learn.training import train_from_skills
+from skillprior.learn.training import PROGRAM_FILE, train_from_skills
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task
 from skillprior.sim.tasks.outcomes import Band
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
+from skillprior.skill.export import export_plan
 from skillprior.skill.plan import SkillPlan, plans_from_demos
 from skillprior.skill.policy_search import (
     RefineResult,
@@ -531,7 +532,8 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
     """Learn, refine and evaluate the skills of ``task_files`` (see the module docstring).
 
     ``prior``: (name, spec) the skills are learned with. Writes the learned skills
-    (``skills/<name>/<skill>/skill.pt``) and the refined ones (``skills/refined/...``).
+    (``skills/<name>/<skill>/skill.pt``) and the refined ones (``skills/refined/...``), each
+    also as ``skill.pt2`` with its plan (:func:`skillprior.skill.export.export_plan`).
     """
     if parts not in PARTS:
         raise ValueError(f"parts: expected one of {PARTS}, got {parts!r}")
@@ -577,6 +579,11 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
             path = Path("skills") / "refined" / s / "skill.pt"
             after[s].skill.save(out_dir / path)
             artefacts.append(str(path))
+            for phase, plan in (("refined", after[s]), (name, before[s])):
+                program = Path("skills") / phase / s / PROGRAM_FILE
+                export_plan(plan, out_dir / program, settle=config.settle,
+                            rate_hz=config.rate_hz)
+                artefacts.append(str(program))
         phases = {"before": before, "after": after}
         if not all(rec[s]["accepted"] for s in d.skills):  # a diagnostic: the unchecked means
             phases["mean"] = means

@@ -15,10 +15,12 @@ demos are dropped, listed as ``dropped_near_constant``) make a :class:`skillprio
 over x, y, z that is saved
 to ``out_dir/<skill>/skill.pt`` (``skillprior.load_skill`` reads it) and, with ``export=True``
 (:func:`train_skills`' default, so the train app writes them), as a plain torch program
-``out_dir/<skill>/skill.pt2`` (:meth:`skillprior.skill.Skill.export`: ``torch.export.load``
-reads it without skillprior; one program returns the goal offset and the roll-out). Rotations
-are not learned (the paper models them with one constant feature; our demos hold the
-orientation).
+``out_dir/<skill>/skill.pt2`` (:func:`skillprior.skill.export.export_plan`: one program returns
+the goal offset and the executor's roll-out; ``torch.export.load`` or the ``load_skill.py``
+beside it reads it without skillprior) with the plan the execution runs: the demos' mean
+duration and mean orientation path (:func:`skillprior.skill.plan.plans_from_demos`). Rotations
+are not learned (the paper models them with one constant feature; the orientation follows the
+demos' mean path).
 
 Returns a JSON-ready dict: per skill the saved path, the selected features per component, the
 scores against the ground truth and the in-sample goal RMSE (cm); ``trials`` holds one row per
@@ -33,16 +35,19 @@ from pathlib import Path
 
 import numpy as np
 
+from skillprior.data import TaskData
 from skillprior.data.skill_data import SkillData, names_by_component
 from skillprior.learn.batch import ssvs_kwargs
 from skillprior.learn.priors import PriorSpec
 from skillprior.learn.regression import regress, varying
 from skillprior.learn.scores import SCORES, flat_summary, selection_scores
 from skillprior.learn.streams import rng_for
-from skillprior.learn.task_skills import load_skills
+from skillprior.learn.task_skills import load_skills, read_task_file
 from skillprior.learn.trials import SpecPriors, Split, draw_demos, run_trials
 from skillprior.names import COMPONENTS
 from skillprior.skill import Skill
+from skillprior.skill.export import export_plan
+from skillprior.skill.plan import SkillPlan, plans_from_demos
 
 NAME = "train"
 SKILL_FILE = "skill.pt"
@@ -84,12 +89,14 @@ def train_from_skills(skills: Mapping[str, SkillData], targets: Sequence[str], p
                       out_dir: str | os.PathLike, *, n_demos: int | None = None, seed: int = 0,
                       ssvs: Mapping | None = None, prior_name: str | None = None,
                       min_std: float = 0.0, rtol: float | None = None,
-                      progress: bool = False, export: bool = False) -> dict:
+                      progress: bool = False, export: bool = False,
+                      task_data: Mapping[str, TaskData] | None = None) -> dict:
     """Train ``targets`` (skills of ``skills``; the others form the prior's pool).
 
     ``export``: also write each skill as ``<skill>/skill.pt2`` (a ``torch.export`` program,
     a few seconds per skill), listed as the row's ``program`` and after the ``skill.pt`` files
-    in ``artefacts``.
+    in ``artefacts``; its plan is :func:`plans_from_demos` of the skill's ``task_data`` (task →
+    TaskData), or without it the demos' mean duration and a constant orientation.
 
     ``min_std`` (m): selected features varying less than this across the training demos are
     left out of the skill (their weights would fit noise); ``rtol``: the regression's
@@ -136,7 +143,11 @@ def train_from_skills(skills: Mapping[str, SkillData], targets: Sequence[str], p
         artefacts.append(str(rel))
         if export:
             program = Path(s) / PROGRAM_FILE
-            skill.export(out_dir / program)
+            if task_data is not None and sd.task in task_data:
+                plan = plans_from_demos(task_data[sd.task], {s: skill})[s]
+            else:
+                plan = SkillPlan(skill, float(np.mean(sd.duration)))
+            export_plan(plan, out_dir / program)
             programs.append(str(program))
         offset = intercept[:, 0][None] + phi.T @ weights[:, :, 0].T  # (N, 3)
         error = sd.start[demos] + offset - sd.goal[demos]
@@ -194,4 +205,6 @@ def train_skills(task_files: Mapping[str, str | os.PathLike],
     targets = [s for s, d in skills.items() if d.task in task_files]
     return train_from_skills(skills, targets, prior, out_dir, n_demos=n_demos, seed=seed,
                              ssvs=ssvs, prior_name=prior_name, min_std=min_std, rtol=rtol,
-                             progress=progress, export=export)
+                             progress=progress, export=export,
+                             task_data={t: read_task_file(p) for t, p in task_files.items()}
+                             if export else None)

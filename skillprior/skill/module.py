@@ -9,23 +9,17 @@ selected for d), and the DMP rolls out from the hand's initial position y0. The 
 >>> offset = skill(features)                      # (..., D) goal − y0
 >>> t, y = skill.rollout(features, y0, duration)  # (..., T), (..., T, D)
 >>> skill.save("skill.pt"); skill = skillprior.load_skill("skill.pt")
->>> skill.export("skill.pt2")                     # a plain torch program (torch.export)
+>>> export_plan(SkillPlan(skill, duration), "skill.pt2")  # a plain torch program
 
 Eagerly, ``features``, ``y0`` and ``duration`` may also be numpy arrays or plain numbers. A
 feature that no component uses is ignored, NaN included (a scene may lack what the skill does
 not need); a NaN or infinite value in a used feature raises ``ValueError`` naming it.
 
-A skill is scriptable (``torch.jit.script``) and exportable (``torch.export.export``).
-:meth:`Skill.export` writes ONE ``torch.export`` program (``skill.pt2``) with both entry points
-in one call: ``program(features (B, M), y0 (B, D), duration (B,))`` returns the goal offset
-(B, D), the times (B, T) and the positions (B, T, D), float64, B dynamic; it loads with
-``torch.export.load`` where skillprior is not installed, and its ``skill.json`` extra file holds
-the feature names, the components, T and the skill's metadata. (A ``torch.export`` program has
-a single ``forward``; one program rather than two files keeps the offset and the roll-out from
-the same weights in one artefact, and the roll-out costs a few microseconds more.)
+A skill is scriptable (``torch.jit.script``) and exportable (``torch.export.export``):
+:func:`skillprior.skill.export.export_skill` writes it, with its duration and orientation path,
+as one ``torch.export`` program (``skill.pt2``) that a controller runs without skillprior.
 """
 
-import json
 import os
 import tempfile
 from pathlib import Path
@@ -34,12 +28,9 @@ import numpy as np
 import torch
 from torch import Tensor, nn
 
-from skillprior.dmp import DMPConstants, basis_responses, check_constants, rollout
+from skillprior.dmp import DMPConstants, check_constants, rollout
 
 FORMAT = "skillprior.skill/1"
-PROGRAM_FORMAT = "skillprior.skill.pt2/1"
-PROGRAM_INFO = "skill.json"
-"""Name of the extra file of a ``skill.pt2`` that describes its inputs (JSON)."""
 _KEYS = ("format", "feature_names", "components", "constants", "num_steps", "metadata",
          "weights", "bias", "selected")
 
@@ -206,35 +197,6 @@ class Skill(nn.Module):
         return _write_atomically(path, lambda f: torch.save(payload, f))
 
 
-    def export(self, path, example_batch: int = 2) -> Path:
-        """Write the skill as one ``torch.export`` program to ``path`` (``skill.pt2``), atomically.
-
-        ``torch.export.load(path).module()(features (B, M), y0 (B, D), duration (B,))`` →
-        ``(goal_offset (B, D), t (B, T), y (B, T, D))``, float64, any batch size B >= 1, no
-        skillprior needed. The extra file ``skill.json`` (``PROGRAM_INFO``) holds the format,
-        the feature names (the order of the M inputs), the components, T and the metadata.
-        The program has no eager checks: a NaN in a used feature gives NaN outputs.
-        """
-        if not _is_int(example_batch) or example_batch < 2:
-            raise ValueError(f"example_batch must be an integer >= 2, got {example_batch!r}")
-        path = Path(path)
-        path.parent.mkdir(parents=True, exist_ok=True)
-        b, m, d = int(example_batch), len(self.feature_names), len(self.components)
-        dt = self.weights.dtype
-        args = (torch.zeros(b, m, dtype=dt), torch.zeros(b, d, dtype=dt), torch.ones(b, dtype=dt))
-        batch = torch.export.Dim("batch")
-        program = torch.export.export(SkillProgram(self), args,
-                                      dynamic_shapes=({0: batch}, {0: batch}, {0: batch}))
-        info = {"format": PROGRAM_FORMAT, "feature_names": self.feature_names,
-                "components": self.components, "num_steps": self.num_steps,
-                "dtype": str(dt).removeprefix("torch."),
-                "inputs": {"features": "(B, M)", "y0": "(B, D)", "duration": "(B,) seconds"},
-                "outputs": {"goal_offset": "(B, D)", "t": "(B, T)", "y": "(B, T, D)"},
-                "metadata": self.metadata}
-        extra = {PROGRAM_INFO: json.dumps(info, default=str, allow_nan=False)}
-        return _write_atomically(path, lambda f: torch.export.save(program, f, extra_files=extra))
-
-
 def _write_atomically(path: Path, write) -> Path:
     """``write(file)`` into a temporary file beside ``path``, then rename it to ``path``."""
     fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=f".{path.name}.", suffix=".tmp")
@@ -248,32 +210,6 @@ def _write_atomically(path: Path, write) -> Path:
         Path(tmp).unlink(missing_ok=True)
         raise
     return path
-
-
-class SkillProgram(nn.Module):
-    """The module :meth:`Skill.export` exports: both entry points of a skill in one ``forward``.
-
-    ``forward(features (B, M), y0 (B, D), duration (B,))`` → ``(skill(features) (B, D),
-    *skill.rollout(features, y0, duration))``.
-    """
-
-    def __init__(self, skill: Skill):
-        super().__init__()
-        self.skill = skill
-        # the DMP's responses depend only on T and the constants: computed here, once, so that
-        # the program is a few matrix products (the same numbers as Skill.rollout's)
-        s, pos, vel = basis_responses(skill.num_steps, 1.0, skill.constants)
-        self.register_buffer("s", s.to(skill.weights.dtype))
-        self.register_buffer("pos", pos.to(skill.weights.dtype))
-        self.register_buffer("vel", vel.to(skill.weights.dtype))
-
-    def forward(self, features: Tensor, y0: Tensor, duration: Tensor
-                ) -> tuple[Tensor, Tensor, Tensor]:
-        shape = self.skill.shape_parameters(features)
-        dtype = self.skill.weights.dtype
-        t, y, _ = rollout(shape, y0.to(dtype), duration.to(dtype), self.skill.num_steps,
-                          self.skill.constants, responses=(self.s, self.pos, self.vel))
-        return shape[..., 0], t, y
 
 
 def load_skill(path) -> Skill:

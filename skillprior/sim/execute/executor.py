@@ -80,6 +80,7 @@ from skillprior.sim.teach.demonstrator import (
     plan_path,
 )
 from skillprior.sim.world.scene import DEFAULT_JOINTS
+from skillprior.skill.export import RATE_HZ, SETTLE, rollout_grid
 from skillprior.skill.plan import OrientationPath, SkillPlan, scene_features
 
 log = logging.getLogger(__name__)
@@ -124,8 +125,8 @@ class ExecutionConfig:
     new_combinations: bool = True
     clouds: str = "kinect"
     orientation: str = "demos"
-    settle: float = 2.0
-    rate_hz: float = 30.0
+    settle: float = SETTLE
+    rate_hz: float = RATE_HZ
     position_tol: float = 1e-3
     orientation_tol: float = 1e-2
     max_joint_step: float = 0.15
@@ -568,10 +569,10 @@ class Executor:
                              f"({len(skill.feature_names)})")
         with torch.no_grad():
             shape = skill.shape_parameters(torch.as_tensor(values))
-            n = max(2, round(plan.duration * c.settle * c.rate_hz) + 1)
+            n, horizon = rollout_grid(plan.duration, c.settle, c.rate_hz)  # as the export's
             t, y, _ = dmp_rollout(shape, torch.as_tensor(ctx.hand[:3, 3]),
                                   torch.tensor(float(plan.duration), dtype=torch.float64), n,
-                                  skill.constants, horizon=c.settle)
+                                  skill.constants, horizon=horizon)
         s = t.numpy() / plan.duration
         if c.orientation == "task":
             teacher, _ = self._teacher_path(ctx)
