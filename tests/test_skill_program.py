@@ -18,8 +18,7 @@ import pytest
 import torch
 from app_in_process import run_app
 
-from skillprior.dmp import DMPConstants
-from skillprior.dmp import rollout
+from skillprior.dmp import DMPConstants, rollout
 from skillprior.names import AXES, KINDS, feature_name
 from skillprior.skill import Skill
 from skillprior.skill.export import PROGRAM_FORMAT, PROGRAM_INFO, export_skill, rollout_grid

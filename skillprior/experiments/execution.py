@@ -411,7 +411,8 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
             for n, s in itertools.product(specs, d.skills):
                 program = Path("skills") / n / s / PROGRAM_FILE
                 export_plan(plans[n][s], out_dir / program, settle=config.settle,
-                            rate_hz=config.rate_hz)
+                            rate_hz=config.rate_hz,
+                            part_names=task.task_part_names if parts == "oracle" else None)
                 artefacts.append(str(program))
         plans.update(control_plans(d, task, controls, sabotage_offset))
         if sweep:  # the direction sweep: the rules, displaced along each axis direction

@@ -582,7 +582,8 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
             for phase, plan in (("refined", after[s]), (name, before[s])):
                 program = Path("skills") / phase / s / PROGRAM_FILE
                 export_plan(plan, out_dir / program, settle=config.settle,
-                            rate_hz=config.rate_hz)
+                            rate_hz=config.rate_hz, part_names=executor.task.task_part_names
+                            if parts == "oracle" else None)
                 artefacts.append(str(program))
         phases = {"before": before, "after": after}
         if not all(rec[s]["accepted"] for s in d.skills):  # a diagnostic: the unchecked means

@@ -42,7 +42,7 @@ import torch
 from torch import Tensor, nn
 
 from skillprior.dmp import basis_responses, rollout
-from skillprior.names import parse_feature_name
+from skillprior.names import WHOLE, parse_feature_name
 from skillprior.skill import part_features, program_loader
 from skillprior.skill.module import Skill, _is_int, _write_atomically
 from skillprior.skill.plan import OrientationPath, SkillPlan
@@ -72,15 +72,15 @@ def feature_entries(feature_names: Sequence[str],
                     part_names: Mapping[str, Sequence[str]] | None = None) -> list[dict]:
     """skill.json's ``features``: per name (``pos_o2_p1_z`` ...) what it measures.
 
-    ``part_names``: object ("o1" ...) → the names of its labelled parts (part 2 onwards); part
-    1 is always the whole object; a part without a name gets None."""
+    ``part_names``: object ("o1" ...) → the names of its parts, part 1 (the whole object)
+    first (e.g. a task's ``task_part_names``); without, part 1 is ``"whole"`` and the others
+    None (parts extracted from the demos have no names)."""
     out = []
     for name in feature_names:
         f = parse_feature_name(name)
         obj = f"o{f.obj}"
-        labelled = list((part_names or {}).get(obj, ()))
-        part = "whole" if f.part == 1 else (labelled[f.part - 2] if f.part - 2 < len(labelled)
-                                             else None)
+        names = list((part_names or {}).get(obj, (WHOLE,)))
+        part = names[f.part - 1] if f.part <= len(names) else None
         out.append({"name": name, "object": obj, "part": {"index": f.part, "name": part},
                     "kind": f.kind, "axis": f.axis, "frame": FRAME, "box": BOX})
     return out
