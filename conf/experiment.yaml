@@ -18,6 +18,7 @@ defaults:
   # aggregate pools a sweep's priors side by side)
   - prior: null
   - _self_
+  - override hydra/help: experiment   # --help lists the experiments (conf/hydra/help/)
 
 seed: 0
 parts: oracle            # oracle: ground-truth parts | extracted: skillprior.perception (hook)

@@ -20,7 +20,7 @@ from skillprior.perception.evaluate import evaluate
 from skillprior.runs.paths import use_cache_dir
 
 
-@hydra.main(config_path="../../conf", config_name="evaluate", version_base="1.3")
+@hydra.main(config_path="pkg://skillprior.conf", config_name="evaluate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     """The Hydra entry point (``conf/evaluate.yaml``)."""
     use_cache_dir(cfg)

@@ -14,11 +14,16 @@ The last stdout line is one JSON object: the summary per prior (fractions; goal 
 
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from omegaconf import OmegaConf
 
+from skillprior.experiments.registry import help_lines
 from skillprior.experiments.runner import last_line, run_experiment
 
+# --help's list of the experiments (conf/hydra/help/experiment.yaml)
+OmegaConf.register_new_resolver("skillprior.experiments", help_lines, replace=True)
 
-@hydra.main(config_path="../../conf", config_name="experiment", version_base="1.3")
+
+@hydra.main(config_path="pkg://skillprior.conf", config_name="experiment", version_base="1.3")
 def main(cfg) -> dict:
     run_dir = HydraConfig.get().runtime.output_dir
     metrics, skipped = run_experiment(cfg, run_dir)

@@ -66,7 +66,7 @@ def perceive(demo: Demo, frames: DemoFrames) -> None:
         demo.objects[slot].perceived = seen
 
 
-@hydra.main(config_path="../../conf", config_name="generate", version_base="1.3")
+@hydra.main(config_path="pkg://skillprior.conf", config_name="generate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     """The Hydra entry point (``conf/generate.yaml``; ``task`` is the ``conf/task/`` group)."""
     names = [str(t) for t in cfg.task.tasks]

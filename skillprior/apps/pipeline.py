@@ -87,7 +87,7 @@ def main() -> None:
     import skillprior.experiments.runner  # noqa: F401  (its filter of Hydra's schema-matching
     # notice must be in force before Hydra composes this job's config, not only the experiments')
 
-    @hydra.main(config_path="../../conf", config_name="pipeline", version_base="1.3")
+    @hydra.main(config_path="pkg://skillprior.conf", config_name="pipeline", version_base="1.3")
     def app(cfg) -> None:
         from skillprior.reports.pipeline import console_table
         from skillprior.runs.console import WarningLog, quiet_console, shown_path

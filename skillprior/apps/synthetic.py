@@ -17,7 +17,7 @@ from hydra.core.hydra_config import HydraConfig
 from skillprior.learn.synthetic import run
 
 
-@hydra.main(config_path="../../conf", config_name="synthetic", version_base="1.3")
+@hydra.main(config_path="pkg://skillprior.conf", config_name="synthetic", version_base="1.3")
 def main(cfg) -> None:
     out_dir = HydraConfig.get().runtime.output_dir
     metrics = run(seed=cfg.seed, n_demos=cfg.n_demos, n_earlier=cfg.n_earlier,

@@ -17,7 +17,7 @@ from hydra.core.hydra_config import HydraConfig
 from skillprior.experiments.runner import last_line, run_train
 
 
-@hydra.main(config_path="../../conf", config_name="train", version_base="1.3")
+@hydra.main(config_path="pkg://skillprior.conf", config_name="train", version_base="1.3")
 def main(cfg) -> dict:
     run_dir = HydraConfig.get().runtime.output_dir
     metrics, skipped = run_train(cfg, run_dir)

@@ -4,7 +4,7 @@ A run function takes the composed config (plain containers, ``app.job_config``) 
 directory, and returns the experiment's JSON-ready result (``summary``, ``trials``, ...). The
 registry lists where each one lives (imported when it runs, so that choosing one experiment does
 not import the others' dependencies — execution's SAPIEN, for one). Add an experiment by adding
-its ``"module:function"`` here.
+its ``"module:function"`` and a one-line description here.
 """
 
 from __future__ import annotations
@@ -13,16 +13,37 @@ import importlib
 from collections.abc import Callable, Mapping
 from pathlib import Path
 from types import MappingProxyType
+from typing import NamedTuple
 
 RunFunction = Callable[[dict, Path], dict]
 
-REGISTRY: Mapping[str, str] = MappingProxyType({
-    "feature_selection": "skillprior.experiments.registry:run_feature_selection_config",
-    "goal_prediction": "skillprior.experiments.registry:run_goal_prediction_config",
-    "curriculum": "skillprior.experiments.registry:run_curriculum_config",
-    "execution": "skillprior.experiments.execution:run_from_config",
-    "refinement": "skillprior.experiments.refinement:run_from_config",
-    "diagnose_meta": "skillprior.experiments.diagnose_meta:run_from_config",
+
+class Entry(NamedTuple):
+    """A registered experiment: where its run function lives, and what it does in one line."""
+
+    target: str       # "module:function"
+    description: str  # shown by the experiment app's --help
+
+
+REGISTRY: Mapping[str, Entry] = MappingProxyType({
+    "feature_selection": Entry(
+        "skillprior.experiments.registry:run_feature_selection_config",
+        "Sec. V-B, Figs. 8-10: meta vs uniform prior for SSVS feature selection"),
+    "goal_prediction": Entry(
+        "skillprior.experiments.registry:run_goal_prediction_config",
+        "Sec. V-C, Fig. 11: goal RMSE of a held-out demo with each method's features"),
+    "curriculum": Entry(
+        "skillprior.experiments.registry:run_curriculum_config",
+        "beyond the paper: skills learned one after another, each joining the meta prior"),
+    "execution": Entry(
+        "skillprior.experiments.execution:run_from_config",
+        "Sec. V-D: the learned skills executed in new SAPIEN scenes (success rates)"),
+    "refinement": Entry(
+        "skillprior.experiments.refinement:run_from_config",
+        "beyond the paper: skills refined by CMA-ES policy search, before / after"),
+    "diagnose_meta": Entry(
+        "skillprior.experiments.diagnose_meta:run_from_config",
+        "why the meta prior over-selects: its trials against SSVS by feature group"),
 })
 EXPERIMENTS: tuple[str, ...] = tuple(REGISTRY)
 
@@ -30,12 +51,18 @@ EXPERIMENTS: tuple[str, ...] = tuple(REGISTRY)
 def get_experiment(name: str) -> RunFunction:
     """The run function of experiment ``name``; ValueError for an unknown name."""
     try:
-        target = REGISTRY[name]
+        target = REGISTRY[name].target
     except KeyError:
         raise ValueError(f"experiment.name: expected one of {EXPERIMENTS}, got {name!r}"
                          ) from None
     module, function = target.split(":")
     return getattr(importlib.import_module(module), function)
+
+
+def help_lines() -> str:
+    """One line per experiment, ``  <name>  <description>`` (the names aligned)."""
+    width = max(map(len, REGISTRY))
+    return "\n".join(f"  {name:<{width}}  {e.description}" for name, e in REGISTRY.items())
 
 
 # -- the experiments on the task files' skills (no simulation) ---------------------------------
