@@ -6,7 +6,8 @@ is in :mod:`skillprior.learn.training`.
 
 Writes ``<run dir>/<skill>/skill.pt`` per skill (``skillprior.load_skill``), the same skill as
 a plain torch program ``<run dir>/<skill>/skill.pt2`` (``torch.export.load``; no skillprior
-needed: :meth:`skillprior.skill.Skill.export`) and metrics.json;
+needed: :func:`skillprior.skill.export.export_plan`, with ``load_skill.py`` and
+``skill_features.py`` beside it) and metrics.json;
 the last stdout line is one JSON object: the summary per prior, ``skills`` (skill → skill.pt),
 ``experiment`` ("train"), ``run_dir`` and ``skipped``.
 """
