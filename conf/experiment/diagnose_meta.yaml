@@ -1,5 +1,5 @@
 # @package _global_
-# Why the meta prior over-selects (issue 9): the feature-selection benchmark's own trials, the
+# Why the meta prior over-selects: the feature-selection benchmark's own trials, the
 # meta prior alone against SSVS by feature group (skillprior.experiments.diagnose_meta).
 # Needs the benchmark's two priors; metrics.json holds the analyses, diagnose_meta.png the plot.
 defaults:

@@ -1,4 +1,4 @@
-"""The execution experiment over several seeds, and its table (issue 10: "three seeds").
+"""The execution experiment over several seeds, and its table.
 
     python -m skillprior.apps.execution_seeds                         # seeds 0 1 2
     python -m skillprior.apps.execution_seeds --seeds 0 1 2 --jobs 2  # two at a time

@@ -1,4 +1,4 @@
-"""Why does the meta prior over-select (issue 9)? The prior alone against SSVS, by feature group.
+"""Why does the meta prior over-select? The prior alone against SSVS, by feature group.
 
     python -m skillprior.apps.experiment experiment=diagnose_meta data_dir=DIR [parts=oracle]
         [experiment.repetitions=10] [seed=0] [experiment.compare_trials=trials.csv]

@@ -119,7 +119,7 @@ def power_shift(inclusion_prob, prior, truth) -> dict[str, float]:
     (3, M)). Returns ``relevant_minus_prior`` = mean of (posterior − prior) over the relevant
     pairs and ``irrelevant_minus_prior`` over the others (NaN where there are none). Data that
     discriminates lifts the first above the second; with M ≈ 27 and N = 5 the paper's model can
-    lower both (issue 9).
+    lower both.
     """
     post = np.asarray(inclusion_prob, dtype=float)
     pr = np.asarray(prior, dtype=float)

@@ -13,7 +13,7 @@ from skillprior.names import FEATURES_PER_PART
 
 
 def world_structure(skills: Mapping[str, SkillData], names: Sequence[str]) -> dict:
-    """The structure of the world the skills ``names`` come from (issue 9's figures).
+    """The structure of the world the skills ``names`` come from.
 
     * ``features_per_component``: M, the rows of Φ, averaged over the skills (every component
       of a skill has the same M features; paper: 25–31, "375 to 465 parameters" = 3 · 5 · M);

@@ -49,7 +49,7 @@ from skillprior.perception.tracking import error_summary, pose_errors
 log = logging.getLogger(__name__)
 
 TARGET_IOU = 0.6
-"""The issue's target for every task's mean part IoU."""
+"""The target for every task's mean part IoU."""
 
 def perception_metrics(data: TaskData) -> dict | None:
     """Segmentation and tracking figures of the file's head-Kinect records (None without).

@@ -1,5 +1,5 @@
 """One experiment over several seeds, each seed its own process and run folder
-(``<root>/seed<s>``): the execution experiment's three seeds (issue 10), beside Hydra's ``-m``
+(``<root>/seed<s>``): the execution experiment's seeds, beside Hydra's ``-m``
 sweeps (whose jobs share one process pool and one sweep folder).
 
 :func:`run_seeds` starts ``python -m skillprior.apps.experiment experiment=execution seed=<s>

@@ -29,7 +29,7 @@ from skillprior.names import AXES, COMPONENTS, KINDS, SLOTS, feature_name
 from skillprior.skill import Skill
 
 SABOTAGE_DISTANCE = 0.05
-"""m: the sabotaged control's goal displacement (issue 10's 5 cm)."""
+"""m: the sabotaged control's goal displacement (5 cm)."""
 SABOTAGE_OFFSET = (SABOTAGE_DISTANCE, 0.0, 0.0)
 """m: the sabotaged control's goal displacement, 5 cm along the task frame's x."""
 DIRECTIONS = ("+x", "-x", "+y", "-y", "+z", "-z")

@@ -238,7 +238,7 @@ class PhysicsRunner:
         # wrist's force-limited drive, and the drives' targets are no rest to go back to, since
         # every kinematic posing (a strip's frames: TableScene.set_joint_positions) sets them to
         # the pose drawn; runs after a drawn one then started with the fingers 1e-5 to 1e-4 rad
-        # off and followed the same joint path up to 0.2 rad apart (issue 10's wipe failures)
+        # off and followed the same joint path up to 0.2 rad apart (the wipe failures)
         held = {n: v for n, v in self.scene.initial_joints.items() if n not in ARM_JOINTS}
         self.scene.set_joint_positions({**held, **dict(zip(ARM_JOINTS, map(float, q),
                                                            strict=True))})

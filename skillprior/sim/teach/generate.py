@@ -1,4 +1,4 @@
-"""Generate the demonstration datasets of the six tasks (issue 3 §6).
+"""Generate the demonstration datasets of the six tasks.
 
 The app is :mod:`skillprior.apps.generate` (``python -m skillprior.apps.generate task=place
 seed=0``); what it does is importable here without Hydra:

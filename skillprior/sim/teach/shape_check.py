@@ -1,4 +1,4 @@
-"""How much of the demonstrations' shape the object features explain (issue 9, item 2).
+"""How much of the demonstrations' shape the object features explain.
 
 The DMP's target shape parameters of a demo (:func:`skillprior.dmp.fit_demonstrations`, w̃_0
 pinned to the goal offset) are w̃ (3, K + 1) per skill: per component, w̃_0 is the goal and
