@@ -527,7 +527,7 @@ def test_newer_format_version(good: Path):
     with h5py.File(good, "r+") as f:
         f["data"].attrs["format_version"] = 99
     assert validate(good) == [f"{good}: data attribute 'format_version' is 99; this reader "
-                              "understands versions 3"]
+                              "understands versions 3, 4"]
 
 
 def test_error_is_value_error():
@@ -596,7 +596,7 @@ def test_a_valid_edit_outside_write_task_and_an_unchecked_array_are_reported(goo
         f["data/demo_0/time"] = a  # the same values, contiguous, no checksum
     problems = validate(good)
     assert problems[0] == (
-        f"{good}: data/demo_0/time is stored without its fletcher32 checksum (format version 3 "
+        f"{good}: data/demo_0/time is stored without its fletcher32 checksum (format version 4 "
         "stores every array with one)")
     assert len(problems) == 2 and "'checksum' does not match" in problems[1]  # its header
 
@@ -719,3 +719,34 @@ def test_a_file_held_open_by_a_writer_is_reported_as_locked_not_corrupt(good: Pa
         writer.communicate("", timeout=60)
     assert validate(good) == []  # the writer closed it: healthy
     assert_task_equal(task, read_task(good))
+
+
+@pytest.mark.parametrize("n_joints", [0, 5])
+def test_any_number_of_named_joints_round_trips(tmp_path: Path, n_joints: int):
+    t = make_task(n_demos=2)
+    for d in t.demos:
+        T = d.time.shape[0]
+        d.joint_pos = np.arange(T * n_joints, dtype=float).reshape(T, n_joints)
+        d.joint_names = [f"joint_{j}" for j in range(n_joints)]
+    back = read_task(write_task(tmp_path / "j.h5", t))
+    for a, b in zip(t.demos, back.demos, strict=True):
+        assert b.joint_pos.shape == (a.time.shape[0], n_joints)
+        assert_arrays_equal(a.joint_pos, b.joint_pos)
+        assert b.joint_names == a.joint_names
+
+
+def test_joint_names_must_match_the_joint_columns(tmp_path: Path):
+    t = make_task(n_demos=2)
+    t.demos[1].joint_names = JOINTS[:5]
+    with pytest.raises(DatasetError, match=r"data/demo_1/joint_pos has shape \(160, 8\), "
+                                           r"expected \(T, J\) with J = 5"):
+        write_task(tmp_path / "j.h5", t)
+    assert not (tmp_path / "j.h5").exists()
+
+
+def test_files_of_version_3_are_still_read(good: Path):
+    with h5py.File(good, "r+") as f:
+        f["data"].attrs["format_version"] = np.int64(3)
+        f["data"].attrs[ds.CHECKSUM_ATTR] = ds._checksum(f)  # as a version-3 writer wrote it
+    assert validate(good) == []
+    assert read_task(good).demos[0].joint_names == JOINTS

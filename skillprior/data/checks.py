@@ -3,7 +3,8 @@
 Values checked (on write and on read)
 -------------------------------------
 * every array finite (no NaN/inf), of the shape above; T >= 2, P >= 1;
-* ``time`` strictly increasing with every step <= 1/30 s (>= 30 Hz, relative slack 1e-6);
+* ``time`` strictly increasing with every step <= 1/30 s (>= 30 Hz, relative slack 1e-6; the
+  importers, :mod:`skillprior.data.arrays`, resample slower recordings onto a 30 Hz grid);
 * quaternions (``hand_quat``, ``pose[:, 3:]``) and ``normals`` of unit norm within 1e-5 (the
   writer does not renormalise);
 * ``gt_part`` integers in [-1, len(part_names)); ``part_names`` unique strings;
@@ -15,7 +16,9 @@ Values checked (on write and on read)
 * ``kinect``: ``frame_index`` strictly increasing in [0, T − 1]; quaternions and plane normals
   unit; ``cloud_frame`` in [0, F), ``cloud_object`` in [−1, K); ``perceived``: shapes as above,
   ``lost`` 0 or 1, ``fitness`` and ``iou`` in [0, 1], ``visible`` >= 0, ``model_kind`` 0 .. 3;
-* ``arm`` "right" or "left"; ``joint_names`` 8 unique strings; seeds and ``object_set`` integers
+* ``joint_pos`` (T, J) with ``joint_names`` J unique strings, any J >= 0 (the robot's own
+  joints; the simulated PR2 records 8, an imported demo may record none);
+* ``arm`` "right" or "left"; seeds and ``object_set`` integers
   in int64's range; ``task``, object ``name`` and ``role`` non-empty strings (``role`` is free
   text: the demonstrator uses "grasped", "target", "distractor", "tool", "support").
 """
@@ -39,7 +42,6 @@ from skillprior.data.demonstration import (
 from skillprior.names import COMPONENTS, KINDS
 
 KINDS_OF_MODEL_POINT = (0, 1, 2, 3)  # seen, side, bottom, stand-in (not segmented)
-N_JOINTS = 8
 MIN_RATE_HZ = 30.0
 UNIT_TOL = 1e-5
 ARMS = ("right", "left")
@@ -309,8 +311,7 @@ def _coerce_demo(d: Any, key: str, P: Problems) -> Demo | None:
         object_set=_check_int(d.object_set, f"{key} attribute 'object_set'", P),
         arm=check_str(d.arm, f"{key} attribute 'arm'", P, ARMS),
         seed=_check_int(d.seed, f"{key} attribute 'seed'", P),
-        joint_names=check_str_list(d.joint_names, f"{key} attribute 'joint_names'", P,
-                                    N_JOINTS),
+        joint_names=check_str_list(d.joint_names, f"{key} attribute 'joint_names'", P),
         kinect=None if d.kinect is None else _coerce_kinect(d.kinect, f"{key}/kinect", P),
     )
 
@@ -456,11 +457,14 @@ def _check_demo(d: Demo, key: str, skills: list[str] | None, P: Problems) -> Non
             elif dt.max() > (1.0 + 1e-6) / MIN_RATE_HZ:
                 i = int(np.argmax(dt))
                 P.add(f"{key}/time", f"is sampled below {MIN_RATE_HZ:g} Hz: step {dt[i]:.6g} s "
-                                     f"from index {i} to {i + 1} ({1.0 / dt[i]:.6g} Hz)")
+                                     f"from index {i} to {i + 1} ({1.0 / dt[i]:.6g} Hz); "
+                                     "skillprior.data.arrays resamples slower recordings")
         if T is None:
             T = d.time.shape[0]  # still check the other shapes against the time axis
     dims = {} if T is None else {"T": T}
-    for name, ncol in (("joint_pos", N_JOINTS), ("hand_pos", 3), ("hand_quat", 4)):
+    if d.joint_names is not None:
+        dims["J"] = len(d.joint_names)
+    for name, ncol in (("joint_pos", "J"), ("hand_pos", 3), ("hand_quat", 4)):
         a = getattr(d, name)
         if (_check_shape(a, ("T", ncol), dims, f"{key}/{name}", P)
                 and _check_finite(a, f"{key}/{name}", P) and name == "hand_quat"):

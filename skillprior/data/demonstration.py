@@ -93,7 +93,8 @@ class Demo:
     """One demonstration: time series of the robot and the objects, and its skill segments."""
 
     time: np.ndarray  # (T,) seconds, strictly increasing, >= 30 Hz
-    joint_pos: np.ndarray  # (T, 8) torso lift + 7 arm joints in pytorch-kinematics' order
+    joint_pos: np.ndarray  # (T, J) the robot's joints, J = len(joint_names) >= 0 (the PR2's 8:
+    # torso lift + 7 arm joints in pytorch-kinematics' order)
     hand_pos: np.ndarray  # (T, 3) tool frame position in base_link
     hand_quat: np.ndarray  # (T, 4) wxyz
     objects: dict[str, ObjectTrack]  # "o1", "o2", "o3" in the task's object order

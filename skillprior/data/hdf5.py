@@ -26,21 +26,22 @@ API
   (``except DatasetError``) leaves it alone.
 * ``package_versions() -> dict``: what the writer records.
 
-HDF5 layout (format "skillprior.task", version 3)
+HDF5 layout (format "skillprior.task", version 4)
 -------------------------------------------------
 ::
 
     /
-    └── data                        attrs: format="skillprior.task", format_version=3,
+    └── data                        attrs: format="skillprior.task", format_version=4,
         │                                  task (str), skills (JSON list), relevance (JSON),
         │                                  seed (int64), attrs (JSON, generator settings),
         │                                  package_versions (JSON), num_demos, total (Σ T),
         │                                  checksum (str, see below)
         ├── demo_0                  attrs: num_samples (=T), segments (JSON {skill: [s, e]}),
         │   │                              object_set (int64), arm ("right"|"left"),
-        │   │                              seed (int64), joint_names (JSON list, 8)
+        │   │                              seed (int64), joint_names (JSON list, J >= 0)
         │   ├── time        (T,)    float64  seconds, strictly increasing, every step <= 1/30 s
-        │   ├── joint_pos   (T, 8)  float64  torso lift + 7 arm joints, pytorch-kinematics order
+        │   ├── joint_pos   (T, J)  float64  the robot's joints named by joint_names (the PR2:
+        │   │                                torso lift + 7 arm joints, pytorch-kinematics order)
         │   ├── hand_pos    (T, 3)  float64  tool frame position in base_link
         │   ├── hand_quat   (T, 4)  float64  tool frame orientation, wxyz, unit
         │   └── objects
@@ -83,7 +84,10 @@ a flipped bit in an attribute (a seed, a coefficient) or an array's header is ca
 integrity problems (a checksum that does not match, an array stored without one) are reported
 when the values themselves pass every check below (an edit that breaks a value is reported as
 that value's problem). Files of versions 1 and 2 (written before the head-Kinect records) are
-refused with an error that says to generate them again. Nothing records a time stamp, so the
+refused with an error that says to generate them again. Version 3 differs from 4 only in
+requiring exactly 8 joints (the simulated PR2's); it is read as it is (its 8 joints are one
+robot's). Version 4 lets a demo record any number of joints, none included (demonstrations
+imported from another robot, :mod:`skillprior.data.arrays`). Nothing records a time stamp, so the
 same data gives the same array contents (and in practice the same bytes) every time.
 
 ``kinect`` and ``perceived`` go together: a demo has either both (the frames, and every object's
@@ -125,7 +129,6 @@ from skillprior.data.checks import (
     ARMS,
     KINECT_FLOAT,
     KINECT_INT,
-    N_JOINTS,
     OBJECT_KEY,
     PERCEIVED_FLOAT,
     PERCEIVED_INT,
@@ -151,9 +154,11 @@ __all__ = ["FORMAT", "FORMAT_VERSION", "package_versions", "read_task", "validat
            "write_task"]
 
 FORMAT = "skillprior.task"
-FORMAT_VERSION = 3
-READ_VERSIONS = (3,)
-"""Versions :func:`read_task` understands (1 and 2 predate the head-Kinect records: refused)."""
+FORMAT_VERSION = 4
+READ_VERSIONS = (3, 4)
+"""Versions :func:`read_task` understands (1 and 2 predate the head-Kinect records: refused;
+3 is 4 with exactly the PR2's 8 joints, which 4 reads as one robot among others)."""
+KINECT_VERSION = 3  # the first version with the head-Kinect records
 OLD_VERSIONS = (1, 2)
 CHECKSUM_ATTR = "checksum"
 COMPRESS_MIN_SIZE = 1024
@@ -497,7 +502,7 @@ def _read_demo(g: h5py.Group, key: str, P: Problems) -> Demo:
         arm=_attr(g, "arm", "str", key, P),
         seed=_attr(g, "seed", "int", key, P),
         joint_names=None if jn is None else check_str_list(
-            jn, f"{key} attribute 'joint_names'", P, N_JOINTS),
+            jn, f"{key} attribute 'joint_names'", P),
         kinect=kinect,
     )
     n = _attr(g, "num_samples", "int", key, P)
@@ -526,7 +531,7 @@ def _read_open(f: h5py.File, P: Problems,
         return None
     if version in OLD_VERSIONS:
         P.add("data attribute 'format_version'",
-              f"is {version}: the file predates format version {FORMAT_VERSION} (the head "
+              f"is {version}: the file predates format version {KINECT_VERSION} (the head "
               f"Kinect's frames, single-view models and tracked poses) and is no longer read; "
               f"generate it again (python -m skillprior.apps.generate)")
         return None
