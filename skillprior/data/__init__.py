@@ -7,6 +7,8 @@ perception, not learning).
   :class:`KinectFrames`, :class:`PerceivedObject` and the errors;
 * :mod:`.checks` — the values they must hold; :mod:`.hdf5` — the task file
   (:func:`write_task`, :func:`read_task`, :func:`validate`);
+* :mod:`.arrays` — demonstrations of any robot from plain arrays (:func:`task_from_arrays`);
+  :mod:`.robomimic` — import from robomimic-style HDF5 with a key mapping;
 * :mod:`.skill_data` — :class:`SkillData`, one skill's arrays as learning reads them;
 * :mod:`.affordance` — a file's ground-truth affordance parts; :mod:`.views` — which inputs
   perception works from (single-view or fused models, tracked or true poses).
@@ -17,6 +19,13 @@ from skillprior.data.affordance import (
     affordance_labels,
     gt_part_names,
     track_affordance_labels,
+)
+from skillprior.data.arrays import (
+    DemoArrays,
+    ObjectArrays,
+    ObjectModel,
+    mesh_model,
+    task_from_arrays,
 )
 from skillprior.data.demonstration import (
     DatasetError,
@@ -43,7 +52,10 @@ __all__ = [
     "DatasetError",
     "DatasetLockedError",
     "Demo",
+    "DemoArrays",
     "KinectFrames",
+    "ObjectArrays",
+    "ObjectModel",
     "ObjectTrack",
     "PerceivedObject",
     "SkillData",
@@ -51,9 +63,11 @@ __all__ = [
     "affordance_definition",
     "affordance_labels",
     "gt_part_names",
+    "mesh_model",
     "names_by_component",
     "package_versions",
     "read_task",
+    "task_from_arrays",
     "track_affordance_labels",
     "validate",
     "write_task",
