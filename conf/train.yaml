@@ -12,6 +12,8 @@ defaults:
   - ssvs: collapsed
   - _self_
 
+data: null               # a task file to train instead of task= (e.g. one imported by
+                         # skillprior-import: its task and skills are the file's own)
 seed: 0
 parts: oracle            # oracle: ground-truth parts | extracted: skillprior.perception (hook)
 data_dir: ${paths.data}

@@ -104,7 +104,7 @@ def write_push_file(path: Path, n_demos: int = 5, seed: int = 0) -> Path:
 
 MAPPING = """\
 task: push_box
-skills: [push]
+skills: [push_to_target]
 quat_order: xyzw
 time: {fps: 20}
 hand: {position: robot0_eef_pos, orientation: robot0_eef_quat}
@@ -115,9 +115,9 @@ objects:
   - {name: box, role: target, pose: box_pose, points: box_cloud, points_frame: base,
      labels: box_cloud_labels, part_names: [back_face]}
   - {name: pad, role: target, position: pad_pos, orientation: pad_quat, model_file: pad.obj}
-segments: {whole: push}
+segments: {whole: push_to_target}
 relevance:
-  push:
+  push_to_target:
     x: [{object: o3, part: whole, kind: pos, axis: x, coef: 1.0}]
     y: [{object: o3, part: whole, kind: pos, axis: y, coef: 1.0}]
 """

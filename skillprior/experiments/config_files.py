@@ -1,6 +1,7 @@
 """What a composed experiment config (``conf/experiment.yaml``, plain containers) asks to load.
 
-:func:`task_files` (the scored tasks' files), :func:`experiment_files` (those plus the pool a
+:func:`task_files` (the scored tasks' files), :func:`train_task_files` (the train app's: a
+task file ``data=<file>`` or the tasks), :func:`experiment_files` (those plus the pool a
 sampled prior learns from), :func:`check_task_skills` (the files hold the skills the config
 lists).
 """
@@ -10,6 +11,7 @@ from __future__ import annotations
 from collections.abc import Mapping
 from pathlib import Path
 
+from skillprior.data import read_task
 from skillprior.learn.priors import prior_specs
 
 
@@ -20,6 +22,20 @@ def task_files(cfg: Mapping) -> dict[str, str]:
     if missing:
         raise ValueError(f"task.tasks names {missing}, which have no task.<name>.file entry")
     return {t: str(task[t]["file"]) for t in task["tasks"]}
+
+
+def train_task_files(cfg: Mapping) -> tuple[dict[str, str], dict[str, list[str]]]:
+    """task → file and task → skills of what the train app trains: the task file ``cfg["data"]``
+    names (any task file, e.g. one imported from recorded demonstrations: its task and skills
+    are the file's own, ``task=`` is not used), else every task of ``cfg["task"]["tasks"]``."""
+    data = cfg.get("data")
+    if data:
+        if not Path(data).is_file():
+            raise FileNotFoundError(f"data={data}: no such task file")
+        task = read_task(data)
+        return {task.task: str(data)}, {task.task: list(task.skills)}
+    return task_files(cfg), {t: list(cfg["task"][t].get("skills") or [])
+                             for t in cfg["task"]["tasks"]}
 
 
 def check_task_skills(skills, config: Mapping) -> None:

@@ -26,7 +26,7 @@ from pathlib import Path
 
 from omegaconf import DictConfig, OmegaConf
 
-from skillprior.experiments.config_files import task_files
+from skillprior.experiments.config_files import train_task_files
 from skillprior.experiments.registry import get_experiment
 from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.training import train_skills
@@ -120,16 +120,16 @@ def run_train(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:
     pool = {t: str(pool_dir / f"{t}.h5") for t in config.get("pool_tasks") or []}
     spec = next(iter(prior_specs({"prior": config["prior"]}).values()))
     assert isinstance(spec, PriorSpec)
+    files, expected = train_task_files(config)
 
     def compute() -> dict:
-        res = train_skills(task_files(config), pool, spec, run_dir,
+        res = train_skills(files, pool, spec, run_dir,
                            parts=config.get("parts", "oracle"), n_demos=config.get("n_demos"),
                            seed=int(config["seed"]), ssvs=config.get("ssvs"),
                            prior_name=spec.kind, progress=bool(config.get("progress", False)),
                            min_std=float(config.get("min_feature_std", 0.0)),
                            rtol=_opt_float(config.get("pinv_rtol")),
-                           expected_skills={t: config["task"][t].get("skills") or []
-                                            for t in config["task"]["tasks"]})
+                           expected_skills=expected)
         return _with_artefacts(run_dir, res)
 
     return run_once(run_dir, config, compute, "train")

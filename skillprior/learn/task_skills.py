@@ -331,7 +331,9 @@ def load_skills(files: Mapping[str, str | os.PathLike] | Iterable[str | os.PathL
         for skill, sd in file_skills.items():
             if skill in out:
                 raise ValueError(f"skill {skill!r} appears in two tasks ({out[skill].task!r}, "
-                                 f"{sd.task!r})")
+                                 f"{sd.task!r}): skill names must be unique among the files "
+                                 "loaded together (rename one, or leave its task out of "
+                                 "pool_tasks)")
             out[skill] = sd
     return out
 

@@ -190,7 +190,7 @@ def train_skills(task_files: Mapping[str, str | os.PathLike],
     ``expected_skills`` (task → skills, e.g. the config's) is checked against the files.
     """
     files = dict(task_files)
-    if prior.kind in ("meta", "uniform"):
+    if prior.kind == "meta" or (prior.kind == "uniform" and prior.c is None):  # a pool to learn
         missing = [str(p) for t, p in pool_files.items() if t not in files
                    and not Path(p).is_file()]
         if missing:

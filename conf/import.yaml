@@ -1,0 +1,18 @@
+# Import recorded demonstrations into a task file (python -m skillprior.apps.import_demos
+# src=demos.hdf5 format=robomimic mapping=mapping.yaml out=push_box.h5; docs/demonstrations.md).
+# The task file then feeds every command that takes one: skillprior-evaluate data=<out>,
+# skillprior-train data=<out>.
+defaults:
+  - paths: default
+  - hydra: default
+  - _self_
+
+src: ???          # the recorded demonstrations
+format: robomimic # the source's format: robomimic (skillprior.data.importers.IMPORTERS)
+mapping: null     # format=robomimic: the YAML key mapping (which obs/ keys hold what)
+out: ???          # the task file to write (atomically; nothing is written on any error)
+progress: true    # a progress bar over the demos
+
+hydra:
+  run:
+    dir: ${paths.outputs}/import/${now:%Y-%m-%d}/${now:%H-%M-%S}
