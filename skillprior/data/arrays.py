@@ -157,7 +157,7 @@ def _array(x, key: str, ncol: int | None, P: Problems, rows: int | None = None
     bad = ~np.isfinite(a)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        P.add(key, f"has {int(bad.sum())} non-finite values (first {a[idx]!r} at index {idx})")
+        P.add(key, f"has {int(bad.sum())} non-finite values (first {float(a[idx])!r} at index {idx})")
         return None
     return a
 
@@ -303,8 +303,8 @@ def _demo(d: DemoArrays, i: int, skills: Sequence[str], quat_order: str, unit: s
             time = None
         elif (np.diff(time) <= 0).any():
             j = int(np.argmax(np.diff(time) <= 0))
-            P.add(f"{key} time", f"is not increasing: time[{j + 1}] = {time[j + 1]!r} <= "
-                                 f"time[{j}] = {time[j]!r}")
+            P.add(f"{key} time", f"is not increasing: time[{j + 1}] = {float(time[j + 1])!r} "
+                                 f"<= time[{j}] = {float(time[j])!r}")
             time = None
     if time is None:
         return None, None
