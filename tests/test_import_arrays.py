@@ -171,4 +171,5 @@ def test_every_problem_is_listed():
     _zero_quat(bad)
     with pytest.raises(DatasetError) as err:
         _task([bad])
-    assert len(err.value.problems) == 2 and str(err.value).startswith("2 problems:\n  arrays: demo 0 hand_quat")
+    assert len(err.value.problems) == 2
+    assert str(err.value).startswith("2 problems:\n  arrays: demo 0 hand_quat")

@@ -181,7 +181,7 @@ def test_formats_offered_are_those_that_work():
 def test_the_command_imports_and_reports(example, monkeypatch):
     import skillprior.apps.import_demos as app
 
-    src, mapping = example
+    src, _ = example
     monkeypatch.chdir(src.parent)
     monkeypatch.setenv("SKILLPRIOR_ROOT", str(src.parent))
     run = run_app(app.main, "src=demos.hdf5", "format=robomimic", "mapping=mapping.yaml",

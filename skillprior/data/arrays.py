@@ -48,7 +48,7 @@ import numpy as np
 from scipy.spatial.transform import Rotation, Slerp
 
 from skillprior.data.checks import MIN_RATE_HZ, Problems
-from skillprior.data.demonstration import DatasetError, Demo, ObjectTrack, TaskData
+from skillprior.data.demonstration import Demo, ObjectTrack, TaskData
 from skillprior.point_clouds import estimate_normals
 
 __all__ = ["QUAT_ORDERS", "SEGMENT_UNITS", "DemoArrays", "ObjectArrays", "ObjectModel",
@@ -157,7 +157,8 @@ def _array(x, key: str, ncol: int | None, P: Problems, rows: int | None = None
     bad = ~np.isfinite(a)
     if bad.any():
         idx = tuple(int(i) for i in np.argwhere(bad)[0])
-        P.add(key, f"has {int(bad.sum())} non-finite values (first {float(a[idx])!r} at index {idx})")
+        P.add(key, f"has {int(bad.sum())} non-finite values (first {float(a[idx])!r} at "
+                   f"index {idx})")
         return None
     return a
 
