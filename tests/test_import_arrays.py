@@ -173,3 +173,15 @@ def test_every_problem_is_listed():
         _task([bad])
     assert len(err.value.problems) == 2
     assert str(err.value).startswith("2 problems:\n  arrays: demo 0 hand_quat")
+
+
+def test_the_documented_example_runs(tmp_path: Path, monkeypatch, capsys):
+    import re
+
+    doc = (Path(__file__).parents[1] / "docs" / "demonstrations.md").read_text()
+    code = re.findall(r"```python\n(.*?)```", doc, re.S)[0]
+    monkeypatch.chdir(tmp_path)
+    exec(compile(code, "docs/demonstrations.md", "exec"), {})
+    printed = capsys.readouterr().out.strip()
+    assert printed == re.search(r"print\(.*\)\s+# (.*)", code).group(1)
+    assert read_task(tmp_path / "push_box.h5").demos[4].joint_names[-1] == "arm_5"
