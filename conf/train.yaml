@@ -1,4 +1,5 @@
-# Learn the skills of a task (python -m skillprior.apps.train task=pour prior=meta seed=3):
+# Learn the skills of a task (python -m skillprior.apps.train task=pour prior=meta seed=3, or of
+# any task file: data=<file>, e.g. one written by skillprior-import):
 # every skill of task.tasks is learned from n_demos of its demonstrations with the chosen prior
 # (meta | uniform | ground_truth | all) and saved as <run dir>/<skill>/skill.pt
 # (skillprior.load_skill). The meta prior / uniform c learn from the ground-truth relevance of
@@ -29,7 +30,7 @@ sweep_id: ${now:%Y-%m-%d}_${now:%H-%M-%S}
 
 hydra:
   run:
-    dir: ${paths.outputs}/train/${hydra:runtime.choices.task}-${prior.kind}/${now:%Y-%m-%d}/${now:%H-%M-%S}
+    dir: ${paths.outputs}/train/${skillprior.train_name:${hydra:runtime.choices.task},${data}}-${prior.kind}/${now:%Y-%m-%d}/${now:%H-%M-%S}
   sweep:
     dir: ${paths.outputs}/multirun/train/${sweep_id}
     subdir: ${hydra.job.num}

@@ -7,6 +7,7 @@ The source files are written by tests/robomimic_writer.py with h5py and numpy al
 from __future__ import annotations
 
 import json
+import re
 from pathlib import Path
 
 import h5py
@@ -224,3 +225,42 @@ def test_own_demonstrations_from_import_to_an_exported_skill(example, monkeypatc
         assert program is not None and skill.is_file()
         prior = args[0].split("=")[1]
         assert res[prior]["train_rmse_cm"] < 3.0
+
+
+MAPPING_ERRORS = {
+    "typo": (("quat_order: xyzw", "quat_order: xyzw\nskils: [a]"),
+             "mapping has unknown entries ['skils'] and lacks []"),
+    "no_time": (("time: {fps: 20}\n", ""), "mapping has unknown entries [] and lacks ['time']"),
+    "both_time_bases": (("time: {fps: 20}", "time: {fps: 20, timestamps: t}"),
+                        "'time' needs exactly one of 'timestamps' (a key) and 'fps'"),
+    "order": (("quat_order: xyzw", "quat_order: xyz"),
+              "'quat_order' is 'xyz', expected one of ('wxyz', 'xyzw')"),
+    "unit_without_attr": (("segments: {whole: push_to_target}",
+                           "segments: {whole: push_to_target, unit: seconds}"),
+                          "'segments.unit' is 'seconds': it goes with 'segments.attr'"),
+    "object_without_pose": (("pose: box_pose, ", ""),
+                            "'objects[1]' needs 'pose' (T, 7) or both 'position' and "
+                            "'orientation'"),
+}
+
+
+@pytest.mark.parametrize("case", sorted(MAPPING_ERRORS))
+def test_a_bad_mapping_is_named_before_anything_is_read(example, case: str):
+    src, mapping = example
+    change, message = MAPPING_ERRORS[case]
+    with pytest.raises(DatasetError, match=re.escape(message)):
+        import_robomimic(src, _mapping(mapping, *change), src.parent / "t.h5")
+    assert not (src.parent / "t.h5").exists()
+
+
+def test_segments_from_an_attribute_in_seconds(example):
+    src, mapping = example
+    with h5py.File(src, "r+") as f:
+        for n in f["data"]:
+            f[f"data/{n}"].attrs["segments"] = json.dumps({"push_to_target": [0.5, 1.5]})
+    mapping = _mapping(mapping, "segments: {whole: push_to_target}",
+                       "segments: {attr: segments, unit: seconds}")
+    task = read_task(import_robomimic(src, mapping, src.parent / "s.h5")["out"])
+    for d in task.demos:
+        s, e = d.segments["push_to_target"]
+        assert abs(d.time[s] - 0.5) <= 1 / 60 and abs(d.time[e] - 1.5) <= 1 / 60

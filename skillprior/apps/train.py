@@ -3,6 +3,7 @@ is in :mod:`skillprior.learn.training`.
 
     python -m skillprior.apps.train task=pour prior=meta seed=3
     python -m skillprior.apps.train -m prior=meta,uniform seed='range(10)'
+    python -m skillprior.apps.train data=push_box.h5 prior=uniform prior.c=0.2   # any task file
 
 Writes ``<run dir>/<skill>/skill.pt`` per skill (``skillprior.load_skill``), the same skill as
 a plain torch program ``<run dir>/<skill>/skill.pt2`` (``torch.export.load``; no skillprior
@@ -12,10 +13,18 @@ the last stdout line is one JSON object: the summary per prior, ``skills`` (skil
 ``experiment`` ("train"), ``run_dir`` and ``skipped``.
 """
 
+from pathlib import Path
+
 import hydra
 from hydra.core.hydra_config import HydraConfig
+from omegaconf import OmegaConf
 
 from skillprior.experiments.runner import last_line, run_train
+
+# the run directory's name: the task file's name with data=<file>, else the task= choice
+OmegaConf.register_new_resolver("skillprior.train_name",
+                                lambda task, data=None: Path(data).stem if data else task,
+                                replace=True)
 
 
 @hydra.main(config_path="pkg://skillprior.conf", config_name="train", version_base="1.3")

@@ -61,6 +61,7 @@ import numpy as np
 
 from skillprior.data.arrays import (
     QUAT_ORDERS,
+    SEGMENT_UNITS,
     DemoArrays,
     ObjectArrays,
     ObjectModel,
@@ -130,13 +131,18 @@ def load_mapping(mapping: str | os.PathLike | Mapping) -> tuple[dict, Path]:
         raise _fail(where, f"mapping entry 'time.fps' is {time['fps']!r}, expected a rate > 0")
     hand = _section(m, "hand", ("position", "orientation"), where)
     if "joints" in m and m["joints"] is not None:
-        _section(m, "joints", ("key", "names"), where)
+        if not _section(m, "joints", ("key", "names"), where).get("key"):
+            raise _fail(where, "mapping entry 'joints' needs 'key', the (T, J) joint positions")
     segs = _section(m, "segments", ("whole", "attr", "key", "unit"), where)
     ways = [k for k in ("whole", "attr", "key") if segs.get(k) is not None]
     if len(ways) != 1:
         raise _fail(where, "mapping entry 'segments' needs exactly one of 'whole' (the skill of "
                            "the whole demo), 'attr' (a demo attribute) and 'key' (per-sample "
                            f"skill indices), got {ways}")
+    if segs.get("unit", "samples") not in SEGMENT_UNITS or (
+            segs.get("unit") is not None and segs.get("attr") is None):
+        raise _fail(where, f"mapping entry 'segments.unit' is {segs.get('unit')!r}: it goes with "
+                           f"'segments.attr', one of {SEGMENT_UNITS}")
     if segs.get("whole") is not None and len(m["skills"]) != 1:
         raise _fail(where, f"mapping entry 'segments.whole' is for a one-skill task; the task "
                            f"has skills {m['skills']}")
