@@ -3,7 +3,7 @@
     data = with_inputs(read_task(path), "single_view_tracked")   # the default everywhere
     data = with_inputs(read_task(path), "fused_true")            # the oracle, for comparison
 
-The task file (format 3) holds both: each object's 4-view fused model and true poses, and what
+The task file (format 3 on) holds both: each object's 4-view fused model and true poses, and what
 perception made of the demo (the single-view model and the tracked poses,
 :class:`~skillprior.data.PerceivedObject`). :func:`with_inputs` returns the task with
 each object's ``points`` / ``normals`` / ``gt_part`` / ``pose`` the chosen ones
