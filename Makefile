@@ -3,9 +3,10 @@
 # Both create .venv and install what is needed; they are idempotent and quick when nothing changed.
 #
 # Dependencies are locked: requirements.lock pins every package (with its hashes) that
-# pyproject.toml needs, so a fresh machine installs today's versions. Two pins live here instead:
-# uv (the installer, bootstrapped into .venv with pip) and torch (a CPU build that may lie only on
-# this machine's disk; its own dependencies are in the lock). `make lock` refreshes the lock.
+# pyproject.toml needs, so a fresh machine installs today's versions. Three pins live here
+# instead: uv (the installer, bootstrapped into .venv with pip), torch (a CPU build that may lie
+# only on this machine's disk; its own dependencies are in the lock) and robomimic (see
+# ROBOMIMIC_PIN). `make lock` refreshes the lock.
 PYTHON ?= python3
 VENV   := .venv
 PY     := $(VENV)/bin/python
@@ -14,6 +15,10 @@ STAMP  := $(VENV)/.installed
 LOCK   := requirements.lock
 UV_PIN    := uv==0.13.15
 TORCH_PIN := torch==2.13.0
+# robomimic (reads the robomimic export back in the tests): installed with --no-deps, since its
+# own dependencies need egl_probe, which often fails to build; what its reader needs (h5py, tqdm,
+# termcolor, psutil, torch) is in the lock. After `pip check`, which would list the ones left out.
+ROBOMIMIC_PIN := robomimic==0.3.0
 
 .PHONY: run test test-all lock bootstrap system bench slurm-start slurm-stop clean
 
@@ -28,6 +33,7 @@ $(STAMP): $(LOCK) pyproject.toml Makefile
 	$(UV) pip install --quiet --python $(PY) $(TORCH_PIN)
 	$(UV) pip install --quiet --python $(PY) --no-deps --no-build-isolation -e .
 	$(UV) pip check --python $(PY)
+	$(UV) pip install --quiet --python $(PY) --no-deps $(ROBOMIMIC_PIN)
 	touch $(STAMP)
 
 # Re-resolve pyproject.toml's dependencies at today's versions into requirements.lock.
