@@ -374,3 +374,22 @@ def pq_rows(root: Path) -> list:
     import pyarrow.parquet as pq
 
     return pq.read_table(root / "data/chunk-000/file-000.parquet").column("index").to_pylist()
+
+
+def test_the_docs_examples_run(task_file, tmp_path, monkeypatch, capsys):
+    """docs/formats.md's Python blocks, on exports of the fake cut file (512 points)."""
+    import re
+
+    text = (Path(__file__).resolve().parents[1] / "docs" / "formats.md").read_text()
+    blocks = re.findall(r"```python\n(.*?)```", text, flags=re.S)
+    assert len(blocks) == 2
+    export_task(task_file, "robomimic", tmp_path / "cut_robomimic.hdf5", progress=False)
+    export_task(task_file, "lerobot", tmp_path / "cut_lerobot", progress=False)
+    monkeypatch.chdir(tmp_path)
+    exec(compile(blocks[0], "formats.md robomimic", "exec"), {})
+    assert "(11, 512, 3) (11, 7)" in capsys.readouterr().out
+    exec(compile(blocks[1], "formats.md lerobot", "exec"), {})
+    out = capsys.readouterr().out
+    lengths = read_task(task_file).demos[0].time.shape[0]
+    assert out.split(" (")[0] == "32" and f"({lengths}, 512, 3)" in out
+    assert "fixed_size_list" in out and "float>[7]" in out

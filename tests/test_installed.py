@@ -24,7 +24,7 @@ from skillprior.experiments.registry import REGISTRY
 
 ROOT = Path(__file__).resolve().parents[1]
 COMMANDS = tomllib.loads((ROOT / "pyproject.toml").read_text())["project"]["scripts"]
-HYDRA_APPS = {"run", "generate", "evaluate", "train", "experiment", "synthetic"}
+HYDRA_APPS = {"run", "generate", "evaluate", "train", "experiment", "synthetic", "export"}
 
 pytestmark = pytest.mark.slow
 
