@@ -5,9 +5,10 @@ progress=True) -> ExportSummary`` reads the task file ``data`` (a path: a missin
 that is not a task file, raises `DatasetError` naming it), writes it as ``fmt`` (one of
 :data:`FORMATS`: ``"robomimic"``, one HDF5 file, :mod:`.export_robomimic`; ``"lerobot"``, a
 LeRobot v3.0 directory, :mod:`.export_lerobot`) next to ``out`` under a hidden temporary name,
-then renames it onto ``out``. A crash leaves nothing half-written under ``out`` (at most a hidden
-``.<name>.<pid>.<hex>.tmp`` beside it). An existing ``out`` raises `FileExistsError` unless
-``overwrite``. Units, frames and the quaternion order are :mod:`.export_frames`'s.
+fsyncs it, then renames it onto ``out``. A crash leaves nothing half-written under ``out`` (at
+most a hidden ``.<name>.<pid>.<hex>.tmp`` beside it). An existing ``out`` raises
+`FileExistsError` unless ``overwrite``. Units, frames and the quaternion order are
+:mod:`.export_frames`'s.
 """
 
 from __future__ import annotations
@@ -69,6 +70,17 @@ def _fsync_dir(directory: Path) -> None:
             os.close(fd)
 
 
+def _fsync_tree(path: Path) -> None:
+    """fsync every file under ``path`` (or the file itself) and its directories."""
+    files = [path] if path.is_file() else [p for p in path.rglob("*") if p.is_file()]
+    for p in files:
+        with open(p, "rb") as f:
+            os.fsync(f.fileno())
+    if path.is_dir():
+        for d in [path, *(p for p in path.rglob("*") if p.is_dir())]:
+            _fsync_dir(d)
+
+
 def _place(tmp: Path, out: Path, overwrite: bool) -> None:
     """Rename ``tmp`` onto ``out``; an old ``out`` (``overwrite``) is moved aside first, then
     removed, so ``out`` is always either the old export or the new one, never a mixture."""
@@ -120,6 +132,7 @@ def export_task(data: str | os.PathLike | TaskData, fmt: str, out: str | os.Path
     try:
         keys = write(task, tmp, points=points, seed=seed, valid_share=valid_share,
                      progress=progress, source=source)
+        _fsync_tree(tmp)
         _place(tmp, out, overwrite)
     except BaseException:
         _remove(tmp)
