@@ -393,3 +393,36 @@ def test_the_docs_examples_run(task_file, tmp_path, monkeypatch, capsys):
     lengths = read_task(task_file).demos[0].time.shape[0]
     assert out.split(" (")[0] == "32" and f"({lengths}, 512, 3)" in out
     assert "fixed_size_list" in out and "float>[7]" in out
+
+
+@pytest.mark.slow
+def test_a_generated_file_exports_the_head_kinects_tracks_and_models(rendered_task, tmp_path):
+    """A demonstration rendered in SAPIEN and perceived (30 Hz, tracked poses, single-view
+    models): the exports carry perception's view beside the truth."""
+    path = rendered_task("tilt", seed=5, n_per_set=1, object_sets=[0], perceive=True)
+    data = read_task(path)
+    d = data.demos[0]
+    out = tmp_path / "tilt.hdf5"
+    export_task(path, "robomimic", out, points=32, progress=False)
+    keys = ["hand_pos", "o1_tracked_pos", "o1_tracked_quat", "o2_perceived_points"]
+    ds = _sequence_dataset(out, keys, seq_length=2)
+    seen = d.objects["o2"].perceived
+    with h5py.File(out, "r") as f:
+        rows = f["data/demo_0/object_models/o2_perceived/rows"][()]
+        np.testing.assert_array_equal(f["data/demo_0/object_models/o2_perceived/kind"][()],
+                                      seen.model_kind[rows])
+    t = 5
+    item = ds[t]
+    np.testing.assert_array_equal(item["obs"]["o1_tracked_pos"],
+                                  d.objects["o1"].perceived.pose[t:t + 2, :3])
+    np.testing.assert_array_equal(item["obs"]["o1_tracked_quat"],
+                                  d.objects["o1"].perceived.pose[t:t + 2, [4, 5, 6, 3]])
+    R = Rotation.from_quat(seen.pose[t, [4, 5, 6, 3]])
+    np.testing.assert_allclose(item["obs"]["o2_perceived_points"][0],
+                               R.apply(seen.model_points[rows]) + seen.pose[t, :3], atol=1e-12)
+    root = tmp_path / "tilt_lerobot"
+    export_task(path, "lerobot", root, points=32, progress=False)
+    info = json.loads((root / "meta/info.json").read_text())
+    assert info["fps"] == 30 and info["total_frames"] == d.time.shape[0]
+    assert info["features"]["observation.o2.perceived_points"]["shape"] == [32, 3]
+    assert info["features"]["observation.o1.tracked_pose"]["shape"] == [7]

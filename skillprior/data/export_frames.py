@@ -19,6 +19,11 @@ Arrays of one demo of T samples (:func:`demo_arrays`)
   P >= N, else all P (in order) followed by N - P drawn with replacement; the draw comes from
   ``numpy.random.default_rng([seed, demo.seed, k])`` (k the slot's number), so one seed gives
   the same points every time, and the same rows of the model at every sample of a demo.
+* only in a file with the head Kinect's records (every demo has them, or none):
+  ``<slot>_tracked_pos`` (T, 3), ``<slot>_tracked_quat`` (T, 4 xyzw), the pose perception
+  estimated at every sample, and ``<slot>_perceived_points`` (T, N, 3), perception's own
+  (single-view) model resampled the same way (from ``[seed, demo.seed, k, 1]``) and moved by the
+  tracked pose: what the robot saw, beside the truth above.
 * ``skill_index`` (T,) int64: the index into the task's ``skills`` of the segment holding the
   sample (where two segments share their boundary sample, the later skill), -1 outside every
   segment.
@@ -83,6 +88,12 @@ def object_slots(data: TaskData) -> list[str]:
     return sorted(data.demos[0].objects, key=lambda k: int(k[1:])) if data.demos else []
 
 
+def _moved(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
+    """(T, N, 3): ``points`` (N, 3) in the object frame moved by each pose (T, 7 xyz + wxyz)."""
+    R = quat_to_matrix(pose[:, 3:])  # (T, 3, 3)
+    return np.einsum("tij,nj->tni", R, points) + pose[:, None, :3]
+
+
 @dataclass
 class DemoArrays:
     """One demo's export arrays (see the module docstring); float64, int64."""
@@ -92,7 +103,7 @@ class DemoArrays:
     rewards: np.ndarray  # (T,)
     dones: np.ndarray  # (T,) int64
     time: np.ndarray  # (T,) seconds from the demo's first sample
-    model_rows: dict[str, np.ndarray] = field(default_factory=dict)  # slot -> (N,) model rows
+    model_rows: dict[str, np.ndarray] = field(default_factory=dict)  # slot[_perceived] -> (N,)
 
     @property
     def length(self) -> int:
@@ -115,9 +126,15 @@ def demo_arrays(demo: Demo, skills: list[str], count: int = POINT_COUNT,
         idx = resample_indices(o.points.shape[0], count,
                                np.random.default_rng([int(seed), int(demo.seed), int(slot[1:])]))
         rows[slot] = idx
-        R = quat_to_matrix(o.pose[:, 3:])  # (T, 3, 3)
-        obs[f"{slot}_points"] = (np.einsum("tij,nj->tni", R, o.points[idx])
-                                 + o.pose[:, None, :3])
+        obs[f"{slot}_points"] = _moved(o.points[idx], o.pose)
+        seen = o.perceived
+        if seen is not None:
+            obs[f"{slot}_tracked_pos"] = seen.pose[:, :3].copy()
+            obs[f"{slot}_tracked_quat"] = xyzw(seen.pose[:, 3:])
+            idx = resample_indices(seen.model_points.shape[0], count, np.random.default_rng(
+                [int(seed), int(demo.seed), int(slot[1:]), 1]))
+            rows[f"{slot}_perceived"] = idx
+            obs[f"{slot}_perceived_points"] = _moved(seen.model_points[idx], seen.pose)
     obs["skill_index"] = skill_index(demo.segments, skills, T)
     pose = np.concatenate([demo.hand_pos, hand_quat], axis=1)
     actions = np.concatenate([pose[1:], pose[-1:]], axis=0)

@@ -29,6 +29,9 @@ Features (one column each; shape [1] is a scalar column, others fixed-size lists
 * ``observation.state`` float32 [15]: joint_pos (8), hand xyz (3), hand quaternion xyzw (4);
 * ``observation.<slot>.pose`` float32 [7]: the object's xyz + xyzw;
 * ``observation.<slot>.points`` float32 [N, 3]: its resampled cloud in base_link;
+* with the head Kinect's records: ``observation.<slot>.tracked_pose`` float32 [7] (perception's
+  estimate) and ``observation.<slot>.perceived_points`` float32 [N, 3] (its own model, moved by
+  that estimate);
 * ``action`` float32 [7]: the next hand pose (xyz + xyzw), absolute;
 * ``skill_index`` int64 [1]; ``next.reward`` float32 [1]; ``next.done`` bool [1];
 * ``timestamp`` float32 [1] (seconds from the demo's first sample), ``frame_index``,
@@ -83,6 +86,7 @@ def _joint_names(data: TaskData) -> list[str]:
 
 def features(data: TaskData, points: int) -> dict[str, dict]:
     """info.json's ``features`` of the export of ``data``."""
+    perceived = bool(data.demos) and data.demos[0].kinect is not None
     out = {"observation.state": {"dtype": "float32", "shape": [15], "names": [
         *_joint_names(data), "hand.x", "hand.y", "hand.z", "hand.qx", "hand.qy", "hand.qz",
         "hand.qw"]}}
@@ -91,6 +95,11 @@ def features(data: TaskData, points: int) -> dict[str, dict]:
                                            "names": POSE_NAMES}
         out[f"observation.{slot}.points"] = {"dtype": "float32", "shape": [points, 3],
                                              "names": ["points", "xyz"]}
+        if perceived:
+            out[f"observation.{slot}.tracked_pose"] = {"dtype": "float32", "shape": [7],
+                                                       "names": POSE_NAMES}
+            out[f"observation.{slot}.perceived_points"] = {
+                "dtype": "float32", "shape": [points, 3], "names": ["points", "xyz"]}
     out["action"] = {"dtype": "float32", "shape": [7], "names": POSE_NAMES}
     out["skill_index"] = dict(_INDEX)
     out["next.reward"] = {"dtype": "float32", "shape": [1], "names": None}
@@ -107,10 +116,16 @@ def _columns(a: DemoArrays, episode: int, start: int) -> dict[str, np.ndarray]:
     o = a.obs
     cols = {"observation.state": np.concatenate(
         [o["joint_pos"], o["hand_pos"], o["hand_quat"]], axis=1).astype(np.float32)}
-    for slot in [k[:-len("_points")] for k in o if k.endswith("_points")]:
+    for slot in [k[:-len("_points")] for k in o
+                 if k.endswith("_points") and not k.endswith("_perceived_points")]:
         cols[f"observation.{slot}.pose"] = np.concatenate(
             [o[f"{slot}_pos"], o[f"{slot}_quat"]], axis=1).astype(np.float32)
         cols[f"observation.{slot}.points"] = o[f"{slot}_points"].astype(np.float32)
+        if f"{slot}_tracked_pos" in o:
+            cols[f"observation.{slot}.tracked_pose"] = np.concatenate(
+                [o[f"{slot}_tracked_pos"], o[f"{slot}_tracked_quat"]], axis=1).astype(np.float32)
+            cols[f"observation.{slot}.perceived_points"] = o[
+                f"{slot}_perceived_points"].astype(np.float32)
     cols["action"] = a.actions.astype(np.float32)
     cols["skill_index"] = o["skill_index"].astype(np.int64)
     cols["next.reward"] = a.rewards.astype(np.float32)
@@ -204,7 +219,7 @@ def write_lerobot(data: TaskData, root: Path, *, points: int = 512, seed: int = 
                                                        for k, v in d.segments.items()}),
                     "skillprior/joint_names": list(d.joint_names),
                     "skillprior/objects": json.dumps({s: d.objects[s].name
-                                                      for s in sorted(d.objects)})})
+                                                      for s in object_slots(data)})})
         episodes.append(row)
         start += T
     columns = {k: np.concatenate(v, axis=0) for k, v in frames.items()}

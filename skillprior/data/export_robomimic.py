@@ -17,13 +17,18 @@ Layout
     │   │                            joint_names (JSON), objects (JSON {slot: {name, role,
     │   │                            part_names}})
     │   ├── obs/<key>         (T, ...)  hand_pos, hand_quat, joint_pos, <slot>_pos, <slot>_quat,
-    │   │                               <slot>_points (T, N, 3), skill_index (T,) int64
+    │   │                               <slot>_points (T, N, 3), skill_index (T,) int64;
+    │   │                               with the head Kinect's records also <slot>_tracked_pos,
+    │   │                               <slot>_tracked_quat, <slot>_perceived_points
     │   ├── next_obs/<key>    (T, ...)  obs shifted by one sample (the last one repeated)
     │   ├── actions           (T, 7)    next hand pose, absolute: xyz + xyzw in base_link
     │   ├── rewards, dones    (T,)      1 at the last sample (a successful demo), else 0
-    │   └── object_models/<slot>        the N resampled model points in the object frame:
-    │                                   points (N, 3), gt_part (N,) int64, rows (N,) (model
-    │                                   rows drawn); attrs part_names (JSON)
+    │   ├── object_models/<slot>        the N resampled model points in the object frame:
+    │   │                               points (N, 3), gt_part (N,) int64, rows (N,) (model
+    │   │                               rows drawn); attrs part_names (JSON)
+    │   └── object_models/<slot>_perceived   (with the head Kinect's records) perception's
+    │                                   model, likewise, and kind (N,) (0 seen, 1 side,
+    │                                   2 bottom, 3 stand-in)
     └── demo_<N-1> ...
     mask/train, mask/valid    byte strings (demo names): a seeded split, ``valid_share`` of
                               the demos in valid (at least one when there are two or more)
@@ -62,8 +67,11 @@ def _json(x) -> str:
 def obs_keys(data: TaskData) -> list[str]:
     """The observation keys of the export of ``data``."""
     keys = ["hand_pos", "hand_quat", "joint_pos"]
+    perceived = bool(data.demos) and data.demos[0].kinect is not None
     for slot in object_slots(data):
         keys += [f"{slot}_pos", f"{slot}_quat", f"{slot}_points"]
+        if perceived:
+            keys += [f"{slot}_tracked_pos", f"{slot}_tracked_quat", f"{slot}_perceived_points"]
     return [*keys, "skill_index"]
 
 
@@ -74,7 +82,7 @@ def env_args(data: TaskData) -> dict:
         "simulator": "skillprior", "task": data.task, "seed": int(data.seed),
         "skills": list(data.skills),
         "demos": [{"seed": int(d.seed), "object_set": int(d.object_set), "arm": d.arm,
-                   "objects": {s: d.objects[s].name for s in sorted(d.objects)}}
+                   "objects": {s: d.objects[s].name for s in object_slots(data)}}
                   for d in data.demos],
         "generator": generator,
         "package_versions": data.attrs.get("package_versions")}}
@@ -82,7 +90,9 @@ def env_args(data: TaskData) -> dict:
 
 def split(n: int, valid_share: float, seed: int) -> tuple[list[int], list[int]]:
     """(train, valid) demo indices, sorted: a seeded permutation's first share is valid."""
-    n_valid = 0 if n < 2 else min(n - 1, max(1, round(valid_share * n))) if valid_share else 0
+    n_valid = 0
+    if n >= 2 and valid_share > 0:
+        n_valid = min(n - 1, max(1, round(valid_share * n)))
     order = np.random.default_rng([int(seed), 2]).permutation(n)
     return sorted(order[n_valid:].tolist()), sorted(order[:n_valid].tolist())
 
@@ -117,9 +127,9 @@ def write_robomimic(data: TaskData, path: Path, *, points: int = 512, seed: int 
             h.attrs["arm"] = d.arm
             h.attrs["seed"] = np.int64(d.seed)
             h.attrs["joint_names"] = _json(d.joint_names)
-            h.attrs["objects"] = _json({s: {"name": o.name, "role": o.role,
-                                            "part_names": o.part_names}
-                                        for s, o in sorted(d.objects.items())})
+            h.attrs["objects"] = _json({s: {"name": d.objects[s].name, "role": d.objects[s].role,
+                                            "part_names": d.objects[s].part_names}
+                                        for s in object_slots(data)})
             obs, nxt = h.create_group("obs"), h.create_group("next_obs")
             for k in keys:
                 v = a.obs[k]
@@ -129,12 +139,17 @@ def write_robomimic(data: TaskData, path: Path, *, points: int = 512, seed: int 
             _put(h, "rewards", a.rewards)
             _put(h, "dones", a.dones)
             models = h.create_group("object_models")
-            for slot, rows in a.model_rows.items():
-                o = d.objects[slot]
-                m = models.create_group(slot)
+            for name, rows in a.model_rows.items():
+                o = d.objects[name.split("_")[0]]
+                m = models.create_group(name)
                 m.attrs["part_names"] = _json(o.part_names)
-                _put(m, "points", o.points[rows])
-                _put(m, "gt_part", o.gt_part[rows])
+                if name.endswith("_perceived"):  # perception's single-view model
+                    _put(m, "points", o.perceived.model_points[rows])
+                    _put(m, "gt_part", o.perceived.model_gt_part[rows])
+                    _put(m, "kind", o.perceived.model_kind[rows])
+                else:
+                    _put(m, "points", o.points[rows])
+                    _put(m, "gt_part", o.gt_part[rows])
                 _put(m, "rows", rows)
             total += a.length
         g.attrs["total"] = np.int64(total)
