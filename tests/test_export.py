@@ -426,3 +426,51 @@ def test_a_generated_file_exports_the_head_kinects_tracks_and_models(rendered_ta
     assert info["fps"] == 30 and info["total_frames"] == d.time.shape[0]
     assert info["features"]["observation.o2.perceived_points"]["shape"] == [32, 3]
     assert info["features"]["observation.o1.tracked_pose"]["shape"] == [7]
+
+
+def _imported(joints: list[int]):
+    """A task of another robot through the arrays API: one demo per entry, with that many
+    joints, at 30 Hz; a box with a 20-point model and a frame without one."""
+    from skillprior.data import DemoArrays, ObjectArrays, ObjectModel, task_from_arrays
+
+    rng = np.random.default_rng(0)
+    demos = []
+    for i, J in enumerate(joints):
+        t = np.arange(45) / 30.0
+        box = np.array([0.5, 0.1 * i, 0.7]) + t[:, None] * [0.05, 0, 0]
+        demos.append(DemoArrays(
+            time=t, hand_pos=box + np.array([-0.05, 0, 0.1]),
+            hand_quat=np.tile([0, 0, 0, 1.0], (45, 1)),
+            objects=[ObjectArrays("box", box, [0, 0, 0.6, 0.8],
+                                  ObjectModel(rng.uniform(-0.03, 0.03, (20, 3)))),
+                     ObjectArrays("goal", [0.7, 0, 0.7], [0, 0, 0, 1.0])],
+            segments={"push": (0, 44)}, joints=rng.normal(size=(45, J)) if J else None,
+            joint_names=[f"arm_{j}" for j in range(J)], seed=i))
+    return task_from_arrays("push_box", ["push"], demos, quat_order="xyzw")
+
+
+def test_another_robots_demos_export_with_their_joints_or_none(tmp_path):
+    import pyarrow.parquet as pq
+
+    for J in (0, 2):
+        data = _imported([J, J])
+        out = tmp_path / f"j{J}.hdf5"
+        export_task(data, "robomimic", out, points=8, progress=False)
+        with h5py.File(out, "r") as f:
+            obs = f["data/demo_1/obs"]
+            assert ("joint_pos" in obs) == (J > 0)
+            if J:
+                np.testing.assert_array_equal(obs["joint_pos"][()], data.demos[1].joint_pos)
+            assert obs["o2_points"].shape == (45, 8, 3)  # a frame without a model: its origin
+            np.testing.assert_allclose(obs["o2_points"][()][:, 0], [[0.7, 0, 0.7]] * 45)
+        root = tmp_path / f"j{J}"
+        export_task(data, "lerobot", root, points=8, progress=False)
+        info = json.loads((root / "meta/info.json").read_text())
+        state = info["features"]["observation.state"]
+        assert state["shape"] == [J + 7] and state["names"][:J] == [f"arm_{j}" for j in range(J)]
+        assert info["robot_type"] == "unknown" and info["fps"] == 30
+        table = pq.read_table(root / "data/chunk-000/file-000.parquet")
+        assert table.schema.field("observation.state").type.list_size == J + 7
+    with pytest.raises(ValueError, match=r"different numbers of joints \(\[0, 2\]\)"):
+        export_task(_imported([0, 2]), "robomimic", tmp_path / "mixed.hdf5", progress=False)
+    assert not (tmp_path / "mixed.hdf5").exists()

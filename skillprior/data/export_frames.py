@@ -10,7 +10,9 @@ task file stores wxyz, so the exports convert (``q_xyzw = q_wxyz[[1, 2, 3, 0]]``
 Arrays of one demo of T samples (:func:`demo_arrays`)
 -----------------------------------------------------
 * ``hand_pos`` (T, 3), ``hand_quat`` (T, 4 xyzw): the tool frame.
-* ``joint_pos`` (T, 8): torso lift + 7 arm joints, in the demo's ``joint_names`` order.
+* ``joint_pos`` (T, J): the robot's joints in the demo's ``joint_names`` order (the PR2's 8:
+  torso lift + 7 arm joints); left out where the demos record none (J = 0). Every demo must
+  record the same number (:func:`joint_count`), since both formats need one shape.
 * ``<slot>_pos`` (T, 3), ``<slot>_quat`` (T, 4 xyzw): each object's true pose (slots ``o1`` ..
   ``oK``, ``o1`` the held object).
 * ``<slot>_points`` (T, N, 3): the object's point-cloud model resampled to N points
@@ -41,8 +43,8 @@ import numpy as np
 from skillprior.data.demonstration import Demo, TaskData
 from skillprior.geometry import quat_to_matrix
 
-__all__ = ["POINT_COUNT", "DemoArrays", "demo_arrays", "missing_extra", "object_slots",
-           "resample_indices", "skill_index", "xyzw"]
+__all__ = ["POINT_COUNT", "FrameArrays", "demo_arrays", "joint_count", "joint_names",
+           "missing_extra", "object_slots", "resample_indices", "skill_index", "xyzw"]
 
 POINT_COUNT = 512
 """Points per object cloud in the exports (a fixed count: both formats need fixed shapes)."""
@@ -94,8 +96,25 @@ def _moved(points: np.ndarray, pose: np.ndarray) -> np.ndarray:
     return np.einsum("tij,nj->tni", R, points) + pose[:, None, :3]
 
 
+def joint_count(data: TaskData) -> int:
+    """The number of joints every demo of ``data`` records; `ValueError` if they differ."""
+    counts = sorted({len(d.joint_names) for d in data.demos})
+    if len(counts) > 1:
+        raise ValueError(f"the demos record different numbers of joints ({counts}); an export "
+                         f"needs one shape for every demo")
+    return counts[0] if counts else 0
+
+
+def joint_names(data: TaskData) -> list[str]:
+    """The demos' joint names if they all share them, else ``joint_0`` .. ``joint_<J-1>``
+    (e.g. the PR2's right and left arms)."""
+    names = {tuple(d.joint_names) for d in data.demos}
+    return list(names.pop()) if len(names) == 1 else [
+        f"joint_{i}" for i in range(joint_count(data))]
+
+
 @dataclass
-class DemoArrays:
+class FrameArrays:
     """One demo's export arrays (see the module docstring); float64, int64."""
 
     obs: dict[str, np.ndarray]  # key -> (T, ...)
@@ -111,13 +130,14 @@ class DemoArrays:
 
 
 def demo_arrays(demo: Demo, skills: list[str], count: int = POINT_COUNT,
-                seed: int = 0) -> DemoArrays:
+                seed: int = 0) -> FrameArrays:
     """The export arrays of ``demo`` (its clouds resampled to ``count`` points, drawn from
     ``[seed, demo.seed, k]``)."""
     T = demo.time.shape[0]
     hand_quat = xyzw(demo.hand_quat)
-    obs = {"hand_pos": demo.hand_pos.copy(), "hand_quat": hand_quat,
-           "joint_pos": demo.joint_pos.copy()}
+    obs = {"hand_pos": demo.hand_pos.copy(), "hand_quat": hand_quat}
+    if demo.joint_pos.shape[1]:
+        obs["joint_pos"] = demo.joint_pos.copy()
     rows = {}
     for slot in sorted(demo.objects, key=lambda k: int(k[1:])):
         o = demo.objects[slot]
@@ -140,5 +160,5 @@ def demo_arrays(demo: Demo, skills: list[str], count: int = POINT_COUNT,
     actions = np.concatenate([pose[1:], pose[-1:]], axis=0)
     done = np.zeros(T, dtype=np.int64)
     done[-1] = 1
-    return DemoArrays(obs=obs, actions=actions, rewards=done.astype(np.float64), dones=done,
+    return FrameArrays(obs=obs, actions=actions, rewards=done.astype(np.float64), dones=done,
                       time=demo.time - demo.time[0], model_rows=rows)

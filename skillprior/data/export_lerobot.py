@@ -10,7 +10,8 @@ Layout
 
     meta/info.json                          codebase_version "v3.0", fps, features, totals,
                                             chunks_size, data_path, video_path null,
-                                            robot_type "pr2", splits {"train": "0:<N>"}
+                                            robot_type ("pr2", or "unknown" for an imported
+                                            robot's), splits {"train": "0:<N>"}
     meta/stats.json                         per feature: min, max, mean, std (population),
                                             count, and the quantiles q01 q10 q50 q90 q99
                                             (exact), over every frame
@@ -26,7 +27,8 @@ Layout
 
 Features (one column each; shape [1] is a scalar column, others fixed-size lists):
 
-* ``observation.state`` float32 [15]: joint_pos (8), hand xyz (3), hand quaternion xyzw (4);
+* ``observation.state`` float32 [J + 7]: joint_pos (J, none where the demos record none; the
+  PR2's 8), hand xyz (3), hand quaternion xyzw (4);
 * ``observation.<slot>.pose`` float32 [7]: the object's xyz + xyzw;
 * ``observation.<slot>.points`` float32 [N, 3]: its resampled cloud in base_link;
 * with the head Kinect's records: ``observation.<slot>.tracked_pose`` float32 [7] (perception's
@@ -50,10 +52,17 @@ import numpy as np
 from tqdm import tqdm
 
 from skillprior.data.demonstration import TaskData
-from skillprior.data.export_frames import DemoArrays, demo_arrays, missing_extra, object_slots
+from skillprior.data.export_frames import (
+    FrameArrays,
+    demo_arrays,
+    joint_count,
+    joint_names,
+    missing_extra,
+    object_slots,
+)
 
 __all__ = ["CODEBASE_VERSION", "DATA_PATH", "QUANTILES", "features", "fixed_rate",
-           "write_lerobot"]
+           "robot_type", "write_lerobot"]
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
@@ -61,7 +70,7 @@ DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 RATE_TOLERANCE_S = 1e-4
-ROBOT_TYPE = "pr2"
+PR2_FIRST_JOINT = "torso_lift_joint"
 POSE_NAMES = ["x", "y", "z", "qx", "qy", "qz", "qw"]
 _INDEX = {"dtype": "int64", "shape": [1], "names": None}
 
@@ -79,16 +88,19 @@ def fixed_rate(data: TaskData) -> int:
     return fps
 
 
-def _joint_names(data: TaskData) -> list[str]:
-    names = {tuple(d.joint_names) for d in data.demos}
-    return list(names.pop()) if len(names) == 1 else [f"joint_{i}" for i in range(8)]
+def robot_type(data: TaskData) -> str:
+    """``"pr2"`` for the simulated PR2's demos (its 8 joints, torso first), else ``"unknown"``
+    (an imported robot's)."""
+    pr2 = all(len(d.joint_names) == 8 and d.joint_names[0] == PR2_FIRST_JOINT
+              for d in data.demos)
+    return "pr2" if pr2 else "unknown"
 
 
 def features(data: TaskData, points: int) -> dict[str, dict]:
     """info.json's ``features`` of the export of ``data``."""
     perceived = bool(data.demos) and data.demos[0].kinect is not None
-    out = {"observation.state": {"dtype": "float32", "shape": [15], "names": [
-        *_joint_names(data), "hand.x", "hand.y", "hand.z", "hand.qx", "hand.qy", "hand.qz",
+    out = {"observation.state": {"dtype": "float32", "shape": [joint_count(data) + 7], "names": [
+        *joint_names(data), "hand.x", "hand.y", "hand.z", "hand.qx", "hand.qy", "hand.qz",
         "hand.qw"]}}
     for slot in object_slots(data):
         out[f"observation.{slot}.pose"] = {"dtype": "float32", "shape": [7],
@@ -110,12 +122,13 @@ def features(data: TaskData, points: int) -> dict[str, dict]:
     return out
 
 
-def _columns(a: DemoArrays, episode: int, start: int) -> dict[str, np.ndarray]:
+def _columns(a: FrameArrays, episode: int, start: int) -> dict[str, np.ndarray]:
     """One demo's frames, feature -> (T, *shape) in the feature's dtype."""
     T = a.length
     o = a.obs
+    joints = [o["joint_pos"]] if "joint_pos" in o else []
     cols = {"observation.state": np.concatenate(
-        [o["joint_pos"], o["hand_pos"], o["hand_quat"]], axis=1).astype(np.float32)}
+        [*joints, o["hand_pos"], o["hand_quat"]], axis=1).astype(np.float32)}
     for slot in [k[:-len("_points")] for k in o
                  if k.endswith("_points") and not k.endswith("_perceived_points")]:
         cols[f"observation.{slot}.pose"] = np.concatenate(
@@ -232,7 +245,7 @@ def write_lerobot(data: TaskData, root: Path, *, points: int = 512, seed: int = 
     stats = {k: _stats_json(feature_stats(v)) for k, v in columns.items()}
     (root / "meta" / "stats.json").write_text(json.dumps(stats, indent=1) + "\n")
     info = {
-        "codebase_version": CODEBASE_VERSION, "robot_type": ROBOT_TYPE,
+        "codebase_version": CODEBASE_VERSION, "robot_type": robot_type(data),
         "total_episodes": len(episodes), "total_frames": start, "total_tasks": 1,
         "chunks_size": CHUNKS_SIZE,
         "data_files_size_in_mb": round(data_file.stat().st_size / 2**20, 3),

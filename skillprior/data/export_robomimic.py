@@ -16,8 +16,8 @@ Layout
     │   │                            skills (JSON list), object_set, arm, seed,
     │   │                            joint_names (JSON), objects (JSON {slot: {name, role,
     │   │                            part_names}})
-    │   ├── obs/<key>         (T, ...)  hand_pos, hand_quat, joint_pos, <slot>_pos, <slot>_quat,
-    │   │                               <slot>_points (T, N, 3), skill_index (T,) int64;
+    │   ├── obs/<key>         (T, ...)  hand_pos, hand_quat, joint_pos (where J > 0), <slot>_pos,
+    │   │                               <slot>_quat, <slot>_points (T, N, 3), skill_index (T,);
     │   │                               with the head Kinect's records also <slot>_tracked_pos,
     │   │                               <slot>_tracked_quat, <slot>_perceived_points
     │   ├── next_obs/<key>    (T, ...)  obs shifted by one sample (the last one repeated)
@@ -52,7 +52,7 @@ import numpy as np
 from tqdm import tqdm
 
 from skillprior.data.demonstration import TaskData
-from skillprior.data.export_frames import demo_arrays, object_slots
+from skillprior.data.export_frames import demo_arrays, joint_count, object_slots
 
 __all__ = ["ENV_TYPE", "env_args", "obs_keys", "write_robomimic"]
 
@@ -66,7 +66,7 @@ def _json(x) -> str:
 
 def obs_keys(data: TaskData) -> list[str]:
     """The observation keys of the export of ``data``."""
-    keys = ["hand_pos", "hand_quat", "joint_pos"]
+    keys = ["hand_pos", "hand_quat"] + (["joint_pos"] if joint_count(data) else [])
     perceived = bool(data.demos) and data.demos[0].kinect is not None
     for slot in object_slots(data):
         keys += [f"{slot}_pos", f"{slot}_quat", f"{slot}_points"]
