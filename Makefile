@@ -17,7 +17,8 @@ UV_PIN    := uv==0.13.15
 TORCH_PIN := torch==2.13.0
 # robomimic (reads the robomimic export back in the tests): installed with --no-deps, since its
 # own dependencies need egl_probe, which often fails to build; what its reader needs (h5py, tqdm,
-# termcolor, psutil, torch) is in the lock. After `pip check`, which would list the ones left out.
+# termcolor, psutil, torch) is in the lock. It is installed after `pip check` (and taken out
+# before it, where an earlier install left it), which would list the ones left out.
 ROBOMIMIC_PIN := robomimic==0.3.0
 
 .PHONY: run test test-all lock bootstrap system bench slurm-start slurm-stop clean
@@ -32,6 +33,7 @@ $(STAMP): $(LOCK) pyproject.toml Makefile
 	$(UV) pip install --quiet --python $(PY) --require-hashes --no-deps -r $(LOCK)
 	$(UV) pip install --quiet --python $(PY) $(TORCH_PIN)
 	$(UV) pip install --quiet --python $(PY) --no-deps --no-build-isolation -e .
+	$(UV) pip uninstall --quiet --python $(PY) robomimic
 	$(UV) pip check --python $(PY)
 	$(UV) pip install --quiet --python $(PY) --no-deps $(ROBOMIMIC_PIN)
 	touch $(STAMP)
