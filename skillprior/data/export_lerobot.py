@@ -66,6 +66,8 @@ __all__ = ["CODEBASE_VERSION", "DATA_PATH", "QUANTILES", "features", "fixed_rate
 
 CODEBASE_VERSION = "v3.0"
 CHUNKS_SIZE = 1000
+DATA_FILE_SIZE_IN_MB = 100  # LeRobot's limits per file (when it appends), not the sizes written
+VIDEO_FILE_SIZE_IN_MB = 200
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 EPISODES_PATH = "meta/episodes/chunk-000/file-000.parquet"
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
@@ -80,9 +82,9 @@ def fixed_rate(data: TaskData) -> int:
     steps = np.concatenate([np.diff(d.time) for d in data.demos])
     if steps.size == 0:
         raise ValueError("every demo has a single sample: no frame rate")
-    fps = round(1.0 / float(np.median(steps)))
+    fps = max(1, round(1.0 / float(np.median(steps))))
     worst = float(np.max(np.abs(steps - 1.0 / fps)))
-    if fps < 1 or worst > RATE_TOLERANCE_S:
+    if worst > RATE_TOLERANCE_S:
         raise ValueError(f"LeRobot needs one fixed frame rate; the demos' steps differ from "
                          f"1/{fps} s by up to {worst * 1e3:.3f} ms (> 0.1 ms)")
     return fps
@@ -248,8 +250,8 @@ def write_lerobot(data: TaskData, root: Path, *, points: int = 512, seed: int = 
         "codebase_version": CODEBASE_VERSION, "robot_type": robot_type(data),
         "total_episodes": len(episodes), "total_frames": start, "total_tasks": 1,
         "chunks_size": CHUNKS_SIZE,
-        "data_files_size_in_mb": round(data_file.stat().st_size / 2**20, 3),
-        "video_files_size_in_mb": 0, "fps": fps,
+        "data_files_size_in_mb": DATA_FILE_SIZE_IN_MB,
+        "video_files_size_in_mb": VIDEO_FILE_SIZE_IN_MB, "fps": fps,
         "splits": {"train": f"0:{len(episodes)}"},
         "data_path": DATA_PATH, "video_path": None, "features": feats,
         "skillprior": {"task": data.task, "skills": list(data.skills),
