@@ -21,7 +21,7 @@ TORCH_PIN := torch==2.13.0
 # before it, where an earlier install left it), which would list the ones left out.
 ROBOMIMIC_PIN := robomimic==0.3.0
 
-.PHONY: run test test-all lock bootstrap system bench slurm-start slurm-stop clean
+.PHONY: run test test-all docs lock bootstrap system bench slurm-start slurm-stop clean
 
 # uv in .venv (from the package registry, at UV_PIN)
 bootstrap:
@@ -71,8 +71,12 @@ slurm-start:
 slurm-stop:
 	scripts/slurm_local.sh stop
 
+# The documentation site into site/ (mkdocs.yml; a warning fails the build).
+docs: $(STAMP)
+	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
+
 bench: $(STAMP)
 	$(PY) scripts/bench_ssvs.py
 
 clean:
-	rm -rf $(VENV) .pytest_cache .ruff_cache
+	rm -rf $(VENV) .pytest_cache .ruff_cache site

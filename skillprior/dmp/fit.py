@@ -169,7 +169,10 @@ def fit_demonstrations(
     Args:
         ts: N time stamp vectors, the i-th (T_i,).
         ys: N position arrays, the i-th (T_i, D) (same D for all).
-        constants, pin_offset, reg, dtype: as in :func:`fit_shape_parameters`.
+        constants: as in :func:`fit_shape_parameters`.
+        pin_offset: as in :func:`fit_shape_parameters`.
+        reg: as in :func:`fit_shape_parameters`.
+        dtype: as in :func:`fit_shape_parameters`.
     """
     if isinstance(ts, Tensor | str) or not isinstance(ts, Sequence):
         raise ValueError("ts: expected a sequence (list) of (T_i,) time stamp vectors")

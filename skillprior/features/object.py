@@ -195,7 +195,8 @@ def object_features(
         hand_positions: (T, 3) hand positions in ``base_link``.
         objects: the objects o1, o2, … (o1 the held one), each an :class:`ObjectParts` with
             poses over the same T time steps; a sequence, or a mapping ``{"o1": …, "o2": …}``.
-        start, end: the segment's first and last time step (inclusive), ``0 ≤ start ≤ end < T``.
+        start: the segment's first time step, ``0 ≤ start ≤ end``.
+        end: the segment's last time step (inclusive), ``end < T``.
 
     Returns:
         values (M,) float64 in the task frame (m), and M :class:`FeatureInfo` in the same order
@@ -203,8 +204,8 @@ def object_features(
         pos x/y/z, len x/y/z); M = 6 · Σ_k (1 + n_parts_k).
 
     Raises:
-        ValueError naming the argument: wrong shapes, NaN/inf, non-unit quaternions, labels out
-        of range, a part without points, a bad segment.
+        ValueError: naming the argument: wrong shapes, NaN/inf, non-unit quaternions, labels
+            out of range, a part without points, a bad segment.
     """
     hand, s, e = check_segment(hand_positions, start, end)
     objects = _object_list(objects)

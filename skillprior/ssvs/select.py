@@ -80,7 +80,8 @@ def select_features(phi, w_target, prior, *, num_samples: int = 1000, warmup: in
         phi: (..., M, N) object features Φ (features × demos), tensor or numpy array.
         w_target: (..., N, K+1) target shape parameters W̃ of the N demos.
         prior: (..., M) prior relevance probabilities, strictly inside (0, 1).
-        num_samples, warmup: sweeps kept per chain, and sweeps discarded first.
+        num_samples: sweeps kept per chain.
+        warmup: sweeps discarded first.
         num_chains: independent chains, all started at γ = 1 (the paper's initialisation).
         kernel: ``"collapsed"`` (default, w integrated out), ``"collapsed_per_problem"`` (the
             same kernel through its per-problem sweep, as before the lane sweep) or ``"paper"``.
