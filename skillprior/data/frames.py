@@ -105,7 +105,10 @@ class DemoFrames:
     - ``object_ids``: slot → the simulator's id; ``robot_ids``: the robot's links' ids;
     - ``part_samples``: slot → (points (S, 3) object frame, part (S,) int64): points sampled on
       the mesh with their ground-truth parts (a point's part is its nearest sample's);
-    - ``fused``: slot → (points (P, 3), normals (P, 3)), the object's fused model (object frame).
+    - ``fused``: slot → (points (P, 3), normals (P, 3)), the object's fused model (object frame);
+    - ``joints``: per frame, every robot joint's position by name (what the self filter renders
+      the robot at); ``model_view_joints``: the same at the model view's picture (None: not
+      recorded, and only the simulator's robot mask can filter the robot's pixels).
     """
 
     frames: Sequence[tuple[int, Frame]]
@@ -118,3 +121,5 @@ class DemoFrames:
     robot_ids: Sequence[int]
     part_samples: Mapping[str, tuple[np.ndarray, np.ndarray]]
     fused: Mapping[str, tuple[np.ndarray, np.ndarray]]
+    joints: Sequence[Mapping[str, float]] | None = None
+    model_view_joints: Mapping[str, float] | None = None

@@ -500,7 +500,7 @@ class Demonstrator:
         """The head Kinect's pictures of ``demo`` (at :meth:`kinect_indices`) and what
         perceiving and scoring them needs (see :class:`~skillprior.data.frames.DemoFrames`)."""
         scene = self.scene
-        frames = []
+        frames, joint_states = [], []
         for t in self.kinect_indices(len(demo.time), demo.segments):
             joints = dict(zip(demo.joint_names, map(float, demo.joint_pos[t]), strict=True))
             scene.set_joint_positions({**DEFAULT_JOINTS, **joints})
@@ -509,6 +509,7 @@ class Demonstrator:
             # the perception uses the depth (its points come from the noisy depth): no colour,
             # no points
             frames.append((t, scene.render(color=False, points_of=())))
+            joint_states.append(scene.joint_positions())
         view = clouds["o1"]["view"]
         centres = {slot: T[:, :3, :3] @ self.models[slot].mesh.centroid + T[:, :3, 3]
                    for slot, T in poses.items()}
@@ -517,7 +518,8 @@ class Demonstrator:
             hand=hand, true_poses=poses, centres=centres, object_ids=scene.object_ids,
             robot_ids=scene.robot_ids,
             part_samples={slot: self.part_samples(slot) for slot in poses},
-            fused={s: (c["points"], c["normals"]) for s, c in clouds.items()})
+            fused={s: (c["points"], c["normals"]) for s, c in clouds.items()},
+            joints=joint_states, model_view_joints=view["joints"])
 
     def part_samples(self, slot: str) -> tuple[np.ndarray, np.ndarray]:
         """(points (S, 3) object frame, part (S,) int): ``label_samples`` points sampled on the
@@ -554,7 +556,7 @@ class Demonstrator:
                 scene.set_object_pose(slot, T)
                 # the object's points (and the depth, for the perception's model view)
                 frame = scene.render(color=False, points_of=[scene.object_ids[slot]])
-                first = first or {"frame": frame, "pose": T}
+                first = first or {"frame": frame, "pose": T, "joints": scene.joint_positions()}
                 views.append(scene.object_view(slot, frame))
             scene.set_object_pose(slot, _PARKED)
             try:
