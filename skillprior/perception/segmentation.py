@@ -32,17 +32,20 @@ API
 * ``name_clusters(segmentation, expected, max_distance) -> {name: cluster or -1}``:
   which cluster is which object, by the nearest expected position (Hungarian on the distance
   between cluster centroids and ``expected`` positions; the user naming the objects).
+* ``name_by_seeds(segmentation, points, seeds, max_distance, exclude=()) -> {name: cluster
+  or -1}``: the same from seed points a user clicks (on or in each object), by each seed's
+  distance to a cluster's nearest point.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.optimize import linear_sum_assignment
-from scipy.spatial import ConvexHull
+from scipy.spatial import ConvexHull, cKDTree
 
 __all__ = [
     "SegmentationConfig",
@@ -50,6 +53,7 @@ __all__ = [
     "TableTopSegmentation",
     "clusters_within",
     "fit_plane_ransac",
+    "name_by_seeds",
     "name_clusters",
     "segment_table_top",
     "segmentation_iou",
@@ -350,3 +354,27 @@ def clusters_within(segmentation: TableTopSegmentation, centre: np.ndarray,
     dist = np.linalg.norm(segmentation.centroids - c[None, :], axis=1)
     order = np.argsort(dist, kind="stable")
     return [int(k) for k in order if dist[k] <= max_distance]
+
+
+def name_by_seeds(segmentation: TableTopSegmentation, points: np.ndarray,
+                  seeds: Mapping[str, np.ndarray], max_distance: float,
+                  exclude: Sequence[int] = ()) -> dict[str, int]:
+    """Object name → the cluster its seed ((3,) a point on or in the object, ``base_link``:
+    what a user clicks) belongs to: one-to-one (Hungarian) on each seed's distance to each
+    cluster's nearest point, −1 where none lies within ``max_distance``; ``points``: the
+    (H, W, 3) points the segmentation labelled; clusters in ``exclude`` are no one's."""
+    names = list(seeds)
+    out = {name: -1 for name in names}
+    keep = [c for c in range(segmentation.n_clusters) if c not in set(exclude)]
+    if not names or not keep:
+        return out
+    ref = np.stack([np.asarray(seeds[n], dtype=np.float64).reshape(3) for n in names])
+    if not np.isfinite(ref).all():
+        raise ValueError(f"seeds must be finite points, got {ref.tolist()}")
+    dist = np.stack([cKDTree(segmentation.cluster_points(points, c)).query(ref)[0]
+                     for c in keep], axis=1)
+    rows, cols = linear_sum_assignment(dist)
+    for r, c in zip(rows, cols, strict=True):
+        if dist[r, c] <= max_distance:
+            out[names[r]] = int(keep[c])
+    return out

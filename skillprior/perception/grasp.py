@@ -1,0 +1,184 @@
+"""The held object and its grasp from the hand's motion and the segments (no simulator truth).
+
+The object in the hand moves with the hand's forward kinematics; the rest stay on the table.
+:func:`find_held` takes the table-top segments of every frame and the hand's poses (F, 4, 4):
+
+1. candidates: the segments of the first frame with at least ``min_points`` points within
+   ``hand_distance`` of the hand (the gripper's tool frame);
+2. co-motion: each candidate's centroid in the hand's frame, and in every later frame the
+   segment whose centroid, in the hand's frame, is nearest to it (within ``follow_distance``);
+   the candidate followed in the most frames is the held object (ties: more points near the
+   hand). Its share of followed frames is :attr:`HeldObject.co_motion`.
+
+:func:`estimate_grasp` registers the held object's model (its own frame) to the union of its
+segments mapped into the hand's frame (the in-hand views of all frames fused), from hypotheses
+upright (as the object stood on the table, turned about the vertical) or along the hand's axes
+(see its docstring): the grasp is the best fit's ``T_hand_model``. A nearly round object (a cup)
+fits equally well at any turn about its axis: its grasp is then known up to that turn.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+import dataclasses
+from dataclasses import dataclass
+
+import numpy as np
+
+from skillprior.geometry import transform_points
+from skillprior.perception.segmentation import TableTopSegmentation
+from skillprior.perception.tracking import TrackerConfig, TrackingModel, fit_quality, register
+from skillprior.point_clouds import voxel_downsample
+
+__all__ = ["HeldObject", "estimate_grasp", "find_held"]
+
+
+@dataclass(frozen=True)
+class HeldObject:
+    """``clusters``: per frame the held object's segment (−1: none followed); ``co_motion``:
+    the share of frames it was followed in; ``near_hand``: its points near the hand at frame 0."""
+
+    clusters: np.ndarray
+    co_motion: float
+    near_hand: int
+
+
+def find_held(segs: Sequence[TableTopSegmentation], points: Sequence[np.ndarray],
+              hand: np.ndarray, *, hand_distance: float = 0.06, follow_distance: float = 0.03,
+              min_points: int = 30) -> HeldObject | None:
+    """The segment that moves with the hand (see the module docstring); None if no segment
+    of the first frame is near the hand. ``points``: per frame the (H, W, 3) measured points
+    the segmentation labelled; ``hand`` (F, 4, 4)."""
+    hand = np.asarray(hand, dtype=np.float64)
+    if len(segs) != len(points) or hand.shape != (len(segs), 4, 4):
+        raise ValueError(f"{len(segs)} segmentations, {len(points)} pictures and hand "
+                         f"{hand.shape}: need one of each per frame")
+    seg0, pts0 = segs[0], np.asarray(points[0])
+    tip = hand[0, :3, 3]
+    candidates = []
+    for c in range(seg0.n_clusters):
+        cloud = seg0.cluster_points(pts0, c)
+        near = int(np.sum(np.linalg.norm(cloud - tip, axis=1) <= hand_distance))
+        if near >= min_points:
+            candidates.append((c, near))
+    if not candidates:
+        return None
+    best = None
+    for c, near in candidates:
+        ref = transform_points(np.linalg.inv(hand[0]), seg0.centroids[c])
+        chosen = [c]
+        for f in range(1, len(segs)):
+            cents = segs[f].centroids
+            if len(cents) == 0:
+                chosen.append(-1)
+                continue
+            d = np.linalg.norm(transform_points(np.linalg.inv(hand[f]), cents) - ref, axis=1)
+            k = int(np.argmin(d))
+            chosen.append(k if d[k] <= follow_distance else -1)
+        chosen = np.asarray(chosen, dtype=np.int64)
+        score = (int(np.sum(chosen >= 0)), near)
+        if best is None or score > best[0]:
+            best = (score, chosen, near)
+    (followed, _), chosen, near = best
+    return HeldObject(clusters=chosen, co_motion=followed / len(segs), near_hand=near)
+
+
+def _upright_icp(model: TrackingModel, cloud: np.ndarray, seed: np.ndarray, up: np.ndarray,
+                 schedule: Sequence[float], iterations: int) -> np.ndarray:
+    """``seed`` (4, 4 T_hand_model, its z along ``up``) refined by ICP over a turn about
+    ``up`` and a translation only (the model stays upright): point-to-point, each step the closed-form 2-D rotation in the
+    plane normal to ``up``."""
+    T = seed.copy()
+    z = up / np.linalg.norm(up)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    e1 = np.cross(z, helper)
+    e1 /= np.linalg.norm(e1)
+    B = np.stack([e1, np.cross(z, e1), z])  # rows: the plane's axes and up
+    for distance in schedule:
+        for _ in range(iterations):
+            inv = np.linalg.inv(T)
+            d, j = model._kdtree.query(transform_points(inv, cloud), distance_upper_bound=distance)
+            ok = np.isfinite(d)
+            if ok.sum() < 3:
+                return T
+            src = transform_points(T, model.points[j[ok]]) @ B.T  # the model's matches, posed
+            dst = cloud[ok] @ B.T
+            ms, md = src.mean(axis=0), dst.mean(axis=0)
+            a, b = src[:, :2] - ms[:2], dst[:, :2] - md[:2]
+            angle = np.arctan2(np.sum(a[:, 0] * b[:, 1] - a[:, 1] * b[:, 0]),
+                               np.sum(a[:, 0] * b[:, 0] + a[:, 1] * b[:, 1]))
+            c, s_ = np.cos(angle), np.sin(angle)
+            R2 = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+            step = np.eye(4)
+            step[:3, :3] = B.T @ R2 @ B
+            step[:3, 3] = B.T @ (md - R2 @ ms)
+            T = step @ T
+            if abs(angle) < 1e-6 and np.linalg.norm(md - R2 @ ms) < 1e-6:
+                break
+    return T
+
+
+def _rotations_about(z: np.ndarray, steps: int) -> list[np.ndarray]:
+    """``steps`` rotations (3, 3) whose third column is ``z``, turned about it evenly."""
+    z = np.asarray(z, np.float64) / np.linalg.norm(z)
+    helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
+    x0 = np.cross(z, helper)
+    x0 /= np.linalg.norm(x0)
+    y0 = np.cross(z, x0)
+    out = []
+    for k in range(steps):
+        a = 2 * np.pi * k / steps
+        x = np.cos(a) * x0 + np.sin(a) * y0
+        out.append(np.stack([x, np.cross(z, x), z], axis=1))
+    return out
+
+
+def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
+                   up_hand: np.ndarray, config: TrackerConfig | None = None, *,
+                   yaw_steps: int = 12, free_yaw_steps: int = 4,
+                   upright_slack: float = 1.5, fitness_margin: float = 0.1) -> tuple[np.ndarray, float, float, bool]:
+    """(T_hand_model (4, 4), fitness, rmse, upright): the model (``model_points`` (P, 3), its
+    frame) registered to the union of ``clouds_hand`` (each (Q_f, 3) in the hand's frame).
+
+    Hypotheses, each centred on the fused cloud: *upright* ones (the model's z along
+    ``up_hand``, (3,) the table's normal in the hand's frame at the first frame: the object
+    held as it stood on the table) at ``yaw_steps`` turns, refined over a turn about the
+    vertical and a translation; *free* ones (the model's z along each of the hand's six axis
+    directions, ``free_yaw_steps`` turns each) refined by the tracker's 6-DoF registration
+    (every result kept, however poor). Each family's best is the smallest RMS distance among
+    those within 0.02 of its best fitness; the upright one wins unless the free one explains more of the
+    cloud (fitness higher by ``fitness_margin``) or fits it more closely by the factor
+    ``upright_slack`` (fewer degrees of freedom fit less closely: in pour an upside-down
+    bottle fitted its in-hand views with 0.95 of their points, the upright one with 0.84-0.87,
+    the single-view model lacking the back of its shoulder)."""
+    cfg = dataclasses.replace(config or TrackerConfig(), min_fitness=0.0, max_rmse=1.0)
+    model = TrackingModel(model_points, cfg)
+    cloud = np.concatenate([np.asarray(c, np.float64).reshape(-1, 3) for c in clouds_hand])
+    if len(cloud) < cfg.min_points:
+        raise ValueError(f"the held object's in-hand clouds have {len(cloud)} points: need "
+                         f"at least {cfg.min_points}")
+    cloud, _ = voxel_downsample(cloud, cfg.voxel)
+    up = np.asarray(up_hand, np.float64) / np.linalg.norm(up_hand)
+    centre = model.points.mean(axis=0)
+
+    def seed(R: np.ndarray) -> np.ndarray:
+        T = np.eye(4)
+        T[:3, :3] = R
+        T[:3, 3] = cloud.mean(axis=0) - R @ centre
+        return T
+
+    def best(poses: list[np.ndarray]) -> tuple[np.ndarray, float, float]:
+        scored = [(T, *fit_quality(model, cloud, T)) for T in poses]
+        top = max(f for _, f, _ in scored)
+        near = [x for x in scored if x[1] >= top - 0.02 and np.isfinite(x[2])]
+        return min(near, key=lambda x: x[2]) if near else scored[0]
+
+    upright = best([_upright_icp(model, cloud, seed(R), up, cfg.schedule, cfg.iterations)
+                    for R in _rotations_about(up, yaw_steps)])
+    free = best([register(model, cloud, seed(R)).pose
+                 for axis in np.concatenate([np.eye(3), -np.eye(3)])
+                 for R in _rotations_about(axis, free_yaw_steps)])
+    if (free[1] > upright[1] + fitness_margin
+            or (free[2] * upright_slack < upright[2] and free[1] >= upright[1] - 0.02)):
+        return free[0], float(free[1]), float(free[2]), False
+    return upright[0], float(upright[1]), float(upright[2]), True
