@@ -15,6 +15,7 @@ data_dir: ${paths.data}
 out: null          # a file (one task) or a directory (several); null: each task.<name>.file
 png: false         # first and last frame of each set's first demo, in the run directory's png/
 progress: true     # tqdm bar
+perception_truth: true  # false: perceive without the simulator's truth (URDF self filter, seeds)
 jobs: 1            # tasks generated at once, one process (and one thread) each; the same files
 
 hydra:

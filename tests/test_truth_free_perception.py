@@ -114,7 +114,7 @@ def test_without_any_truth_it_runs_and_scores_nothing(recorded):
     kinect, seen = _perceive(demo, fr, False, scored=False)
     assert set(seen) == {"o1", "o2", "o3"}
     for o in seen.values():
-        assert np.isnan(o.iou).all() and (o.visible == -1).all() and (o.model_gt_part == -1).all()
+        assert (o.iou == 0).all() and (o.visible == 0).all() and (o.model_gt_part == -1).all()
     assert kinect.settings["model_frames"] == {} and "grasp_error" not in kinect.settings
     with pytest.raises(ValueError, match="joints"):
         perceive_demo(fr.frames, fr.model_view, times=demo.time, hand=fr.hand, held="o1",

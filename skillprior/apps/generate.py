@@ -5,6 +5,7 @@
     python -m skillprior.apps.generate task=cut sim.n_per_set=1 png=true
     python -m skillprior.apps.generate task=all sim=quick           # 2 demos per object set
     python -m skillprior.apps.generate task=all jobs=2              # two tasks at a time
+    python -m skillprior.apps.generate task=place perception_truth=false  # no simulator truth
 
 A Hydra app (``conf/generate.yaml``; run directory under ``outputs/generate/``). ``task`` is the
 project's ``conf/task/`` group (``task=all`` composes the six); without ``out`` each task goes
@@ -16,6 +17,7 @@ what the robot makes of each demo's head-Kinect frames
 
 from __future__ import annotations
 
+import functools
 from pathlib import Path
 
 import hydra
@@ -38,9 +40,12 @@ from skillprior.sim.teach.generate import (
 )
 
 
-def perceive(demo: Demo, frames: DemoFrames) -> None:
+def perceive(demo: Demo, frames: DemoFrames, use_truth: bool = True) -> None:
     """The head Kinect's perception of ``demo`` from its ``frames``, stored in it
     (``demo.kinect``, every object's ``perceived``); its noise from ``[demo.seed, 1]``.
+    ``use_truth`` False: without the simulator's truth (the URDF self filter at the recorded
+    joints, the objects named by seed points: each one's true centre at the first frame, given
+    as the points a user would click; see :mod:`skillprior.perception.head_kinect`).
 
     An object not held that has no segment in the first frame (a spatula flatter than the
     segmentation's 1 cm) keeps its fused model as a stand-in (``model_kind`` 3) and is never
@@ -52,13 +57,20 @@ def perceive(demo: Demo, frames: DemoFrames) -> None:
         tree, part = trees[slot]
         return part[tree.query(points)[1]].astype(np.int64)
 
+    slot, _, T_pic = frames.model_view
+    T0 = frames.true_poses[slot][0]  # the seed in the held object's picture: its centre there
+    pic_seed = T_pic[:3, :3] @ (T0[:3, :3].T @ (frames.centres[slot][0] - T0[:3, 3])) \
+        + T_pic[:3, 3]
     try:
         kinect, perceived = perceive_demo(
             frames.frames, frames.model_view, times=demo.time, hand=frames.hand,
             true_poses=frames.true_poses, centres=frames.centres, held=frames.held,
             object_ids=frames.object_ids, robot_ids=frames.robot_ids, label_points=label_points,
-            rng=np.random.default_rng([int(demo.seed), 1]), config=PerceptionConfig(),
-            fallback=frames.fused)
+            rng=np.random.default_rng([int(demo.seed), 1]),
+            config=PerceptionConfig(use_truth=use_truth), fallback=frames.fused,
+            joints=frames.joints, model_view_joints=frames.model_view_joints,
+            seeds={s: c[0] for s, c in frames.centres.items() if s != frames.held},
+            model_view_seed=pic_seed)
     except PerceptionError as err:
         raise DemoError("perception", str(err)) from err
     demo.kinect = kinect
@@ -78,8 +90,9 @@ def main(cfg: DictConfig) -> None:
                     else Path(cfg.data_dir) / f"{n}.h5") for n in names]
     else:
         targets = task_paths(names, cfg.out)
+    truth = bool(cfg.get("perception_truth", True))
     kwargs = {**sim_settings(cfg.sim), "png_dir": png_dir, "progress": bool(cfg.progress),
-              "perception": perceive}
+              "perception": perceive if truth else functools.partial(perceive, use_truth=False)}
     seed = check_seed(cfg.seed)
     for _, path in targets:  # every file's directory, before the first demo is generated
         check_writable(path)

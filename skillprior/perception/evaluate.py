@@ -60,13 +60,23 @@ def perception_metrics(data: TaskData) -> dict | None:
     the tracked objects (every object but the held one, ``o1``, which moves with the hand's
     forward kinematics from its grasp), frame 0 excluded (the model's frame is defined there):
     medians and 95th percentiles, and the same over the moved objects only (true motion over
-    the demo > 5 mm or 2°) under ``moved``; ``held`` the held object's errors.
+    the demo > 5 mm or 2°) under ``moved``; ``held`` the held object's errors. A model frame
+    other than the object's (the truth-free perception's, from the segment: the file's
+    ``kinect.settings["model_frames"]``, ``T_object_model``) is scored against the true pose
+    mapped into it. ``grasp``: the truth-free perception's grasp errors (median and max over
+    the demos of mm, degrees, ADD-S mm and the model axis's degrees; None where the file has
+    none).
     """
     if not data.demos or data.demos[0].kinect is None:
         return None
     ious, groups = [], {"tracked": ([], [], []), "moved": ([], [], []), "held": ([], [], [])}
+    grasps = []
     for demo in data.demos:
         idx = np.asarray(demo.kinect.frame_index)
+        frames = demo.kinect.settings.get("model_frames") or {}
+        if demo.kinect.settings.get("grasp_error") and not demo.kinect.settings.get("use_truth",
+                                                                                    True):
+            grasps.append(demo.kinect.settings["grasp_error"])
         for slot, track in demo.objects.items():
             held = slot == "o1"  # the held object (the dataset's convention), whatever its role
             seen = track.perceived
@@ -74,6 +84,8 @@ def perception_metrics(data: TaskData) -> dict | None:
             ious.extend(np.asarray(seen.iou, float)[vis].tolist())
             est = xyzwxyz_to_poses(seen.frame_pose)
             true = xyzwxyz_to_poses(np.asarray(track.pose)[idx])
+            if slot in frames:
+                true = true @ np.asarray(frames[slot], np.float64).reshape(4, 4)
             mm, deg = pose_errors(est, true)
             lost = np.asarray(seen.lost, bool)
             sel = slice(1, None)
@@ -87,7 +99,10 @@ def perception_metrics(data: TaskData) -> dict | None:
     tracked = error_summary(*groups["tracked"])
     return {"segmentation_iou": float(np.mean(ious)) if ious else None,
             "segmentation_frames": len(ious), **tracked,
-            "moved": error_summary(*groups["moved"]), "held": error_summary(*groups["held"])}
+            "moved": error_summary(*groups["moved"]), "held": error_summary(*groups["held"]),
+            "grasp": {k: {"median": float(np.median([g[k] for g in grasps])),
+                          "max": float(np.max([g[k] for g in grasps]))}
+                      for k in ("mm", "deg", "adds_mm", "axis_deg")} if grasps else None}
 
 Affordance = Callable[[str, object], tuple[np.ndarray, tuple[str, ...]]]
 """(slot, ObjectTrack) -> (affordance label per point (P,) int, -1 = none; the part names)."""

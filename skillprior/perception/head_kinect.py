@@ -158,7 +158,7 @@ class PerceptionConfig:
 
 @dataclass
 class _View:
-    """One picture after noise, self filter and segmentation (scores NaN / −1 without truth)."""
+    """One picture after noise, self filter and segmentation (scores 0 without truth)."""
 
     frame: Frame  # noisy
     exclude: np.ndarray  # (H, W) bool
@@ -175,8 +175,7 @@ def _see(raw: Frame, cfg: PerceptionConfig, rng: np.random.Generator, robot: Cal
     seg = segment_table_top(frame.points, frame.valid, cfg.segmentation, exclude=exclude,
                             rng=np.random.default_rng(rng.integers(2**63)))
     if object_ids is None:
-        return _View(frame, exclude, seg, {n: float("nan") for n in slots},
-                     {n: -1 for n in slots})
+        return _View(frame, exclude, seg, {n: 0.0 for n in slots}, {n: 0 for n in slots})
     score = segmentation_iou(seg.labels, frame.segmentation, object_ids, frame.valid)
     visible = {n: int(np.sum(frame.valid & (frame.segmentation == i)))
                for n, i in object_ids.items()}
@@ -254,8 +253,9 @@ def perceive_demo(
     Truth (scoring; with ``use_truth`` also the four inputs the module docstring lists):
     ``true_poses`` slot → (T, 4, 4); ``centres`` slot → (T, 3) the true object centres;
     ``object_ids`` slot → simulator id and ``robot_ids``; ``label_points(slot, points (Q, 3)
-    object frame) -> (Q,) int64`` ground-truth part labels. Without them the scores are NaN
-    (``iou``), −1 (``visible``, ``model_gt_part``) and the model frames unknown.
+    object frame) -> (Q,) int64`` ground-truth part labels. Without them nothing is scored:
+    ``iou`` and ``visible`` are 0 (no frame counts as truly seen), ``model_gt_part`` −1, and
+    the model frames unknown.
 
     ``fallback``: slot → (points, normals) in the object frame, the model used for an object
     that is not held and has no segment in the first frame (e.g. a spatula flatter than the
