@@ -138,3 +138,32 @@ def test_segment_frame_of_a_rotated_box():
     assert np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3)) and np.linalg.det(T[:3, :3]) > 0
     with pytest.raises(ValueError, match="points"):
         segment_frame(np.zeros((2, 3)), np.array([0, 0, 1.0, 0]))
+
+
+def test_evaluation_scores_both_in_their_model_frames(both, recorded):
+    """perception_metrics on the same demo perceived both ways: the truth-free tracking is
+    scored against the true poses mapped into its model frames (without that mapping its
+    errors would be the frames' offsets, centimetres), and its grasp errors are reported."""
+    import dataclasses
+
+    from skillprior.data import TaskData
+    from skillprior.perception.evaluate import perception_metrics
+
+    demo, _ = recorded
+    out = {}
+    for name, (kinect, seen) in zip(("truth", "truth_free"), both, strict=True):
+        objects = {s: dataclasses.replace(o, perceived=seen[s]) for s, o in demo.objects.items()}
+        data = TaskData(task="place", skills=list(demo.segments), relevance={}, seed=0,
+                        demos=[dataclasses.replace(demo, kinect=kinect, objects=objects)])
+        out[name] = perception_metrics(data)
+    for name in out:
+        assert out[name]["tracking_error_mm"] < 5 and out[name]["segmentation_iou"] > 0.6, name
+    assert out["truth"]["grasp"] is None and out["truth"]["held"]["tracking_error_mm"] < 1e-6
+    assert out["truth_free"]["grasp"]["adds_mm"]["max"] < 10
+    # unmapped, the offsets show: the same figures against the objects' own frames
+    kinect, seen = both[1]
+    unmapped = dataclasses.replace(kinect, settings={**kinect.settings, "model_frames": {}})
+    objects = {s: dataclasses.replace(o, perceived=seen[s]) for s, o in demo.objects.items()}
+    data = TaskData(task="place", skills=list(demo.segments), relevance={}, seed=0,
+                    demos=[dataclasses.replace(demo, kinect=unmapped, objects=objects)])
+    assert perception_metrics(data)["tracking_error_mm"] > 10
