@@ -11,6 +11,7 @@ import pytest
 from scipy.spatial import cKDTree
 
 from skillprior.geometry import transform_points, xyzwxyz_to_poses
+from skillprior.perception.grasp import find_held
 from skillprior.perception.head_kinect import PerceptionConfig, perceive_demo
 from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.object_frame import segment_frame
@@ -61,8 +62,24 @@ def test_the_held_object_and_its_grasp(both):
     assert s["grasp_fit"]["upright"] and s["grasp_fit"]["fitness"] > 0.95
     # the cup is round: its grasp is known up to a turn about its axis (ADD-S); the axis itself
     # within a degree
-    assert s["grasp_error"]["adds_mm"] < 10 and s["grasp_error"]["axis_deg"] < 1, s
+    assert s["grasp_error"]["adds_mm"] < 5 and s["grasp_error"]["axis_deg"] < 1, s
     assert seen["o1"].iou[0] > 0.7
+
+
+def test_the_segment_moving_with_the_hand_is_the_held_objects(recorded):
+    demo, fr = recorded
+    views = [apply_noise(f, KinectNoise.off(), np.random.default_rng(0)) for _, f in fr.frames]
+    segs = [segment_table_top(v.points, v.valid, exclude=v.mask(fr.robot_ids),
+                              rng=np.random.default_rng(0)) for v in views]
+    index = [t for t, _ in fr.frames]
+    found = find_held(segs, [v.points for v in views], fr.hand[index])
+    assert found.co_motion == 1.0
+    for v, seg, c in zip(views, segs, found.clusters, strict=True):
+        ids = v.segmentation[seg.labels == c]
+        assert np.mean(ids == fr.object_ids["o1"]) > 0.9  # the simulator's ids: the cup's
+    # frames of a hand that does not move with it: the segment is not followed
+    still = np.repeat(fr.hand[index][:1], len(index), axis=0)
+    assert find_held(segs, [v.points for v in views], still).co_motion < 1.0
 
 
 def test_seeds_name_the_segments_as_the_ids_do(recorded):

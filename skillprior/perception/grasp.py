@@ -84,11 +84,13 @@ def find_held(segs: Sequence[TableTopSegmentation], points: Sequence[np.ndarray]
 
 
 def _upright_icp(model: TrackingModel, cloud: np.ndarray, seed: np.ndarray, up: np.ndarray,
-                 schedule: Sequence[float], iterations: int) -> np.ndarray:
+                 schedule: Sequence[float], iterations: int, height: float) -> np.ndarray:
     """``seed`` (4, 4 T_hand_model, its z along ``up``) refined by ICP over a turn about
-    ``up`` and a translation only (the model stays upright): point-to-point, each step the closed-form 2-D rotation in the
-    plane normal to ``up``."""
+    ``up`` and a horizontal translation (the model stays upright, its origin at ``height``
+    along ``up``): point-to-point, each step the closed-form 2-D rotation in the plane normal
+    to ``up``."""
     T = seed.copy()
+    T[:3, 3] += (height - T[:3, 3] @ up) * up
     z = up / np.linalg.norm(up)
     helper = np.array([1.0, 0.0, 0.0]) if abs(z[0]) < 0.9 else np.array([0.0, 1.0, 0.0])
     e1 = np.cross(z, helper)
@@ -113,6 +115,7 @@ def _upright_icp(model: TrackingModel, cloud: np.ndarray, seed: np.ndarray, up: 
             step[:3, :3] = B.T @ R2 @ B
             step[:3, 3] = B.T @ (md - R2 @ ms)
             T = step @ T
+            T[:3, 3] += (height - T[:3, 3] @ up) * up
             if abs(angle) < 1e-6 and np.linalg.norm(md - R2 @ ms) < 1e-6:
                 break
     return T
@@ -173,8 +176,13 @@ def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
         near = [x for x in scored if x[1] >= top - 0.02 and np.isfinite(x[2])]
         return min(near, key=lambda x: x[2]) if near else scored[0]
 
-    upright = best([_upright_icp(model, cloud, seed(R), up, cfg.schedule, cfg.iterations)
-                    for R in _rotations_about(up, yaw_steps)])
+    # the height: the model's top (its origin is on its bottom, z up) at the in-hand cloud's
+    # top; both views look down on the object and see its top, while the in-hand views miss
+    # its lower part (a cylinder's sides fit at any height: centring the model on the in-hand
+    # cloud left place's cup 10-30 mm high)
+    height = float(np.percentile(cloud @ up, 99) - np.percentile(model.points[:, 2], 99))
+    upright = best([_upright_icp(model, cloud, seed(R), up, cfg.schedule, cfg.iterations,
+                                 height) for R in _rotations_about(up, yaw_steps)])
     free = best([register(model, cloud, seed(R)).pose
                  for axis in np.concatenate([np.eye(3), -np.eye(3)])
                  for R in _rotations_about(axis, free_yaw_steps)])
