@@ -146,7 +146,8 @@ def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
     Hypotheses, each centred on the fused cloud: *upright* ones (the model's z along
     ``up_hand``, (3,) the table's normal in the hand's frame at the first frame: the object
     held as it stood on the table) at ``yaw_steps`` turns, refined over a turn about the
-    vertical and a translation; *free* ones (the model's z along each of the hand's six axis
+    vertical and a horizontal translation with the model's top (99th percentile of its z) at
+    the fused cloud's top along ``up_hand``; *free* ones (the model's z along each of the hand's six axis
     directions, ``free_yaw_steps`` turns each) refined by the tracker's 6-DoF registration
     (every result kept, however poor). Each family's best is the smallest RMS distance among
     those within 0.02 of its best fitness; the upright one wins unless the free one explains more of the
