@@ -100,3 +100,36 @@ def test_bad_folders_say_what_is_wrong(folder, tmp_path):
     (bad / "meta.json").write_text(json.dumps(meta))
     with pytest.raises(DatasetError, match=r"frames\[1\].camera_pose"):
         read_frames_folder(bad)
+
+
+def test_the_import_command_takes_a_folder_of_recordings(folder, tmp_path):
+    """``skillprior-import format=frames``: a folder of two recordings, one demo each."""
+    import shutil
+    import subprocess
+    import sys
+
+    path, demo, _ = folder
+    many = tmp_path / "recordings"
+    for name in ("b_second", "a_first"):
+        shutil.copytree(path, many / name, symlinks=True)
+    out = tmp_path / "place_recorded.h5"
+    done = subprocess.run(
+        [sys.executable, "-m", "skillprior.apps.import_demos", f"src={many}", "format=frames",
+         f"out={out}", "progress=false", f"hydra.run.dir={tmp_path / 'run'}"],
+        capture_output=True, text=True, timeout=600)
+    assert done.returncode == 0, done.stderr[-3000:]
+    summary = json.loads(done.stdout.strip().splitlines()[-1])
+    assert summary["format"] == "frames" and summary["demos"] == 2
+    data = read_task(out)
+    assert len(data.demos) == 2 and summary["samples"] == 2 * len(demo.time)
+    assert data.attrs["frames_folders"] == [str(many / "a_first"), str(many / "b_second")]
+    assert [d.seed for d in data.demos] == [0, 1]
+    # a folder holding no recording is named in the error, and nothing is written
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    done = subprocess.run(
+        [sys.executable, "-m", "skillprior.apps.import_demos", f"src={empty}", "format=frames",
+         f"out={tmp_path / 'none.h5'}", f"hydra.run.dir={tmp_path / 'run2'}"],
+        capture_output=True, text=True, timeout=300)
+    assert done.returncode != 0 and "no recording" in done.stderr
+    assert not (tmp_path / "none.h5").exists()

@@ -32,9 +32,14 @@ IMPORTERS: dict[str, Callable[..., dict]] = {"robomimic": _robomimic}
 
 
 def import_demos(format: str, src: str | os.PathLike, out: str | os.PathLike,
-                 options: Mapping | None = None, progress: bool = False) -> dict:
-    """Import ``src`` (of ``format``, one of :data:`IMPORTERS`) into the task file ``out``."""
-    if format not in IMPORTERS:
-        raise ValueError(f"format={format!r}: the importable formats are {sorted(IMPORTERS)}")
-    summary = IMPORTERS[format](src, out, dict(options or {}), progress)
+                 options: Mapping | None = None, progress: bool = False,
+                 importers: Mapping[str, Callable[..., dict]] | None = None) -> dict:
+    """Import ``src`` (of ``format``, one of ``importers``, default :data:`IMPORTERS`) into the
+    task file ``out``. A format whose import needs more than the data package (recorded depth
+    frames need perception: ``skillprior.perception.recorded.import_frames``) is passed in
+    ``importers`` by its caller."""
+    importers = IMPORTERS if importers is None else importers
+    if format not in importers:
+        raise ValueError(f"format={format!r}: the importable formats are {sorted(importers)}")
+    summary = importers[format](src, out, dict(options or {}), progress)
     return {**summary, "format": format}
