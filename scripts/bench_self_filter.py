@@ -3,7 +3,8 @@
     .venv/bin/python scripts/bench_self_filter.py [--poses 8] [--out outputs/bench/self_filter.json]
 
 A table scene with a box is rendered (SAPIEN) with the right arm at ``--poses`` random
-configurations about the ready pose (with at least 2000 robot pixels); for each picture the self filter
+configurations about the ready pose (with at least 2000 robot pixels); for each picture the
+self filter
 (:class:`skillprior.perception.self_filter.SelfFilter`: forward kinematics of the URDF, numpy
 z-buffer, depth comparison) is timed (the body model's load once, then the rendering of the
 robot's depth and the mask) and scored against the simulator's robot mask (recall, precision on

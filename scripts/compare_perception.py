@@ -52,7 +52,8 @@ def compare(truth_dir: Path, free_dir: Path) -> dict:
             continue
         ta, tb = read_task(a), read_task(b)
         same = len(ta.demos) == len(tb.demos) and all(
-            np.array_equal(x.hand_pos, y.hand_pos) for x, y in zip(ta.demos, tb.demos))
+            np.array_equal(x.hand_pos, y.hand_pos)
+            for x, y in zip(ta.demos, tb.demos, strict=False))
         if not same:
             raise SystemExit(f"{a.name}: the two files hold different demonstrations")
         out[ta.task] = {"demos": len(ta.demos),

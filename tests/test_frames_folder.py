@@ -26,7 +26,8 @@ def folder(tmp_path_factory):
     T0 = fr.true_poses[slot][0]
     out = write_frames_folder(
         tmp_path_factory.mktemp("rec") / "place_1",
-        frames=[(t, f.depth, f.T_base_camera, j) for (t, f), j in zip(fr.frames, fr.joints)],
+        frames=[(t, f.depth, f.T_base_camera, j)
+                for (t, f), j in zip(fr.frames, fr.joints, strict=True)],
         model_view=(pic.depth, pic.T_base_camera, fr.model_view_joints),
         intrinsics=fr.frames[0][1].intrinsics, time=demo.time, hand=fr.hand, held=fr.held,
         seeds={s: c[0] for s, c in fr.centres.items() if s != fr.held},
@@ -40,10 +41,10 @@ def folder(tmp_path_factory):
 
 
 def test_read_gives_the_frames_with_points_from_depth(folder):
-    path, demo, fr = folder
+    path, _demo, fr = folder
     rec = read_frames_folder(path)
     assert [t for t, _ in rec.frames] == [t for t, _ in fr.frames]
-    t, f = rec.frames[0]
+    _t, f = rec.frames[0]
     raw = fr.frames[0][1]
     assert np.allclose(f.depth, raw.depth, atol=1e-6) and (f.valid == raw.valid).all()
     # the points from the depth lie on the objects: the simulator's own cloud of o2
@@ -56,7 +57,7 @@ def test_read_gives_the_frames_with_points_from_depth(folder):
 
 
 def test_import_writes_a_task_file_perceived_without_truth(folder, tmp_path):
-    path, demo, fr = folder
+    path, _demo, fr = folder
     out = import_frames_folder(path, tmp_path / "place.h5")
     data = read_task(out)
     (d,) = data.demos
@@ -83,7 +84,7 @@ def test_import_writes_a_task_file_perceived_without_truth(folder, tmp_path):
 
 def test_bad_folders_say_what_is_wrong(folder, tmp_path):
     path, _, _ = folder
-    with pytest.raises(DatasetError, match="meta.json"):
+    with pytest.raises(DatasetError, match=r"meta\.json"):
         read_frames_folder(tmp_path)
     meta = json.loads((path / "meta.json").read_text())
     bad = tmp_path / "bad"

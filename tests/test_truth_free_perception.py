@@ -67,7 +67,7 @@ def test_the_held_object_and_its_grasp(both):
 
 
 def test_the_segment_moving_with_the_hand_is_the_held_objects(recorded):
-    demo, fr = recorded
+    _demo, fr = recorded
     views = [apply_noise(f, KinectNoise.off(), np.random.default_rng(0)) for _, f in fr.frames]
     segs = [segment_table_top(v.points, v.valid, exclude=v.mask(fr.robot_ids),
                               rng=np.random.default_rng(0)) for v in views]
@@ -83,7 +83,7 @@ def test_the_segment_moving_with_the_hand_is_the_held_objects(recorded):
 
 
 def test_seeds_name_the_segments_as_the_ids_do(recorded):
-    demo, fr = recorded
+    _demo, fr = recorded
     # the rendered picture keeps its depth only: its points from the noise model, switched off
     raw = apply_noise(fr.frames[0][1], KinectNoise.off(), np.random.default_rng(0))
     robot = raw.mask(fr.robot_ids)
@@ -106,8 +106,8 @@ def test_seeds_name_the_segments_as_the_ids_do(recorded):
 def test_models_and_poses_agree_with_the_truth_using_ones(both, recorded):
     """The model frames differ, the posed models do not: the part boxes (axis-aligned in
     base_link, as the features take them) of the objects on the table agree within 5 mm."""
-    demo, fr = recorded
-    (k_t, seen_t), (k_f, seen_f) = both
+    _demo, fr = recorded
+    (_k_t, seen_t), (k_f, seen_f) = both
     for slot in ("o2", "o3"):
         a = transform_points(xyzwxyz_to_poses(seen_t[slot].pose[:1])[0], seen_t[slot].model_points)
         b = transform_points(xyzwxyz_to_poses(seen_f[slot].pose[:1])[0], seen_f[slot].model_points)

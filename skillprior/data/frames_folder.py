@@ -34,6 +34,7 @@ writes one (atomically: a temporary folder renamed into place).
 
 from __future__ import annotations
 
+import itertools
 import json
 import os
 import shutil
@@ -150,7 +151,7 @@ def read_frames_folder(src: str | Path) -> RecordedFrames:
         if "joints" not in entry:
             raise DatasetError(f"{what}: missing 'joints' (the self filter needs them)")
         joints.append({str(k): float(v) for k, v in entry["joints"].items()})
-    if not frames or frames[0][0] != 0 or any(b[0] <= a[0] for a, b in zip(frames, frames[1:])):
+    if not frames or frames[0][0] != 0 or any(b[0] <= a[0] for a, b in itertools.pairwise(frames)):
         raise DatasetError("frames: indices must start at 0 and increase")
     mv = meta["model_view"]
     held = str(meta["held"])

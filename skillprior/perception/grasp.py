@@ -19,8 +19,8 @@ fits equally well at any turn about its axis: its grasp is then known up to that
 
 from __future__ import annotations
 
-from collections.abc import Sequence
 import dataclasses
+from collections.abc import Sequence
 from dataclasses import dataclass
 
 import numpy as np
@@ -139,7 +139,8 @@ def _rotations_about(z: np.ndarray, steps: int) -> list[np.ndarray]:
 def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
                    up_hand: np.ndarray, config: TrackerConfig | None = None, *,
                    yaw_steps: int = 12, free_yaw_steps: int = 4,
-                   upright_slack: float = 1.5, fitness_margin: float = 0.1) -> tuple[np.ndarray, float, float, bool]:
+                   upright_slack: float = 1.5, fitness_margin: float = 0.1
+                   ) -> tuple[np.ndarray, float, float, bool]:
     """(T_hand_model (4, 4), fitness, rmse, upright): the model (``model_points`` (P, 3), its
     frame) registered to the union of ``clouds_hand`` (each (Q_f, 3) in the hand's frame).
 
@@ -147,11 +148,11 @@ def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
     ``up_hand``, (3,) the table's normal in the hand's frame at the first frame: the object
     held as it stood on the table) at ``yaw_steps`` turns, refined over a turn about the
     vertical and a horizontal translation with the model's top (99th percentile of its z) at
-    the fused cloud's top along ``up_hand``; *free* ones (the model's z along each of the hand's six axis
-    directions, ``free_yaw_steps`` turns each) refined by the tracker's 6-DoF registration
+    the fused cloud's top along ``up_hand``; *free* ones (the model's z along each of the hand's
+    six axis directions, ``free_yaw_steps`` turns each) refined by the tracker's 6-DoF registration
     (every result kept, however poor). Each family's best is the smallest RMS distance among
-    those within 0.02 of its best fitness; the upright one wins unless the free one explains more of the
-    cloud (fitness higher by ``fitness_margin``) or fits it more closely by the factor
+    those within 0.02 of its best fitness; the upright one wins unless the free one explains
+    more of the cloud (fitness higher by ``fitness_margin``) or fits it more closely by the factor
     ``upright_slack`` (fewer degrees of freedom fit less closely: in pour an upside-down
     bottle fitted its in-hand views with 0.95 of their points, the upright one with 0.84-0.87,
     the single-view model lacking the back of its shoulder)."""

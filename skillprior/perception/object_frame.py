@@ -9,9 +9,9 @@ the model's points (the extruded single-view model, ``base_link``) and the fitte
 * x: the principal direction of the projected points in the plane (2-D PCA), its sign chosen so
   that the projections' third moment along x is positive (the footprint's long tail, away from
   its bulk, towards +x: a knife's blade and handle differ, so its x points the same way along
-  the knife in every demo); for a footprint without a principal direction (a cup: nearly round) or without
-  skew the axis is whatever the PCA gives, and the frames of two demos may differ by a turn
-  about z;
+  the knife in every demo); for a footprint without a principal direction (a cup: nearly round)
+  or without skew the axis is whatever the PCA gives, and the frames of two demos may differ
+  by a turn about z;
 * y = z × x.
 
 Everything downstream uses a model and its poses together (the part boxes are axis-aligned in

@@ -41,7 +41,7 @@ def _origin(element: ET.Element | None) -> np.ndarray:
 
 
 def _geometry(geometry: ET.Element) -> trimesh.Trimesh | None:
-    shape = list(geometry)[0]
+    shape = next(iter(geometry))
     if shape.tag == "mesh":
         mesh = trimesh.load(shape.get("filename"), force="mesh")
         scale = [float(v) for v in shape.get("scale", "1 1 1").split()]
