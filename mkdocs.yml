@@ -40,6 +40,7 @@ nav:
   - The method: concepts.md
   - Your own demonstrations: demonstrations.md
   - Formats of the field: formats.md
+  - Perception without simulator truth: truth_free_perception.md
   - API reference:
       - api/data.md
       - api/dmp.md
