@@ -3,6 +3,8 @@
 defaults:
   - paths: default
   - hydra: default
+  - task: all                     # conf/task/: the scored tasks; a plug-in task with
+                                  # task=<module>:<Class> (docs/tasks.md)
   - sim: default                  # conf/sim/: how the demonstrations are generated
   - _self_
 

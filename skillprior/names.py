@@ -7,6 +7,7 @@ A feature's name is ``f"{kind}_o{obj}_p{part}_{axis}"`` (1-based object and part
 
 from __future__ import annotations
 
+import hashlib
 import re
 from typing import NamedTuple
 
@@ -19,9 +20,37 @@ KINDS = ("pos", "len")
 FEATURES_PER_PART = len(KINDS) * len(AXES)
 """Object features per part: pos x, y, z, then len x, y, z."""
 SLOTS = ("o1", "o2", "o3")
-"""A task's object slots: the held object, the object acted on, the distractor."""
+"""The six built-in tasks' object slots: the held object, the object acted on, the distractor
+(a task may declare any number of slots, :func:`slot_names`)."""
 WHOLE = "whole"
 """The part that stands for the whole object (every object's first feature part)."""
+
+_SLOT = re.compile(r"^o([1-9][0-9]*)$")
+
+
+def slot_names(n: int) -> tuple[str, ...]:
+    """The first ``n`` (>= 1) object slots ``("o1", ..., f"o{n}")``; ``o1`` is the held object."""
+    if isinstance(n, bool) or not isinstance(n, int) or n < 1:
+        raise ValueError(f"slots: expected an integer number >= 1, got {n!r}")
+    return tuple(f"o{k}" for k in range(1, n + 1))
+
+
+def slot_index(slot: str) -> int:
+    """The 0-based index of ``slot`` (``"o3"`` → 2); ValueError for a name that is not a slot."""
+    m = _SLOT.match(slot) if isinstance(slot, str) else None
+    if m is None:
+        raise ValueError(f"slot: expected 'o<k>' (k >= 1), got {slot!r}")
+    return int(m[1]) - 1
+
+
+def name_key(name: str) -> int:
+    """A stable 32-bit key of a name: the first 4 bytes of the SHA-256 of its UTF-8 encoding,
+    big-endian (what the random streams of a task are keyed by, whatever its position in a
+    list)."""
+    if not isinstance(name, str) or not name:
+        raise ValueError(f"name: expected a non-empty string, got {name!r}")
+    return int.from_bytes(hashlib.sha256(name.encode("utf-8")).digest()[:4], "big")
+
 
 _NAME = re.compile(r"^(pos|len)_o([1-9][0-9]*)_p([1-9][0-9]*)_([xyz])$")
 

@@ -200,8 +200,8 @@ def test_a_bad_seed_is_an_error_naming_seed(seed):
 
 
 def test_demo_seed_names_its_other_arguments():
-    with pytest.raises(ValueError, match=r"^task must be one of"):
-        demo_seed(0, "stack", 0, 0)
+    with pytest.raises(ValueError, match=r"^task must be a task's name"):
+        demo_seed(0, "", 0, 0)
     with pytest.raises(ValueError, match=r"^object_set must be an integer >= 0"):
         demo_seed(0, "cut", -1, 0)
     with pytest.raises(ValueError, match=r"^index must be an integer >= 0"):

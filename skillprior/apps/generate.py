@@ -1,10 +1,12 @@
-"""Generate the demonstration datasets of the six tasks, perceived by the head Kinect.
+"""Generate the demonstration datasets of the six tasks (or a plug-in task's, docs/tasks.md),
+perceived by the head Kinect.
 
     python -m skillprior.apps.generate task=place seed=0 out=outputs/data/place.h5
     python -m skillprior.apps.generate task=all seed=0             # outputs/data/<task>.h5
     python -m skillprior.apps.generate task=cut sim.n_per_set=1 png=true
     python -m skillprior.apps.generate task=all sim=quick           # 2 demos per object set
     python -m skillprior.apps.generate task=all jobs=2              # two tasks at a time
+    python -m skillprior.apps.generate task=my_lab.tasks:StackTask  # a plug-in task
 
 A Hydra app (``conf/generate.yaml``; run directory under ``outputs/generate/``). ``task`` is the
 project's ``conf/task/`` group (``task=all`` composes the six); without ``out`` each task goes
@@ -24,9 +26,11 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from scipy.spatial import cKDTree
 
+import skillprior.runs.task_configs  # noqa: F401  (task=<module>:<Class>: plug-in tasks)
 from skillprior.data import Demo
 from skillprior.data.frames import DemoFrames
 from skillprior.perception.head_kinect import PerceptionConfig, PerceptionError, perceive_demo
+from skillprior.sim.tasks.registry import resolve_config_tasks
 from skillprior.sim.teach.demonstrator import DemoError
 from skillprior.sim.teach.generate import (
     check_seed,
@@ -69,7 +73,7 @@ def perceive(demo: Demo, frames: DemoFrames) -> None:
 @hydra.main(config_path="pkg://skillprior.conf", config_name="generate", version_base="1.3")
 def main(cfg: DictConfig) -> None:
     """The Hydra entry point (``conf/generate.yaml``; ``task`` is the ``conf/task/`` group)."""
-    names = [str(t) for t in cfg.task.tasks]
+    names = list(resolve_config_tasks(cfg.task))  # plug-ins (task.<name>.spec) resolved
     png_dir = None
     if cfg.png:
         png_dir = Path(HydraConfig.get().runtime.output_dir) / "png"

@@ -5,7 +5,9 @@
     (conf/pipeline.yaml)
     python -m skillprior.apps.pipeline parts=[oracle] experiments=[feature_selection]
 
-1. Demonstrations: the six tasks' files in ``data_dir`` (15 demos each) are reused when they are
+1. Demonstrations: the files of ``task.tasks`` (the ``task`` group: the six by default, or a
+   plug-in, ``task=my_lab.tasks:StackTask``; docs/tasks.md) and the six tasks' files in
+   ``data_dir`` (15 demos each) are reused when they are
    valid task files made with ``seed`` and the ``sim`` settings (``conf/sim/``); the others are
    generated (SAPIEN, about 3 min for all).
 2. Parts: extracted from the demonstrations and scored against the ground truth
@@ -84,8 +86,10 @@ def main() -> None:
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
-    import skillprior.experiments.runner  # noqa: F401  (its filter of Hydra's schema-matching
+    import skillprior.experiments.runner
+
     # notice must be in force before Hydra composes this job's config, not only the experiments')
+    import skillprior.runs.task_configs  # noqa: F401  (task=<module>:<Class> for plug-ins)
 
     @hydra.main(config_path="pkg://skillprior.conf", config_name="pipeline", version_base="1.3")
     def app(cfg) -> None:
@@ -96,7 +100,9 @@ def main() -> None:
 
         use_cache_dir(cfg)
         run_dir = Path(HydraConfig.get().runtime.output_dir)
-        caught = WarningLog(run_dir, {t: get_task(t).skills for t in TASK_NAMES})
+        tasks = dict.fromkeys([*cfg.task.tasks, *TASK_NAMES])
+        caught = WarningLog(run_dir, {t: get_task(cfg.task[t].get("spec") or t if t in cfg.task
+                                                  else t).skills for t in tasks})
         with quiet_console():  # INFO lines in the job's log only
             try:
                 table, summary = run_stages(cfg, run_dir, caught, hydra.compose,

@@ -15,6 +15,7 @@ the last stdout line is one JSON object: the summary per prior, ``skills`` (skil
 import hydra
 from hydra.core.hydra_config import HydraConfig
 
+import skillprior.runs.task_configs  # noqa: F401  (task=<module>:<Class>: plug-in tasks)
 from skillprior.experiments.runner import last_line, run_train
 
 

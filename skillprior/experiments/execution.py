@@ -78,13 +78,13 @@ from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_su
 from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import PROGRAM_FILE, train_from_skills
-from skillprior.names import AXES, SLOTS
+from skillprior.names import AXES, SLOTS, name_key
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.reports.paper import PAPER
 from skillprior.runs.folders import clean_json, write_json_atomic, write_text_atomic
 from skillprior.sim.execute.controls import rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
-from skillprior.sim.tasks import TASK_NAMES, get_task
+from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.task import Task
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
@@ -106,12 +106,13 @@ displaced (:func:`control_plans`)."""
 def execution_seed(seed: int, task: str, index: int) -> int:
     """The layout seed of execution ``index`` of ``task`` (a non-negative int64).
 
-    A ``SeedSequence`` of the run's seed with spawn key (EXECUTION_KEY, task, index): the demos'
+    A ``SeedSequence`` of the run's seed with spawn key (EXECUTION_KEY, the task's name key
+    (:func:`skillprior.names.name_key`), index): the demos'
     seeds (:func:`skillprior.sim.teach.generate.demo_seed`) use (task, object set, index), so the
     streams differ.
     """
     ss = np.random.SeedSequence(entropy=int(seed),
-                                spawn_key=(EXECUTION_KEY, TASK_NAMES.index(task), int(index)))
+                                spawn_key=(EXECUTION_KEY, name_key(task), int(index)))
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 

@@ -1,9 +1,12 @@
 """The main job's stages (:mod:`skillprior.apps.pipeline`, ``conf/pipeline.yaml``), each inside
 a stage of the job's :class:`~skillprior.runs.console.WarningLog`:
 
-1. demonstrations: the task files made or reused (the app's ``ensure_task_files``);
+1. demonstrations: the task files made or reused (the app's ``ensure_task_files``): those of
+   ``task.tasks`` (the ``task`` group, default the six; a plug-in with
+   ``task=my_lab.tasks:StackTask``) and the six built-in tasks' (the experiments' pool);
 2. parts: extracted from the demonstrations and scored (:func:`skillprior.perception.evaluate`);
-3. per experiment and kind of parts, the experiment app's config composed and run into
+3. per experiment and kind of parts, the experiment app's config composed (with the job's own
+   ``task`` overrides) and run into
    ``<run dir>/<experiment>-<parts>`` (:func:`skillprior.experiments.runner.run_experiment`),
    then aggregated (``<run>/aggregate/``);
 4. the results table (``results.md``) and the summary (``metrics.json``, with each stage's wall
@@ -16,13 +19,31 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+from skillprior.sim.tasks import TASK_NAMES
+from skillprior.sim.tasks.registry import resolve_config_tasks
+
+
+def _task_overrides() -> list[str]:
+    """The job's own ``task=...`` and ``task.<key>=...`` overrides (as given), for the
+    experiment configs it composes; none outside a Hydra job."""
+    from hydra.core.hydra_config import HydraConfig
+
+    if not HydraConfig.initialized():
+        return []
+    out = []
+    for o in HydraConfig.get().overrides.task:
+        key = o.split("=", 1)[0].lstrip("+~")
+        if key == "task" or key.startswith("task."):
+            out.append(o)
+    return out
+
 
 def run_stages(cfg, run_dir: Path, caught, compose, ensure_task_files: Callable
                ) -> tuple[str, dict]:
     """The main job's stages, each inside a ``caught`` stage (:class:`WarningLog`); returns the
     results table (markdown, also written to ``results.md``) and the summary (``metrics.json``,
-    the last stdout line). ``compose``: Hydra's; ``ensure_task_files(data_dir, seed, sim=)``
-    makes or reuses the task files."""
+    the last stdout line). ``compose``: Hydra's; ``ensure_task_files(data_dir, seed, tasks=,
+    sim=)`` makes or reuses the task files."""
     from skillprior.learn.task_skills import loaded_once
 
     with loaded_once():  # the task files read, and each kind of parts' skills computed, once
@@ -40,8 +61,10 @@ def _run_stages(cfg, run_dir: Path, caught, compose, ensure_task_files: Callable
 
     timings = {}
     start = begin = time.perf_counter()
+    tasks = list(resolve_config_tasks(cfg.get("task") or {})) or list(TASK_NAMES)
     with caught.stage("demonstrations"):
-        ensure_task_files(cfg.data_dir, int(cfg.seed), sim=cfg.sim)
+        ensure_task_files(cfg.data_dir, int(cfg.seed), tasks=list(dict.fromkeys(
+            [*tasks, *TASK_NAMES])), sim=cfg.sim)
     timings["demonstrations_s"] = time.perf_counter() - start
 
     start = time.perf_counter()
@@ -59,7 +82,7 @@ def _run_stages(cfg, run_dir: Path, caught, compose, ensure_task_files: Callable
             # progress=false: SSVS without Pyro's per-sweep loop (the same draws)
             overrides = [f"experiment={experiment}", f"parts={part_mode}",
                          f"data_dir={cfg.data_dir}", f"seed={cfg.seed}", "progress=false",
-                         *list(cfg.overrides)]
+                         *_task_overrides(), *list(cfg.overrides)]
             exp_cfg = compose(config_name="experiment", overrides=overrides)
             exp_dir = run_dir / f"{experiment}-{part_mode}"
             start = time.perf_counter()

@@ -95,9 +95,11 @@ from skillprior.experiments.execution import (
 from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import PROGRAM_FILE, train_from_skills
+from skillprior.names import name_key
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import TASK_NAMES, get_task
 from skillprior.sim.tasks.outcomes import Band
+from skillprior.sim.tasks.registry import resolved_tasks
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
 from skillprior.skill.export import export_plan
@@ -182,7 +184,7 @@ def search_seed(seed: int, task: str, skill_index: int, generation: int, k: int)
     ``skill_index`` (a ``SeedSequence`` with spawn key REFINE_KEY: not an execution's or a
     demo's stream)."""
     ss = np.random.SeedSequence(entropy=int(seed), spawn_key=(
-        REFINE_KEY, TASK_NAMES.index(task), int(skill_index), int(generation), int(k)))
+        REFINE_KEY, name_key(task), int(skill_index), int(generation), int(k)))
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
@@ -190,14 +192,14 @@ def validation_seed(seed: int, task: str, skill_index: int, k: int) -> int:
     """The layout seed of validation scene ``k`` of the task's skill ``skill_index`` (spawn key
     VALIDATION_KEY: not a search, an execution's or a demo's stream)."""
     ss = np.random.SeedSequence(entropy=int(seed), spawn_key=(
-        VALIDATION_KEY, TASK_NAMES.index(task), int(skill_index), int(k)))
+        VALIDATION_KEY, name_key(task), int(skill_index), int(k)))
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
 def cma_seed(seed: int, task: str, skill_index: int) -> int:
     """The CMA-ES seed of one skill's search."""
     ss = np.random.SeedSequence(entropy=int(seed), spawn_key=(
-        REFINE_KEY, TASK_NAMES.index(task), int(skill_index)))
+        REFINE_KEY, name_key(task), int(skill_index)))
     return int(ss.generate_state(1, dtype=np.uint32)[0])
 
 
@@ -241,6 +243,18 @@ def _edges(band: Band, details: Mapping[str, float]) -> tuple[float | None, floa
     return tuple(None if e is None or not math.isfinite(e) else e for e in edges)
 
 
+def skill_bands(skill: str) -> tuple[Band, ...]:
+    """The bands of ``skill``'s check: :data:`BANDS` (the six tasks), else those of a plug-in
+    task resolved in this process (:func:`skillprior.sim.tasks.resolve_task`)."""
+    if skill in BANDS:
+        return BANDS[skill]
+    for task in resolved_tasks().values():
+        if skill in task.skills and skill in task.bands:
+            return tuple(task.bands[skill])
+    known = {*BANDS, *(s for t in resolved_tasks().values() for s in t.bands)}
+    raise ValueError(f"no success bands for skill {skill!r}; known: {sorted(known)}")
+
+
 def band_margins(skill: str, details: Mapping[str, float], length_unit: float = 0.01,
                  angle_unit_deg: float = 10.0, bands: Sequence[Band] | None = None
                  ) -> dict[str, float]:
@@ -251,11 +265,11 @@ def band_margins(skill: str, details: Mapping[str, float], length_unit: float = 
     fractions; a flag or a count is +1 inside and −1 outside. A value that is not finite (e.g.
     a blade that never came over the banana: +inf) is −1. ``bands``: instead of
     ``BANDS[skill]`` (e.g. a hand-built problem's)."""
-    if bands is None and skill not in BANDS:
-        raise ValueError(f"no success bands for skill {skill!r}; known: {sorted(BANDS)}")
+    if bands is None:
+        bands = skill_bands(skill)
     units = {"length": length_unit, "angle": angle_unit_deg, "fraction": 0.1}
     out = {}
-    for band in (*(BANDS[skill] if bands is None else bands), COLLISION_BAND):
+    for band in (*bands, COLLISION_BAND):
         if band.detail == "collisions":
             out["collisions"] = -1.0 if float(details.get("collisions", 0.0)) > 0.5 else 1.0
             continue

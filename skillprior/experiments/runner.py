@@ -33,6 +33,7 @@ from skillprior.learn.training import train_skills
 from skillprior.runs.folders import dumps, run_once, write_json_atomic
 from skillprior.runs.paths import use_cache_dir
 from skillprior.runs.threads import job_budget, thread_counts
+from skillprior.sim.tasks.registry import resolve_config_tasks
 
 log = logging.getLogger(__name__)
 
@@ -104,6 +105,7 @@ def run_experiment(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:
     run_dir = Path(run_dir)
     use_cache_dir(cfg)
     config = chosen_prior(job_config(cfg))
+    resolve_config_tasks(config.get("task") or {})  # plug-in tasks known by name from here on
     _save_resolved(run_dir, config)
     name = config["experiment"]["name"]
     run = get_experiment(name)  # skillprior.experiments.registry
@@ -115,6 +117,7 @@ def run_train(cfg, run_dir: str | os.PathLike) -> tuple[dict, bool]:
     run_dir = Path(run_dir)
     use_cache_dir(cfg)
     config = job_config(cfg)
+    resolve_config_tasks(config.get("task") or {})  # plug-in tasks known by name from here on
     _save_resolved(run_dir, config)
     pool_dir = Path(config.get("pool_dir") or config["data_dir"])
     pool = {t: str(pool_dir / f"{t}.h5") for t in config.get("pool_tasks") or []}

@@ -28,6 +28,7 @@ import numpy as np
 from skillprior.data import Demo, ObjectTrack, TaskData, write_task
 from skillprior.data.affordance import affordance_labels
 from skillprior.features import ObjectParts, segment_features
+from skillprior.names import name_key
 
 TASK_SKILLS: dict[str, tuple[str, ...]] = {
     "place": ("place",),
@@ -201,7 +202,7 @@ def fake_task(task: str, seed: int = 0, n_per_set: int = 5, n_sets: int = 3) -> 
     """All demonstrations of one fake task (``n_sets`` object sets × ``n_per_set`` demos)."""
     if task not in TASK_SKILLS:
         raise ValueError(f"task: expected one of {TASK_NAMES}, got {task!r}")
-    rng = np.random.default_rng([seed, TASK_NAMES.index(task)])
+    rng = np.random.default_rng([seed, name_key(task)])
     demos = []
     for k in range(n_sets):
         shapes = [_object_shape(rng, o) for o in ("o1", "o2", "o3")]

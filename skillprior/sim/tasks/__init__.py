@@ -5,7 +5,7 @@ the demonstrator's way points, how objects move and a success check; see
 :mod:`skillprior.sim.tasks.task` for the contract and :mod:`skillprior.sim.tasks.features`
 for the feature conventions.
 
->>> task = get_task("pour")
+>>> task = get_task("pour")                          # or "my_lab.tasks:StackTask" (registry)
 >>> task.skills, task.relevance()["pour"]["y"]      # the ground-truth relevant features
 >>> relevance_fraction()                            # over all nine skills
 
@@ -32,6 +32,16 @@ from skillprior.sim.tasks.outcomes import Success
 from skillprior.sim.tasks.place import PlaceTask
 from skillprior.sim.tasks.pour import PourTask
 from skillprior.sim.tasks.push import PushTask
+from skillprior.sim.tasks.registry import (
+    BUILTIN_TASKS,
+    ENTRY_POINT_GROUP,
+    TaskSpecError,
+    UnknownTaskError,
+    get_task,
+    resolve_task,
+    task_name,
+    task_names,
+)
 from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint
 from skillprior.sim.tasks.rules import Goal, Linear, SkillRule, pos, size
 from skillprior.sim.tasks.task import Task
@@ -39,6 +49,8 @@ from skillprior.sim.tasks.tilt import TiltTask
 from skillprior.sim.tasks.wipe import WipeTask
 
 __all__ = [
+    "BUILTIN_TASKS",
+    "ENTRY_POINT_GROUP",
     "TASKS",
     "TASK_NAMES",
     "WHOLE",
@@ -58,7 +70,9 @@ __all__ = [
     "SkillRule",
     "Success",
     "Task",
+    "TaskSpecError",
     "TiltTask",
+    "UnknownTaskError",
     "Waypoint",
     "WipeTask",
     "declared_structure",
@@ -66,22 +80,16 @@ __all__ = [
     "get_task",
     "pos",
     "relevance_fraction",
+    "resolve_task",
     "size",
+    "task_name",
+    "task_names",
 ]
 
-TASKS: dict[str, type[Task]] = {
-    t.name: t for t in (PlaceTask, PushTask, TiltTask, CutTask, PourTask, WipeTask)
-}
+TASKS: dict[str, type[Task]] = BUILTIN_TASKS
+"""The paper's six tasks by name (plug-in tasks: :func:`resolve_task`)."""
 TASK_NAMES: tuple[str, ...] = tuple(TASKS)
-
-
-def get_task(name: str, **kwargs) -> Task:
-    """An instance of the task called ``name`` (one of :data:`TASK_NAMES`)."""
-    try:
-        cls = TASKS[name]
-    except KeyError:
-        raise KeyError(f"unknown task {name!r}; known: {', '.join(TASK_NAMES)}") from None
-    return cls(**kwargs)
+"""The six built-in tasks' names, in the paper's order (the default task list)."""
 
 
 GRANULARITIES = ("task", "paper", "catalogue")

@@ -1,4 +1,4 @@
-"""Generate the demonstration datasets of the six tasks.
+"""Generate the demonstration datasets of the six tasks (or of a plug-in task).
 
 The app is :mod:`skillprior.apps.generate` (``python -m skillprior.apps.generate task=place
 seed=0``); what it does is importable here without Hydra:
@@ -15,8 +15,9 @@ seed=0``); what it does is importable here without Hydra:
   fused models and the true poses stay beside them (``skillprior.data.views.select_inputs``
   picks either). The log line of each task says how many of its seconds the perception took;
 * ``demo_seed(seed, task, object_set, index) -> int``: the seed of one demonstration (a numpy
-  ``SeedSequence`` of the run's seed, the task, the set and the index), so every demo can be
-  redone alone and tasks do not share random streams.
+  ``SeedSequence`` of the run's seed, the task's name key (:func:`skillprior.names.name_key`,
+  a hash of the name), the set and the index), so every demo can be redone alone and tasks do
+  not share random streams, whatever tasks exist.
 
 Seeds are integers >= 0 (``ValueError`` naming ``seed`` otherwise). Every output file's
 directory is created and checked writable (a temporary file made and removed there) before the
@@ -44,7 +45,9 @@ from typing import Any
 import numpy as np
 
 from skillprior.data import TaskData, write_task
+from skillprior.names import name_key
 from skillprior.sim.tasks import TASK_NAMES, Task, get_task, relevance_fraction
+from skillprior.sim.tasks.registry import resolve_task, task_name, task_spec
 from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig, Perception
 
 log = logging.getLogger(__name__)
@@ -74,15 +77,16 @@ def check_seed(seed: Any, name: str = "seed") -> int:
 
 
 def demo_seed(seed: int, task: str, object_set: int, index: int) -> int:
-    """The seed (a non-negative int64) of demonstration ``index`` of ``object_set``."""
+    """The seed (a non-negative int64) of demonstration ``index`` of ``object_set`` of the task
+    named ``task`` (its name, not a spec: the stream is keyed by :func:`name_key`)."""
     seed = check_seed(seed)
-    if task not in TASK_NAMES:
-        raise ValueError(f"task must be one of {', '.join(TASK_NAMES)}, got {task!r}")
+    if not isinstance(task, str) or not task:
+        raise ValueError(f"task must be a task's name, got {task!r}")
     for name, v in (("object_set", object_set), ("index", index)):
         if not _is_int(v) or v < 0:
             raise ValueError(f"{name} must be an integer >= 0, got {v!r}")
     ss = np.random.SeedSequence(entropy=seed,
-                                spawn_key=(TASK_NAMES.index(task), int(object_set), int(index)))
+                                spawn_key=(name_key(task), int(object_set), int(index)))
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
@@ -107,6 +111,7 @@ def generate_task(
 
     seed = check_seed(seed)
     task = get_task(task) if isinstance(task, str) else task
+    resolve_task(type(task))  # a plug-in task is checked once and known by its name
     task.check()
     config = config or DemonstratorConfig()
     if isinstance(n_per_set, bool) or not isinstance(n_per_set, int) or n_per_set < 1:
@@ -227,8 +232,8 @@ def write_parallel(targets: list[tuple[str, Path]], seed: int, jobs: int,
     try:
         with concurrent.futures.ProcessPoolExecutor(
                 max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
-            futures = [pool.submit(_generate_and_write, name, path, seed, kwargs)
-                       for name, path in targets]
+            futures = [pool.submit(_generate_and_write, task_spec(name), path, seed, kwargs)
+                       for name, path in targets]  # a spec a fresh process resolves
             written = []
             for (name, _), future in zip(targets, futures, strict=True):
                 path, seconds = future.result()
@@ -245,15 +250,14 @@ def write_parallel(targets: list[tuple[str, Path]], seed: int, jobs: int,
 
 def write_tasks(tasks: str | Iterable[str], seed: int = 0, out: str | Path | None = None,
                 jobs: int = 1, **kwargs) -> list[Path]:
-    """Generate each task (``"all"`` for the six) and write ``<out>`` / ``<out>/<task>.h5``
-    (default ``outputs/data/<task>.h5``); ``kwargs`` go to :func:`generate_task`. The seed and
+    """Generate each task (``"all"`` for the six; a name or a spec each,
+    :func:`skillprior.sim.tasks.resolve_task`) and write ``<out>`` / ``<out>/<name>.h5``
+    (default ``outputs/data/<name>.h5``); ``kwargs`` go to :func:`generate_task`. The seed and
     every output path are checked before anything is generated. ``jobs`` > 1: the tasks in
     that many processes at once (:func:`write_parallel`; the same files)."""
-    names = list(TASK_NAMES) if tasks == "all" else [tasks] if isinstance(tasks, str) \
+    specs = list(TASK_NAMES) if tasks == "all" else [tasks] if isinstance(tasks, str) \
         else list(tasks)
-    unknown = [t for t in names if t not in TASK_NAMES]
-    if unknown:
-        raise ValueError(f"unknown task(s) {unknown}; known: {', '.join(TASK_NAMES)} or 'all'")
+    names = [task_name(t) for t in specs]  # TaskSpecError (a ValueError) naming a bad one
     seed = check_seed(seed)
     targets = task_paths(names, out)
     for _, path in targets:
