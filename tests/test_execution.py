@@ -327,10 +327,8 @@ def test_an_object_no_demo_showed_has_no_parts_to_transfer():
     with pytest.raises(UnseenObjectError, match=r"\('o2', 2\).*in no demonstration"):
         transferred_parts(library, task, scene)
     # an object outside the task's object sets is named as such
-    import dataclasses
-
-    alien = SimpleNamespace(object_sets=(), parts=parts, objects=dataclasses.replace(
-        task.object_sets[0], o1=get_task("push").object_sets[0].o1))
+    alien = SimpleNamespace(object_sets=(), parts=parts, objects=task.object_sets[0].replace(
+        o1=get_task("push").object_sets[0].o1))
     with pytest.raises(UnseenObjectError, match="none of the task's object sets"):
         instance_sets(task, alien)
 

@@ -132,7 +132,7 @@ def test_every_skill_declares_its_bands():
     class Unbanded(PlaceTask):
         bands = {}  # noqa: RUF012
 
-    with pytest.raises(ValueError, match=r"bands for \[\], skills \('place',\)"):
+    with pytest.raises(ValueError, match=r"place: no bands declared for skill\(s\) \['place'\]"):
         Unbanded().check()
 
 

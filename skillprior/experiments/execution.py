@@ -78,7 +78,7 @@ from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_su
 from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import PROGRAM_FILE, train_from_skills
-from skillprior.names import AXES, SLOTS, name_key
+from skillprior.names import AXES, name_key
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.reports.paper import PAPER
 from skillprior.runs.folders import clean_json, write_json_atomic, write_text_atomic
@@ -195,7 +195,7 @@ def part_library(data: TaskData, task: Task) -> PartLibrary:
         if not 0 <= k < len(task.object_sets):
             raise ValueError(f"{task.name}: demo seed {d.seed} has object set {k}; the task "
                              f"has {len(task.object_sets)}")
-        for slot in SLOTS:
+        for slot in task.slots:
             want = getattr(task.object_sets[k], slot).name
             if d.objects[slot].name != want:
                 raise ValueError(f"{task.name}: demo seed {d.seed} (object set {k}) shows "
@@ -211,7 +211,7 @@ def instance_sets(task: Task, scene: PreparedScene) -> tuple[int, ...]:
     if scene.object_sets:
         return tuple(scene.object_sets)
     out = []
-    for slot in SLOTS:
+    for slot in task.slots:
         choice = getattr(scene.objects, slot)
         found = [k for k, objects in enumerate(task.object_sets)
                  if getattr(objects, slot) == choice]
@@ -229,7 +229,7 @@ def transferred_parts(library: PartLibrary, task: Task, scene: PreparedScene
     parts are named ``extracted_<i>``. An instance no demo showed raises
     :class:`UnseenObjectError`; a part no point of the new cloud falls in, ValueError."""
     out = {}
-    for slot, k in zip(SLOTS, instance_sets(task, scene), strict=True):
+    for slot, k in zip(task.slots, instance_sets(task, scene), strict=True):
         cloud = scene.parts[slot]
         labels = library.transfer((slot, k), cloud.points)
         n = library.n_parts((slot, k))

@@ -121,7 +121,7 @@ def cache_key(data, mode: str, config: PartConfig, environment: bool) -> str:
     h.update(repr(data.attrs.get("environment") if environment else None).encode())
     for demo in data.demos:
         _update(h, demo.time)
-        for key in sorted(demo.objects):
+        for key in sorted(demo.objects, key=lambda k: int(k[1:])):  # o1, o2, .., o10
             track = demo.objects[key]
             h.update(key.encode())
             for x in (track.points, track.normals, track.pose, track.gt_part):

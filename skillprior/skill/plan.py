@@ -25,7 +25,7 @@ from skillprior.data import TaskData
 from skillprior.data.affordance import LabelledCloud
 from skillprior.features import ObjectParts, object_features
 from skillprior.geometry import part_box, poses_to_xyzwxyz, quat_to_matrix, transform_points
-from skillprior.names import AXES, COMPONENTS, KINDS, SLOTS, feature_name
+from skillprior.names import AXES, COMPONENTS, KINDS, feature_name, slot_index
 from skillprior.skill import Skill
 
 SABOTAGE_DISTANCE = 0.05
@@ -167,13 +167,16 @@ def scene_features(hand_pos: np.ndarray, parts: Mapping[str, LabelledCloud],
     for skills trained on extracted parts (HOOK: a part detector would go here).
     """
     hand = np.asarray(hand_pos, dtype=np.float64)[None]
+    slots = sorted(parts, key=slot_index)
+    if slots != [f"o{k + 1}" for k in range(len(slots))]:
+        raise ValueError(f"parts: expected the slots o1 .. o{len(slots)}, got {sorted(parts)}")
     if part_map is None:
         objs = [ObjectParts(poses_to_xyzwxyz(np.asarray(poses[s])[None]), parts[s].points,
-                            parts[s].labels, len(parts[s].part_names)) for s in SLOTS]
+                            parts[s].labels, len(parts[s].part_names)) for s in slots]
         values, infos = object_features(hand, objs, 0, 0)
         return values, [i.name for i in infos]
     values, names = [], []
-    for k, slot in enumerate(SLOTS):
+    for k, slot in enumerate(slots):
         world = transform_points(np.asarray(poses[slot]), parts[slot].points)
         for i, g in enumerate([None, *part_map[slot]]):
             pts = world if not g else world[parts[slot].labels == g - 1]

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 import torch
 
-from skillprior.names import AXES, COMPONENTS, KINDS, SLOTS, feature_name
+from skillprior.names import AXES, COMPONENTS, KINDS, feature_name
 from skillprior.sim.tasks.task import Task
 from skillprior.skill import Skill
 
@@ -21,7 +21,7 @@ from skillprior.skill import Skill
 def feature_names_of(task: Task) -> list[str]:
     """The task's feature names in the training order (object-major, part, pos xyz, len xyz)."""
     names = []
-    for k, slot in enumerate(SLOTS):
+    for k, slot in enumerate(task.slots):
         for i, _ in enumerate(task.part_names[slot]):
             names += [feature_name(kind, k + 1, i + 1, a) for kind in KINDS for a in AXES]
     return names
@@ -45,7 +45,7 @@ def rule_skill(task: Task, skill: str, feature_names: Sequence[str] | None = Non
     for d, goal in enumerate(task.rules[skill].goals()):
         bias[d, 0] = goal.expr.const
         for (slot, part, kind, axis), coef in goal.expr.coefs.items():
-            k = SLOTS.index(slot)
+            k = task.slots.index(slot)
             name = feature_name(kind, k + 1, parts[slot].index(part) + 1, axis)
             weights[index[name], d, 0] = coef
     selected = np.abs(weights).sum(axis=2).T > 0

@@ -54,7 +54,7 @@ import torch
 from skillprior.data.affordance import LabelledCloud
 from skillprior.dmp import rollout as dmp_rollout
 from skillprior.geometry import quat_wxyz
-from skillprior.names import COMPONENTS, SLOTS
+from skillprior.names import COMPONENTS
 from skillprior.robot import solve_ik, track_ik
 from skillprior.robot.kinematics import ArmKinematics
 from skillprior.sim.execute.collisions import collisions
@@ -170,11 +170,12 @@ def draw_objects(task: Task, rng: np.random.Generator, new_only: bool = True
     ``new_only``: never a combination a demo showed (all three slots from one set).
     """
     n = len(task.object_sets)
-    combos = [c for c in itertools.product(range(n), repeat=len(SLOTS))
+    slots = task.slots
+    combos = [c for c in itertools.product(range(n), repeat=len(slots))
               if not (new_only and len(set(c)) == 1)]
     pick = combos[int(rng.integers(len(combos)))]
-    objects = ObjectSet(*(getattr(task.object_sets[k], slot)
-                          for k, slot in zip(pick, SLOTS, strict=True)))
+    objects = ObjectSet(**{slot: getattr(task.object_sets[k], slot)
+                           for k, slot in zip(pick, slots, strict=True)})
     return objects, tuple(int(k) for k in pick)
 
 
@@ -551,7 +552,7 @@ class Executor:
         extracted = skill.metadata.get("parts") == "extracted"
         if extracted and scene.skill_parts is not None:
             return scene_features(ctx.hand[:3, 3], scene.skill_parts, ctx.poses)
-        task_parts = {s: self.task.feature_parts(s, scene.parts[s]) for s in SLOTS}
+        task_parts = {s: self.task.feature_parts(s, scene.parts[s]) for s in self.task.slots}
         return scene_features(ctx.hand[:3, 3], task_parts, ctx.poses,
                               self.part_map if extracted else None)
 

@@ -1,11 +1,12 @@
 """A task's skills executed in PhysX and judged on the simulated states.
 
 :class:`PhysicalWorld` holds one :class:`~skillprior.sim.world.scene.TableScene` (``dynamic=True``)
-with a task's three objects as rigid bodies: the catalogue's convex hulls and masses
-(:attr:`ObjectModel.collision`, ``mass``), one friction pair :data:`FRICTION` for the objects
-and the table, and a hollow shell (:func:`~skillprior.sim.execute.physx_arm.revolved_shell`) for a
-held
-container whose catalogue hulls are solid (the pour's bottle, :attr:`Task.hollow`).
+with a task's objects as rigid bodies: the models' convex hulls and masses
+(:attr:`ObjectModel.collision`, ``mass``), one friction pair :data:`FRICTION` for the table and
+every object that does not bring its own (:attr:`ObjectModel.friction`: a user's mesh with
+``friction=``; every catalogue object keeps :data:`FRICTION`), and a hollow shell
+(:func:`~skillprior.sim.execute.physx_arm.revolved_shell`) for a held container whose catalogue
+hulls are solid (the pour's bottle, :attr:`Task.hollow`).
 
 - :meth:`PhysicalWorld.start` puts a fresh PhysX scene (after the first start: a new
   :class:`~skillprior.sim.world.scene.TableScene`; a scene that has run carries state no pose reset
@@ -139,7 +140,8 @@ class PhysicalWorld:
         parked = [np.array([[1, 0, 0, 5.0 + 2 * i], [0, 1, 0, 0], [0, 0, 1, 0.5], [0, 0, 0, 1]])
                   for i in range(len(self.models))]
         self._objects = [SceneObject(slot, m.mesh, T, rgba=_SLOT_RGBA.get(slot, (0.6, 0.6, 0.6, 1)),
-                                     collision=collision_hulls(task, slot, m), mass=m.mass)
+                                     collision=collision_hulls(task, slot, m), mass=m.mass,
+                                     friction=m.friction)
                          for (slot, m), T in zip(self.models.items(), parked, strict=True)]
         self._table = table
         self.scene = self._new_scene()

@@ -18,7 +18,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from skillprior.names import AXES, KINDS, SLOTS
+from skillprior.names import AXES, KINDS, slot_index
 from skillprior.sim.tasks.features import FeatureKey
 
 if TYPE_CHECKING:
@@ -42,8 +42,14 @@ class Linear:
         clean = {}
         for key, c in self.coefs.items():
             obj, part, kind, axis = key
-            if obj not in SLOTS or kind not in KINDS or axis not in AXES or not part:
-                raise ValueError(f"bad feature key {key!r}")
+            try:
+                slot_index(obj)
+            except ValueError:
+                raise ValueError(f"bad feature key {key!r}: {obj!r} is not a slot (o1, o2, "
+                                 "...)") from None
+            if kind not in KINDS or axis not in AXES or not part:
+                raise ValueError(f"bad feature key {key!r}: expected (slot, part, kind in "
+                                 f"{KINDS}, axis in {AXES})")
             if abs(c) > 1e-12:
                 clean[key] = float(c)
         object.__setattr__(self, "coefs", MappingProxyType(dict(sorted(clean.items()))))

@@ -3,7 +3,8 @@
 A task (one module per task, ManiSkill-style) is a :class:`Task` subclass that declares
 
 - its ``skills`` in execution order (``("push_prep", "push")``),
-- its three :class:`ObjectSet` (slots ``o1`` the held object, ``o2``, ``o3``),
+- its :class:`ObjectSet` (one or more; slots ``o1`` the held object, then ``o2`` .. ``oK``,
+  the same in every set: the six built-in tasks have three sets of ``o1``, ``o2``, ``o3``),
 - its ``affordance_parts``: per slot, the object's affordance-bearing parts, the ones the task's
   interactions touch (the paper's Fig. 6: a cup's bottom, a can's top, a screwdriver's tip), each
   the union of some catalogue part labels (:mod:`skillprior.sim.world.objects`). Every object
@@ -35,12 +36,13 @@ from typing import Any, ClassVar
 import numpy as np
 
 from skillprior.data.affordance import LabelledCloud, affordance_labels
-from skillprior.names import SLOTS, WHOLE
+from skillprior.names import WHOLE, slot_index, slot_names
 from skillprior.sim.tasks.object_geometry import Geometry, place_pose
 from skillprior.sim.tasks.object_sets import ObjectSet
 from skillprior.sim.tasks.outcomes import Band, Success
 from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint
 from skillprior.sim.tasks.rules import SkillRule
+from skillprior.sim.world.scene import MAX_OBJECTS
 
 
 class Task:
@@ -75,13 +77,23 @@ class Task:
     # -- declarations --------------------------------------------------------------------------
 
     @cached_property
+    def slots(self) -> tuple[str, ...]:
+        """The task's object slots ``("o1", ..., "oK")``: those of its first object set (every
+        set has the same, :meth:`check`)."""
+        sets = getattr(type(self), "object_sets", ())
+        if not sets:
+            raise ValueError(f"{self.name}: no object sets declared (object_sets = (ObjectSet("
+                             "o1=..., ...), ...))")
+        return tuple(sets[0].slots)
+
+    @cached_property
     def task_part_names(self) -> dict[str, tuple[str, ...]]:
         """Slot → its task parts ``(WHOLE, *affordance names)``: the feature parts, in order."""
-        bad = sorted(set(self.affordance_parts) - set(SLOTS))
+        bad = sorted(set(self.affordance_parts) - set(self.slots))
         if bad:
             raise ValueError(f"{self.name}: affordance_parts has unknown slots {bad}; "
-                             f"slots: {SLOTS}")
-        return {slot: (WHOLE, *self.affordance_parts.get(slot, {})) for slot in SLOTS}
+                             f"slots: {self.slots}")
+        return {slot: (WHOLE, *self.affordance_parts.get(slot, {})) for slot in self.slots}
 
     @property
     def part_names(self) -> dict[str, tuple[str, ...]]:
@@ -101,8 +113,8 @@ class Task:
         Raises ValueError for an unknown slot, an affordance label the object lacks, or labels
         outside [−1, len(catalogue_part_names)).
         """
-        if slot not in SLOTS:
-            raise ValueError(f"{self.name}: unknown slot {slot!r}; slots: {SLOTS}")
+        if slot not in self.slots:
+            raise ValueError(f"{self.name}: unknown slot {slot!r}; slots: {self.slots}")
         return affordance_labels(self.affordance_parts.get(slot, {}), catalogue_part_names,
                                  gt_part, where=f"{self.name}/{slot}")
 
@@ -117,44 +129,114 @@ class Task:
         return {s: self.rules[s].relevance() for s in self.skills}
 
     def check(self) -> None:
-        """Raise ValueError if the declarations are inconsistent."""
-        if len(self.object_sets) != 3:
-            raise ValueError(f"{self.name}: {len(self.object_sets)} object sets, expected 3")
-        if set(self.rules) != set(self.skills):
-            raise ValueError(f"{self.name}: rules for {sorted(self.rules)}, skills {self.skills}")
-        if set(self.bands) != set(self.skills):
-            raise ValueError(f"{self.name}: bands for {sorted(self.bands)}, skills {self.skills}")
+        """Raise ValueError, naming the task and what is wrong, if the declarations are
+        inconsistent: the class attributes, the object sets and their slots, the skills, rules
+        and bands, the affordance parts and the overridden behaviour."""
+        name = getattr(type(self), "name", None) or type(self).__qualname__
+        cls = type(self)
+        for attr in ("name", "skills", "object_sets", "rules"):
+            if not hasattr(cls, attr):
+                raise ValueError(f"{name}: no {attr!r} declared (a Task subclass sets name, "
+                                 "skills, object_sets, rules and bands)")
+        if isinstance(self.skills, str) or not self.skills:
+            raise ValueError(f"{name}: the skill list is empty (skills = ('my_skill',) in "
+                             "execution order)")
+        if len(set(self.skills)) != len(self.skills):
+            raise ValueError(f"{name}: skills {self.skills} name one skill twice")
+        self._check_object_sets(name)
+        self._check_behaviour(name)
+        no_rule = [sk for sk in self.skills if sk not in self.rules]
+        if no_rule:
+            raise ValueError(f"{name}: skill(s) {no_rule} have no rule (rules = {{skill: "
+                             "SkillRule(...)}})")
+        extra = sorted(set(self.rules) - set(self.skills))
+        if extra:
+            raise ValueError(f"{name}: rules for {extra}, which are not skills {self.skills}")
+        no_bands = [sk for sk in self.skills if sk not in self.bands]
+        if no_bands:
+            raise ValueError(f"{name}: no bands declared for skill(s) {no_bands} (bands = "
+                             "{skill: (Band(...), ...)}: the limits its check judges with)")
+        extra = sorted(set(self.bands) - set(self.skills))
+        if extra:
+            raise ValueError(f"{name}: bands for {extra}, which are not skills {self.skills}")
         parts = self.task_part_names
         for slot, mapping in self.affordance_parts.items():
             seen: dict[str, str] = {}
-            for name, labels in mapping.items():
-                if not name or name == WHOLE:
-                    raise ValueError(f"{self.name}/{slot}: bad affordance part name {name!r}")
-                if not labels:
-                    raise ValueError(f"{self.name}/{slot}: affordance part {name!r} unites no "
-                                     "catalogue part")
+            for part, labels in mapping.items():
+                if not part or part == WHOLE:
+                    raise ValueError(f"{name}/{slot}: bad affordance part name {part!r}")
+                if isinstance(labels, str) or not labels:
+                    raise ValueError(f"{name}/{slot}: affordance part {part!r} must unite a "
+                                     f"tuple of one or more part labels, got {labels!r}")
                 for label in labels:
                     if label in seen:
-                        raise ValueError(f"{self.name}/{slot}: catalogue part {label!r} is in "
-                                         f"both {seen[label]!r} and {name!r}")
-                    seen[label] = name
+                        raise ValueError(f"{name}/{slot}: part label {label!r} is in both "
+                                         f"{seen[label]!r} and {part!r}")
+                    seen[label] = part
             for k, objects in enumerate(self.object_sets):
-                catalogue = dict(objects.items())[slot].build().part_names
-                for name, labels in mapping.items():
+                choice = getattr(objects, slot)
+                catalogue = choice.build().part_names
+                what = f"{choice.mesh} (labels {choice.labels})" if choice.is_mesh else \
+                    f"catalogue object {choice.name!r}"
+                for part, labels in mapping.items():
                     missing = [x for x in labels if x not in catalogue]
                     if missing:
-                        raise ValueError(f"{self.name}: object set {k} slot {slot} has no "
-                                         f"catalogue part(s) {missing} for {name!r}")
-                    if name in catalogue and tuple(labels) != (name,):
-                        raise ValueError(f"{self.name}/{slot}: affordance part {name!r} "
-                                         f"unites {labels}, but {name!r} is also a different "
+                        raise ValueError(f"{name}: object set {k} slot {slot}: {what} has no "
+                                         f"catalogue part (label) {missing} for the affordance "
+                                         f"part {part!r}; its labels: {list(catalogue)}")
+                    if part in catalogue and tuple(labels) != (part,):
+                        raise ValueError(f"{name}/{slot}: affordance part {part!r} "
+                                         f"unites {labels}, but {part!r} is also a different "
                                          "catalogue part: rename one")
         for skill in self.skills:
             for comp, terms in self.rules[skill].relevance().items():
                 for t in terms:
+                    if t["object"] not in parts:
+                        raise ValueError(f"{name}/{skill}/{comp}: a rule term over the slot "
+                                         f"{t['object']!r}, which the task does not have "
+                                         f"(slots: {', '.join(self.slots)})")
                     if t["part"] not in parts[t["object"]]:
-                        raise ValueError(f"{self.name}/{skill}/{comp}: {t['object']} has no part "
-                                         f"{t['part']!r} ({parts[t['object']]})")
+                        raise ValueError(f"{name}/{skill}/{comp}: a rule term over an unknown "
+                                         f"part: {t['object']} has no part {t['part']!r} (its "
+                                         f"parts: {parts[t['object']]}: whole, then its "
+                                         "affordance_parts)")
+
+    def _check_object_sets(self, name: str) -> None:
+        sets = self.object_sets
+        if isinstance(sets, ObjectSet) or not isinstance(sets, tuple | list) or not sets:
+            raise ValueError(f"{name}: object_sets must be a non-empty tuple of ObjectSet, got "
+                             f"{sets!r}")
+        for k, objects in enumerate(sets):
+            if not isinstance(objects, ObjectSet):
+                raise ValueError(f"{name}: object set {k} is not an ObjectSet: {objects!r}")
+            if "o1" not in objects.slots:
+                raise ValueError(f"{name}: object set {k} has no held object (o1); its slots: "
+                                 f"{', '.join(objects.slots)}")
+            if objects.slots != slot_names(len(objects.slots)):
+                gaps = sorted(set(slot_names(max(slot_index(s) for s in objects.slots) + 1))
+                              - set(objects.slots), key=slot_index)
+                raise ValueError(f"{name}: object set {k} skips slot(s) {gaps}; slots are o1 "
+                                 f"(held), then o2 .. oK without gaps, got {objects.slots}")
+            if len(objects.slots) > MAX_OBJECTS:
+                raise ValueError(f"{name}: object set {k} has {len(objects.slots)} objects; a "
+                                 f"scene holds at most {MAX_OBJECTS}")
+            if objects.slots != sets[0].slots:
+                raise ValueError(f"{name}: object sets 0 and {k} have different slots "
+                                 f"({', '.join(sets[0].slots)} vs {', '.join(objects.slots)}); "
+                                 "every object set must fill the same slots")
+
+    def _check_behaviour(self, name: str) -> None:
+        base = Task
+        missing = [m for m in ("sample_layout", "waypoints", "success")
+                   if getattr(type(self), m) is getattr(base, m)]
+        if missing:
+            hints = {"sample_layout": "where a demo starts", "waypoints": "the hand's way points "
+                     "of each skill", "success": "the success check of the last skill"}
+            raise ValueError(f"{name}: method(s) {missing} not overridden ("
+                             + "; ".join(f"{m}: {hints[m]}" for m in missing) + ")")
+        if len(self.skills) > 1 and type(self).prep_check is base.prep_check:
+            raise ValueError(f"{name}: skills {self.skills[:-1]} come before the last skill, so "
+                             "prep_check(skill, rollout) must be overridden to judge them")
 
     # -- behaviour (overridden by the tasks) ---------------------------------------------------
 

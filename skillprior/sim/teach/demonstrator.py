@@ -71,7 +71,6 @@ from skillprior.data import Demo, ObjectTrack
 from skillprior.data.affordance import LabelledCloud
 from skillprior.data.frames import DemoFrames
 from skillprior.geometry import pose, poses_to_xyzwxyz, quat_wxyz, xyzwxyz_to_poses
-from skillprior.names import SLOTS
 from skillprior.robot import IKError, solve_ik, track_ik
 from skillprior.robot.kinematics import ArmKinematics, JointLimits
 from skillprior.sim.tasks.features import PartFeatures
@@ -110,6 +109,8 @@ SLOT_COLOURS = {
     "o2": (0.25, 0.45, 0.85, 1.0),
     "o3": (0.30, 0.68, 0.35, 1.0),
 }
+OTHER_COLOUR = (0.60, 0.55, 0.45, 1.0)
+"""The colour of the slots after o3 (a task with more objects)."""
 _PARKED = pose(None, (0.0, 0.0, -5.0))  # below the floor, out of every view
 _LIVE_SCENE: list[TableScene] = []
 """The newest scene, kept alive: while one scene lives, a new scene's first picture does not
@@ -367,7 +368,8 @@ class Demonstrator:
     def scene(self) -> TableScene:
         """The SAPIEN scene (built on first use: it needs a renderer)."""
         if self._scene is None:
-            objects = [SceneObject(slot, m.mesh, _PARKED, rgba=SLOT_COLOURS[slot])
+            objects = [SceneObject(slot, m.mesh, _PARKED,
+                                   rgba=SLOT_COLOURS.get(slot, OTHER_COLOUR))
                        for slot, m in self.models.items()]
             self._scene = TableScene(objects, table=self.table)
             _LIVE_SCENE[:] = [self._scene]
@@ -464,7 +466,7 @@ class Demonstrator:
                     pose=poses_to_xyzwxyz(poses[slot]), points=clouds[slot]["points"],
                     normals=clouds[slot]["normals"], gt_part=clouds[slot]["gt_part"],
                     part_names=list(self.models[slot].part_names))
-                for slot in SLOTS
+                for slot in self.task.slots
             },
             segments=segments,
             object_set=self.object_set,

@@ -29,6 +29,8 @@ class ObjectModel:
         mass: kilograms.
         collision: convex hulls (object frame) approximating the volume, for physics.
         description: where the object comes from.
+        friction: (static, dynamic) friction coefficients PhysX gives the object, or None for
+            the world's default (every catalogue object).
     """
 
     name: str
@@ -38,6 +40,7 @@ class ObjectModel:
     mass: float
     collision: tuple[trimesh.Trimesh, ...] = field(default=())
     description: str = ""
+    friction: tuple[float, float] | None = None
 
     def __post_init__(self) -> None:
         labels = np.array(self.face_part, dtype=np.int64).reshape(-1)
@@ -64,6 +67,12 @@ class ObjectModel:
         object.__setattr__(self, "part_names", names)
         object.__setattr__(self, "collision", tuple(self.collision))
         object.__setattr__(self, "mass", float(self.mass))
+        if self.friction is not None:
+            f = tuple(float(x) for x in self.friction)
+            if len(f) != 2 or not all(x >= 0 for x in f):
+                raise ValueError(f"{self.name}: friction must be (static, dynamic) >= 0, got "
+                                 f"{self.friction!r}")
+            object.__setattr__(self, "friction", f)
 
     # -- sizes ---------------------------------------------------------------------------------
 

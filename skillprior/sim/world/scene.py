@@ -52,7 +52,8 @@ from skillprior.sim.world.render import (
     save_scene_png,
 )
 
-MAX_OBJECTS = 3
+MAX_OBJECTS = 8
+"""The most objects a scene holds (a task's slots o1 .. oK, K <= 8)."""
 FLOOR_BELOW_BASE = 0.051
 """Height of ``base_link`` above the floor (URDF joint base_footprint → base_link)."""
 
@@ -142,7 +143,8 @@ class SceneObject:
     ``pose`` is a (4, 4) matrix or (7,) xyz + wxyz. ``rgba`` colours the rendering.
     ``collision``: convex hulls (object frame) for physics, e.g. the catalogue's
     ``ObjectModel.collision`` (default: the mesh's convex hull). ``mass`` (kg) spreads over
-    them at one density (default: ``density`` kg/m³).
+    them at one density (default: ``density`` kg/m³). ``friction``: (static, dynamic) of the
+    object's shapes (default: the scene's).
     """
 
     name: str
@@ -152,6 +154,7 @@ class SceneObject:
     density: float = 500.0
     collision: Sequence[trimesh.Trimesh] | None = None
     mass: float | None = None
+    friction: tuple[float, float] | None = None
 
 
 def pose_matrix(pose) -> np.ndarray:
@@ -330,7 +333,8 @@ class TableScene:
                 raise ValueError(f"object {spec.name!r}: mass {spec.mass} over hull volume "
                                  f"{volume} m³: both must be positive")
             density = spec.mass / volume
-        physx_material = sapien.physx.PhysxMaterial(*self.friction, 0.0)
+        friction = self.friction if spec.friction is None else spec.friction
+        physx_material = sapien.physx.PhysxMaterial(*(float(f) for f in friction), 0.0)
         body = sapien.physx.PhysxRigidDynamicComponent()
         for hull in hulls:
             collision = sapien.physx.PhysxCollisionShapeConvexMesh(

@@ -26,12 +26,14 @@ _LABEL_FORMATS = ".json ({part name: [face indices]}) or .npy (one integer part 
 
 def load_object(mesh_path: str | Path, part_label_path: str | Path, *, name: str | None = None,
                 part_names: Sequence[str] | None = None, mass: float | None = None,
-                density: float = 500.0) -> ObjectModel:
+                density: float = 500.0, friction: tuple[float, float] | None = None
+                ) -> ObjectModel:
     """Load a user's mesh and its per-face part labels (formats in the module docstring).
 
     Faces are kept in file order, so face ``i`` of the file carries label ``i``. ``mass``
     defaults to ``density`` × the enclosed volume (the convex hull's if the mesh is not closed).
-    The collision approximation is the mesh's convex hull.
+    The collision approximation is the mesh's convex hull. ``friction``: (static, dynamic)
+    for PhysX (None: the world's default).
 
     Raises:
         ValueError: unknown label format, label count ≠ face count, faces missing or listed
@@ -50,7 +52,7 @@ def load_object(mesh_path: str | Path, part_label_path: str | Path, *, name: str
         mass = density * float(vol)
     return ObjectModel(
         name=name or mesh_path.stem, mesh=mesh, part_names=names, face_part=labels, mass=mass,
-        collision=(hull,), description=f"loaded from {mesh_path.name}",
+        collision=(hull,), description=f"loaded from {mesh_path.name}", friction=friction,
     )
 
 
