@@ -171,8 +171,8 @@ def test_xdg_runtime_dir_is_set(monkeypatch):
 
 def test_too_many_objects():
     box = trimesh.creation.box((0.1, 0.1, 0.1))
-    with pytest.raises(ValueError, match="at most 3"):
-        TableScene([SceneObject(f"b{i}", box, np.eye(4)) for i in range(4)])
+    with pytest.raises(ValueError, match="at most 8"):
+        TableScene([SceneObject(f"b{i}", box, np.eye(4)) for i in range(9)])
 
 
 # -- point-cloud helpers on synthetic data (no rendering) ----------------------------------------
