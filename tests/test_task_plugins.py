@@ -176,7 +176,7 @@ def test_a_config_s_tasks_resolve_by_their_specs(tmp_path, monkeypatch):
 # --------------------------------------------------------------------------------------------
 
 
-@pytest.mark.parametrize("app", ["train", "generate", "experiment"])
+@pytest.mark.parametrize("app", ["train", "generate", "experiment", "pipeline"])
 def test_hydra_composes_a_plugin_task(app, tmp_path, monkeypatch):
     module, name = _module(tmp_path, monkeypatch, STACK)
     with initialize_config_module("skillprior.conf", version_base="1.3"):
@@ -192,6 +192,49 @@ def test_hydra_composes_a_plugin_task(app, tmp_path, monkeypatch):
     assert list(listed.task.tasks) == ["pour", name] and listed.task[name].file == \
         f"/data/{name}.h5"
     assert list(resolve_config_tasks(cfg.task)) == [name]
+
+
+def test_the_main_job_defaults_to_the_six_and_passes_its_task_on(tmp_path, monkeypatch):
+    from hydra.core.hydra_config import HydraConfig
+
+    from skillprior.experiments.pipeline import _task_overrides
+
+    module, name = _module(tmp_path, monkeypatch, STACK)
+    with initialize_config_module("skillprior.conf", version_base="1.3"):
+        default = compose("pipeline")
+        cfg = compose("pipeline", overrides=[f"task={module}:StackTask", "seed=2",
+                                             f"task.{name}.skills=[place]"],
+                      return_hydra_config=True)
+    assert list(default.task.tasks) == list(TASK_NAMES)
+    assert list(cfg.task.tasks) == [name]
+    assert _task_overrides() == []  # outside a Hydra job
+    HydraConfig.instance().set_config(cfg)
+    try:
+        assert _task_overrides() == [f"task={module}:StackTask", f"task.{name}.skills=[place]"]
+    finally:
+        HydraConfig.instance().cfg = None
+
+
+def test_a_plugin_s_bands_score_its_refinement(tmp_path, monkeypatch):
+    from skillprior.experiments.refinement import band_margins, skill_bands
+
+    module, _ = _module(tmp_path, monkeypatch, """
+from skillprior.sim.tasks.outcomes import Band
+from skillprior.sim.tasks.place import PlaceTask
+from skillprior.sim.tasks.rules import Goal, SkillRule, pos
+
+class Lift(PlaceTask):
+    name = "{name}"
+    skills = ("lift",)
+    rules = {{"lift": SkillRule(z=Goal(pos("o1", "whole", "z") + 0.1))}}
+    bands = {{"lift": (Band("height", 0.08, 0.12),)}}
+""")
+    with pytest.raises(ValueError, match="no success bands for skill 'lift'"):
+        skill_bands("lift")
+    resolve_task(f"{module}:Lift")
+    assert [b.term for b in skill_bands("lift")] == ["height"]
+    assert band_margins("lift", {"height": 0.10})["height"] == pytest.approx(1.0)
+    assert band_margins("lift", {"height": 0.13})["height"] == pytest.approx(-0.5)
 
 
 def test_hydra_reports_a_bad_spec_with_the_resolver_s_error(tmp_path, monkeypatch):
