@@ -1,7 +1,7 @@
 """Executing skills of one task in new SAPIEN scenes (paper Sec. V-D, "Learning Manipulation
 Skills"): scenes, following by IK, stitching, judging.
 
-* **New scenes.** :meth:`Executor.prepare` draws the objects slot by slot across the task's three
+* **New scenes.** :meth:`Executor.prepare` draws the objects slot by slot across the task's
   object sets (:func:`draw_objects`: ``o1`` from one set, ``o2`` from another, ...; by default
   never one of the demonstrated combinations) and a layout with :meth:`Task.sample_layout` from
   the seed it is given. The head Kinect models the objects as in the demos
@@ -167,7 +167,7 @@ def draw_objects(task: Task, rng: np.random.Generator, new_only: bool = True
                  ) -> tuple[ObjectSet, tuple[int, ...]]:
     """Objects slot by slot from the task's object sets: (ObjectSet, the set of each slot).
 
-    ``new_only``: never a combination a demo showed (all three slots from one set).
+    ``new_only``: never a combination a demo showed (every slot from one set).
     """
     n = len(task.object_sets)
     slots = task.slots

@@ -1,4 +1,6 @@
-"""The paper's six tasks, one module each: place, push, tilt, cut, pour, wipe (nine skills).
+"""The paper's six tasks, one module each: place, push, tilt, cut, pour, wipe (nine skills);
+a user's task is a :class:`Task` subclass in any module, found by
+:func:`resolve_task` (``"my_lab.tasks:StackTask"`` or a ``skillprior.tasks`` entry point).
 
 Each module declares its object sets, skills, relevance rules (documented in its docstring),
 the demonstrator's way points, how objects move and a success check; see

@@ -46,7 +46,8 @@ from skillprior.sim.world.scene import MAX_OBJECTS
 
 
 class Task:
-    """Base class of the six tasks (see the module docstring for what a task declares)."""
+    """Base class of every task, the six built-in ones and a user's (see the module docstring
+    for what a task declares; a user's task is found by :mod:`skillprior.sim.tasks.registry`)."""
 
     name: ClassVar[str]
     skills: ClassVar[tuple[str, ...]]

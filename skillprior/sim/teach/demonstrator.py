@@ -1,7 +1,7 @@
 """The kinaesthetic teacher: scripted demonstrations of a task with the simulated PR2.
 
 One :class:`Demonstrator` per task and object set (it owns a SAPIEN :class:`TableScene` with the
-set's three objects). ``demonstrate(seed)`` records one demonstration:
+set's objects, one per slot). ``demonstrate(seed)`` records one demonstration:
 
 1. **Layout.** The task samples the object poses on the table (positions within reach, yaw) and
    the hand's start pose with o1 in the hand (``Task.sample_layout``), from

@@ -100,7 +100,8 @@ def generate_task(
     progress: bool = True,
     perception: Perception | None = None,
 ) -> TaskData:
-    """Demonstrations of one task: ``n_per_set`` per object set (default all three sets).
+    """Demonstrations of one task (a name, a spec or a :class:`Task`): ``n_per_set`` per object
+    set (default every set of the task).
 
     ``png_dir``: write the first and last frame of each set's first demo there (head Kinect
     colour image and depth cloud). ``progress``: a tqdm bar over the demos. ``perception``:
