@@ -254,6 +254,14 @@ def test_hydra_finds_an_entry_point_task_by_name(tmp_path, monkeypatch):
     with initialize_config_module("skillprior.conf", version_base="1.3"):
         cfg = compose("train", overrides=[f"task={name}", "data_dir=/d"])
     assert cfg.task[name].file == f"/d/{name}.h5" and list(cfg.task.tasks) == [name]
+    from skillprior.runs.task_configs import SCHEME, TaskConfigSource
+
+    listed = TaskConfigSource("test", f"{SCHEME}://").list("task", None)
+    assert name in listed and "place" not in listed  # what --help lists beside conf/task/
+    from skillprior.runs.task_configs import SCHEME, TaskConfigSource
+
+    listed = TaskConfigSource("test", f"{SCHEME}://").list("task", None)
+    assert name in listed and "place" not in listed  # what --help lists beside conf/task/
 
 
 # --------------------------------------------------------------------------------------------

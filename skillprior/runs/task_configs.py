@@ -32,6 +32,7 @@ from omegaconf import OmegaConf
 from skillprior.sim.tasks.registry import (
     BUILTIN_TASKS,
     TaskSpecError,
+    entry_point_names,
     is_known_name,
     is_plugin_spec,
     resolve_task,
@@ -96,7 +97,11 @@ class TaskConfigSource(ConfigSource):
         return _answers(_option(config_path))
 
     def list(self, config_path: str, results_filter: ObjectType | None) -> list[str]:
-        return []  # plug-ins are named, not listed (conf/task/ lists the built-ins)
+        """The installed entry points' task names (``--help`` lists them beside the built-ins;
+        a ``module:Class`` spec is named, not listed)."""
+        if config_path.strip("/") != GROUP or results_filter == ObjectType.GROUP:
+            return []
+        return [n for n in entry_point_names() if n not in BUILTIN_TASKS]
 
 
 class TaskSearchPath(SearchPathPlugin):

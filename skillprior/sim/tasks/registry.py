@@ -68,7 +68,8 @@ def _entry_points(name: str | None = None) -> list[importlib.metadata.EntryPoint
     return [ep for ep in eps if name is None or ep.name == name]
 
 
-def _entry_point_names() -> list[str]:
+def entry_point_names() -> list[str]:
+    """The names of the installed ``skillprior.tasks`` entry points (none imported)."""
     return sorted({ep.name for ep in _entry_points()})
 
 
@@ -216,7 +217,7 @@ def task_spec(spec: str | type[Task]) -> str:
 def task_names() -> tuple[str, ...]:
     """The tasks known by name: the built-ins, then those resolved in this process, then the
     entry points' names (not imported)."""
-    return tuple(dict.fromkeys([*BUILTIN_TASKS, *_RESOLVED, *_entry_point_names()]))
+    return tuple(dict.fromkeys([*BUILTIN_TASKS, *_RESOLVED, *entry_point_names()]))
 
 
 def resolved_tasks() -> dict[str, type[Task]]:

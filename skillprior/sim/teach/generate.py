@@ -47,7 +47,7 @@ import numpy as np
 from skillprior.data import TaskData, write_task
 from skillprior.names import name_key
 from skillprior.sim.tasks import TASK_NAMES, Task, get_task, relevance_fraction
-from skillprior.sim.tasks.registry import resolve_task, task_name, task_spec
+from skillprior.sim.tasks.registry import task_name, task_spec
 from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig, Perception
 
 log = logging.getLogger(__name__)
@@ -112,7 +112,6 @@ def generate_task(
 
     seed = check_seed(seed)
     task = get_task(task) if isinstance(task, str) else task
-    resolve_task(type(task))  # a plug-in task is checked once and known by its name
     task.check()
     config = config or DemonstratorConfig()
     if isinstance(n_per_set, bool) or not isinstance(n_per_set, int) or n_per_set < 1:
