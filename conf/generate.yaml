@@ -2,7 +2,8 @@
 #   python -m skillprior.apps.generate task=<name> seed=<s> out=<file.h5>
 #   python -m skillprior.apps.generate task=all seed=<s>          # ${data_dir}/<task>.h5
 # `task` is the shared config group conf/task/ (task.tasks lists the tasks to generate; each
-# task.<name>.file is where the training and experiment apps read it).
+# task.<name>.file is where the training and experiment apps read it); a task of your own:
+#   python -m skillprior.apps.generate task=my_lab.tasks:StackTask     # docs/tasks.md
 defaults:
   - paths: default
   - hydra: default

@@ -1,4 +1,5 @@
-# Learn the skills of a task (python -m skillprior.apps.train task=pour prior=meta seed=3):
+# Learn the skills of a task (python -m skillprior.apps.train task=pour prior=meta seed=3;
+# a task of your own: task=my_lab.tasks:StackTask, docs/tasks.md):
 # every skill of task.tasks is learned from n_demos of its demonstrations with the chosen prior
 # (meta | uniform | ground_truth | all) and saved as <run dir>/<skill>/skill.pt
 # (skillprior.load_skill). The meta prior / uniform c learn from the ground-truth relevance of

@@ -402,8 +402,10 @@ def test_refinement_config_refuses_bad_settings():
 
 def test_in_a_real_scene_the_reward_ranks_the_rule_above_displaced_goals():
     """The reward can come out badly: the task's rule succeeds and scores above 2, the same rule
-    with its goal 5 cm off along x fails and scores below 1, 10 cm off lower still (place, a
-    new SAPIEN scene in PhysX); every band of the check is in the executor's details."""
+    with its goal d off along x fails and scores below 1, 2 d off lower still (place, a new
+    SAPIEN scene in PhysX; d = 2 cm beyond the scene's centre-offset limit, half the can's top,
+    so that the displaced cup is off the band whatever can the scene drew); every band of the
+    check is in the executor's details."""
     from skillprior.experiments.refinement import (
         BANDS,
         band_margins,
@@ -418,16 +420,17 @@ def test_in_a_real_scene_the_reward_ranks_the_rule_above_displaced_goals():
     scene = ex.prepare(search_seed(0, "place", 0, 0, 0), 0)
     rule = rule_skill(ex.task, "place")
     out = {}
-    for shift in (0.0, 0.05, 0.10):
+    for k in (0, 1, 2):
+        shift = 0.0 if k == 0 else k * (out[0][2]["offset_limit"] + 0.02)
         skill = with_coordinates(rule, [[BIAS, 0, 0]], [float(rule.bias[0, 0]) + shift])
         o = ex.execute(scene, {"place": SkillPlan(skill, 2.6)}).outcomes[0]
-        out[shift] = (o.success, execution_reward("place", o.success, o.details), o.details)
-        if shift == 0.0:
+        out[k] = (o.success, execution_reward("place", o.success, o.details), o.details)
+        if k == 0:
             assert {b.detail for b in BANDS["place"]} <= set(o.details), o.details
             assert min(band_margins("place", o.details).values()) >= 0.0, o.details
-    assert out[0.0][0] and out[0.0][1] > 2.0, out
-    assert not out[0.05][0] and out[0.05][1] < 1.0, out
-    assert out[0.10][1] < out[0.05][1], out
+    assert out[0][0] and out[0][1] > 2.0, out
+    assert not out[1][0] and out[1][1] < 1.0, out
+    assert out[2][1] < out[1][1], out
 
 
 def test_refinement_is_a_registered_experiment():
