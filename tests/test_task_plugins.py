@@ -18,8 +18,8 @@ import pytest
 from hydra import compose, initialize_config_module
 from omegaconf import OmegaConf
 
-import skillprior.runs.task_configs  # noqa: F401  (registers task=<module>:<Class>)
 from skillprior.names import name_key
+from skillprior.runs.task_configs import register as register_task_configs
 from skillprior.sim.tasks import TASK_NAMES, PlaceTask, get_task, registry, resolve_task, task_names
 from skillprior.sim.tasks.registry import TaskSpecError, UnknownTaskError, resolve_config_tasks
 
@@ -42,6 +42,7 @@ NOT_A_CLASS = 3
 @pytest.fixture(autouse=True)
 def _fresh_registry(monkeypatch):
     monkeypatch.setattr(registry, "_RESOLVED", {})
+    register_task_configs()  # as the apps do (a reset of Hydra's plug-ins drops it)
 
 
 def _module(tmp_path: Path, monkeypatch, source: str, **fmt) -> tuple[str, str]:
@@ -325,3 +326,22 @@ def test_a_plugin_task_s_files_repeat_and_differ_from_another_name_s(tmp_path, m
         np.testing.assert_array_equal(first.demos[0].objects[slot].pose,
                                       again.demos[0].objects[slot].pose, err_msg=slot)
     assert not np.array_equal(first.demos[0].hand_pos[0], renamed.demos[0].hand_pos[0])
+
+
+def test_an_app_registers_the_plugin_configs_itself(tmp_path, monkeypatch):
+    """Hydra re-discovers its plug-ins whenever its state is restored (a launcher's job, an
+    in-process run), which drops a registration made on import: every app redoes it."""
+    from app_in_process import run_app
+    from hydra.core.plugins import Plugins
+    from hydra.core.singleton import Singleton
+    from hydra.plugins.search_path_plugin import SearchPathPlugin
+
+    import skillprior.apps.train as train
+    from skillprior.runs.task_configs import TaskSearchPath
+
+    module, name = _module(tmp_path, monkeypatch, STACK)
+    Singleton.set_state(Singleton.get_state())
+    assert TaskSearchPath not in Plugins.instance().discover(SearchPathPlugin)
+    run = run_app(train.main, f"task={module}:StackTask", "--cfg", "job")
+    assert run.error is None and f"spec: {module}:StackTask" in run.out
+    assert f"file: ${{data_dir}}/{name}.h5" in run.out

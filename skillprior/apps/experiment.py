@@ -16,20 +16,27 @@ import hydra
 from hydra.core.hydra_config import HydraConfig
 from omegaconf import OmegaConf
 
-import skillprior.runs.task_configs  # noqa: F401  (task=<module>:<Class>: plug-in tasks)
 from skillprior.experiments.registry import help_lines
 from skillprior.experiments.runner import last_line, run_experiment
+from skillprior.runs.task_configs import register as register_task_configs
 
 # --help's list of the experiments (conf/hydra/help/experiment.yaml)
 OmegaConf.register_new_resolver("skillprior.experiments", help_lines, replace=True)
 
 
 @hydra.main(config_path="pkg://skillprior.conf", config_name="experiment", version_base="1.3")
-def main(cfg) -> dict:
+def _app(cfg) -> dict:
     run_dir = HydraConfig.get().runtime.output_dir
     metrics, skipped = run_experiment(cfg, run_dir)
     print(last_line(metrics, run_dir, skipped), flush=True)
     return metrics["summary"]
+
+
+def main(cfg_passthrough=None):
+    """The command: plug-in tasks (``task=<module>:<Class>``) registered with Hydra, then the
+    app (a registration a reset of Hydra's plug-ins dropped is redone on every call)."""
+    register_task_configs()
+    return _app(cfg_passthrough)
 
 
 if __name__ == "__main__":

@@ -26,10 +26,10 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import DictConfig
 from scipy.spatial import cKDTree
 
-import skillprior.runs.task_configs  # noqa: F401  (task=<module>:<Class>: plug-in tasks)
 from skillprior.data import Demo
 from skillprior.data.frames import DemoFrames
 from skillprior.perception.head_kinect import PerceptionConfig, PerceptionError, perceive_demo
+from skillprior.runs.task_configs import register as register_task_configs
 from skillprior.sim.tasks.registry import resolve_config_tasks
 from skillprior.sim.teach.demonstrator import DemoError
 from skillprior.sim.teach.generate import (
@@ -71,7 +71,7 @@ def perceive(demo: Demo, frames: DemoFrames) -> None:
 
 
 @hydra.main(config_path="pkg://skillprior.conf", config_name="generate", version_base="1.3")
-def main(cfg: DictConfig) -> None:
+def _app(cfg: DictConfig) -> None:
     """The Hydra entry point (``conf/generate.yaml``; ``task`` is the ``conf/task/`` group)."""
     names = list(resolve_config_tasks(cfg.task))  # plug-ins (task.<name>.spec) resolved
     png_dir = None
@@ -94,6 +94,13 @@ def main(cfg: DictConfig) -> None:
         return
     for name, path in targets:
         print(write_tasks(name, seed=seed, out=path, **kwargs)[0])
+
+
+def main(cfg_passthrough=None):
+    """The command: plug-in tasks (``task=<module>:<Class>``) registered with Hydra, then the
+    app (a registration a reset of Hydra's plug-ins dropped is redone on every call)."""
+    register_task_configs()
+    return _app(cfg_passthrough)
 
 
 if __name__ == "__main__":

@@ -41,6 +41,7 @@ import os
 from pathlib import Path
 
 from skillprior.experiments.pipeline import run_stages
+from skillprior.runs.task_configs import register as register_task_configs
 
 log = logging.getLogger(__name__)
 
@@ -86,10 +87,10 @@ def main() -> None:
     import hydra
     from hydra.core.hydra_config import HydraConfig
 
-    import skillprior.experiments.runner
-
+    import skillprior.experiments.runner  # noqa: F401  (its filter of Hydra's schema-matching
     # notice must be in force before Hydra composes this job's config, not only the experiments')
-    import skillprior.runs.task_configs  # noqa: F401  (task=<module>:<Class> for plug-ins)
+
+    register_task_configs()  # task=<module>:<Class> for plug-in tasks
 
     @hydra.main(config_path="pkg://skillprior.conf", config_name="pipeline", version_base="1.3")
     def app(cfg) -> None:

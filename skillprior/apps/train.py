@@ -15,16 +15,23 @@ the last stdout line is one JSON object: the summary per prior, ``skills`` (skil
 import hydra
 from hydra.core.hydra_config import HydraConfig
 
-import skillprior.runs.task_configs  # noqa: F401  (task=<module>:<Class>: plug-in tasks)
 from skillprior.experiments.runner import last_line, run_train
+from skillprior.runs.task_configs import register as register_task_configs
 
 
 @hydra.main(config_path="pkg://skillprior.conf", config_name="train", version_base="1.3")
-def main(cfg) -> dict:
+def _app(cfg) -> dict:
     run_dir = HydraConfig.get().runtime.output_dir
     metrics, skipped = run_train(cfg, run_dir)
     print(last_line(metrics, run_dir, skipped), flush=True)
     return metrics["summary"]
+
+
+def main(cfg_passthrough=None):
+    """The command: plug-in tasks (``task=<module>:<Class>``) registered with Hydra, then the
+    app (a registration a reset of Hydra's plug-ins dropped is redone on every call)."""
+    register_task_configs()
+    return _app(cfg_passthrough)
 
 
 if __name__ == "__main__":
