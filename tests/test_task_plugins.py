@@ -307,6 +307,7 @@ def test_the_fake_tasks_are_keyed_by_name():
 
 
 def test_a_plugin_task_s_files_repeat_and_differ_from_another_name_s(tmp_path, monkeypatch):
+    from skillprior.data import write_task
     from skillprior.sim.teach.demonstrator import DemonstratorConfig
     from skillprior.sim.teach.generate import generate_task
 
@@ -319,13 +320,22 @@ def test_a_plugin_task_s_files_repeat_and_differ_from_another_name_s(tmp_path, m
     renamed = generate_task(f"{other}:StackTask", 0, **kw)
     assert first.task == name and renamed.task == other_name
     assert first.demos[0].seed == again.demos[0].seed != renamed.demos[0].seed
-    for field in ("time", "joint_pos", "hand_pos", "hand_quat"):
-        np.testing.assert_array_equal(getattr(first.demos[0], field),
-                                      getattr(again.demos[0], field), err_msg=field)
-    for slot in ("o1", "o2", "o3"):
-        np.testing.assert_array_equal(first.demos[0].objects[slot].pose,
-                                      again.demos[0].objects[slot].pose, err_msg=slot)
+    a = _arrays(write_task(tmp_path / "a" / f"{name}.h5", first))
+    b = _arrays(write_task(tmp_path / "b" / f"{name}.h5", again))
+    assert sorted(a) == sorted(b) and len(a) > 10
+    for key in a:  # every array of the two files, byte for byte
+        assert a[key].dtype == b[key].dtype and a[key].tobytes() == b[key].tobytes(), key
     assert not np.array_equal(first.demos[0].hand_pos[0], renamed.demos[0].hand_pos[0])
+
+
+def _arrays(path) -> dict[str, np.ndarray]:
+    import h5py
+
+    out = {}
+    with h5py.File(path, "r") as f:
+        f.visititems(lambda k, obj: out.__setitem__(k, obj[()])
+                     if isinstance(obj, h5py.Dataset) else None)
+    return {k: np.asarray(v) for k, v in out.items()}
 
 
 def test_an_app_registers_the_plugin_configs_itself(tmp_path, monkeypatch):
