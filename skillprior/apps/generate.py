@@ -1,4 +1,5 @@
-"""Generate the demonstration datasets of the six tasks, perceived by the head Kinect.
+"""Generate the demonstration datasets of the six tasks (or a plug-in task's, docs/tasks.md),
+perceived by the head Kinect.
 
     python -m skillprior.apps.generate task=place seed=0 out=outputs/data/place.h5
     python -m skillprior.apps.generate task=all seed=0             # outputs/data/<task>.h5
@@ -6,6 +7,7 @@
     python -m skillprior.apps.generate task=all sim=quick           # 2 demos per object set
     python -m skillprior.apps.generate task=all jobs=2              # two tasks at a time
     python -m skillprior.apps.generate task=place perception_truth=false  # no simulator truth
+    python -m skillprior.apps.generate task=my_lab.tasks:StackTask  # a plug-in task
 
 A Hydra app (``conf/generate.yaml``; run directory under ``outputs/generate/``). ``task`` is the
 project's ``conf/task/`` group (``task=all`` composes the six); without ``out`` each task goes
@@ -29,6 +31,8 @@ from scipy.spatial import cKDTree
 from skillprior.data import Demo
 from skillprior.data.frames import DemoFrames
 from skillprior.perception.head_kinect import PerceptionConfig, PerceptionError, perceive_demo
+from skillprior.runs.task_configs import register as register_task_configs
+from skillprior.sim.tasks.registry import resolve_config_tasks
 from skillprior.sim.teach.demonstrator import DemoError
 from skillprior.sim.teach.generate import (
     check_seed,
@@ -79,9 +83,9 @@ def perceive(demo: Demo, frames: DemoFrames, use_truth: bool = True) -> None:
 
 
 @hydra.main(config_path="pkg://skillprior.conf", config_name="generate", version_base="1.3")
-def main(cfg: DictConfig) -> None:
+def _app(cfg: DictConfig) -> None:
     """The Hydra entry point (``conf/generate.yaml``; ``task`` is the ``conf/task/`` group)."""
-    names = [str(t) for t in cfg.task.tasks]
+    names = list(resolve_config_tasks(cfg.task))  # plug-ins (task.<name>.spec) resolved
     png_dir = None
     if cfg.png:
         png_dir = Path(HydraConfig.get().runtime.output_dir) / "png"
@@ -103,6 +107,13 @@ def main(cfg: DictConfig) -> None:
         return
     for name, path in targets:
         print(write_tasks(name, seed=seed, out=path, **kwargs)[0])
+
+
+def main(cfg_passthrough=None):
+    """The command: plug-in tasks (``task=<module>:<Class>``) registered with Hydra, then the
+    app (a registration a reset of Hydra's plug-ins dropped is redone on every call)."""
+    register_task_configs()
+    return _app(cfg_passthrough)
 
 
 if __name__ == "__main__":

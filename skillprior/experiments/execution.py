@@ -78,13 +78,13 @@ from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_su
 from skillprior.learn.priors import PriorSpec, prior_specs
 from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import PROGRAM_FILE, train_from_skills
-from skillprior.names import AXES, SLOTS
+from skillprior.names import AXES, name_key
 from skillprior.perception.part_transfer import PartLibrary, PartPrototype, UnseenObjectError
 from skillprior.reports.paper import PAPER
 from skillprior.runs.folders import clean_json, write_json_atomic, write_text_atomic
 from skillprior.sim.execute.controls import rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
-from skillprior.sim.tasks import TASK_NAMES, get_task
+from skillprior.sim.tasks import get_task
 from skillprior.sim.tasks.task import Task
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
@@ -106,12 +106,13 @@ displaced (:func:`control_plans`)."""
 def execution_seed(seed: int, task: str, index: int) -> int:
     """The layout seed of execution ``index`` of ``task`` (a non-negative int64).
 
-    A ``SeedSequence`` of the run's seed with spawn key (EXECUTION_KEY, task, index): the demos'
+    A ``SeedSequence`` of the run's seed with spawn key (EXECUTION_KEY, the task's name key
+    (:func:`skillprior.names.name_key`), index): the demos'
     seeds (:func:`skillprior.sim.teach.generate.demo_seed`) use (task, object set, index), so the
     streams differ.
     """
     ss = np.random.SeedSequence(entropy=int(seed),
-                                spawn_key=(EXECUTION_KEY, TASK_NAMES.index(task), int(index)))
+                                spawn_key=(EXECUTION_KEY, name_key(task), int(index)))
     return int(ss.generate_state(1, dtype=np.uint64)[0] >> np.uint64(1))
 
 
@@ -194,7 +195,7 @@ def part_library(data: TaskData, task: Task) -> PartLibrary:
         if not 0 <= k < len(task.object_sets):
             raise ValueError(f"{task.name}: demo seed {d.seed} has object set {k}; the task "
                              f"has {len(task.object_sets)}")
-        for slot in SLOTS:
+        for slot in task.slots:
             want = getattr(task.object_sets[k], slot).name
             if d.objects[slot].name != want:
                 raise ValueError(f"{task.name}: demo seed {d.seed} (object set {k}) shows "
@@ -210,7 +211,7 @@ def instance_sets(task: Task, scene: PreparedScene) -> tuple[int, ...]:
     if scene.object_sets:
         return tuple(scene.object_sets)
     out = []
-    for slot in SLOTS:
+    for slot in task.slots:
         choice = getattr(scene.objects, slot)
         found = [k for k, objects in enumerate(task.object_sets)
                  if getattr(objects, slot) == choice]
@@ -228,7 +229,7 @@ def transferred_parts(library: PartLibrary, task: Task, scene: PreparedScene
     parts are named ``extracted_<i>``. An instance no demo showed raises
     :class:`UnseenObjectError`; a part no point of the new cloud falls in, ValueError."""
     out = {}
-    for slot, k in zip(SLOTS, instance_sets(task, scene), strict=True):
+    for slot, k in zip(task.slots, instance_sets(task, scene), strict=True):
         cloud = scene.parts[slot]
         labels = library.transfer((slot, k), cloud.points)
         n = library.n_parts((slot, k))
