@@ -21,7 +21,7 @@ MESH_DIR = Path(__file__).resolve().parent / "meshes"
 BLOCKS = {
     "cube": (0.050, 0.050, 0.050),   # the held block of object sets 0 and 2
     "brick": (0.065, 0.045, 0.040),  # the held block of object set 1
-    "slab": (0.085, 0.085, 0.040),   # the block stacked on in object set 0
+    "slab": (0.085, 0.085, 0.060),   # the block stacked on in object set 0
 }
 """name → (x, y, z) extents, metres."""
 

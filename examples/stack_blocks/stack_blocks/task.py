@@ -5,10 +5,10 @@ Objects (o1 held, o2 the block stacked on, o3 distractor)
 ===  =====================================  ==========================  ==========
 set  o1 (grasped)                           o2 (stacked on)             o3
 ===  =====================================  ==========================  ==========
-0    cube, 5 cm (user mesh ``cube.ply``)    slab 8.5 × 8.5 × 4 cm (user  knife
+0    cube, 5 cm (user mesh ``cube.ply``)    slab 8.5 × 8.5 × 6 cm (user  knife
                                             mesh ``slab.ply``)
-1    brick 6.5 × 4.5 × 4 cm (``brick.ply``) pudding_box (catalogue)     tuna_can
-2    cube, 5 cm (``cube.ply``)              gelatin_box (catalogue)     spatula
+1    brick 6.5 × 4.5 × 4 cm (``brick.ply``) wooden_block (catalogue)    tuna_can
+2    cube, 5 cm (``cube.ply``)              pudding_box (catalogue)     spatula
 ===  =====================================  ==========================  ==========
 
 The user meshes live in ``stack_blocks/meshes/`` (PLY + a JSON part-label file ``{part: [face
@@ -20,7 +20,7 @@ features per component; 6 of the 90 (feature, component) pairs are relevant.
 
 The demonstration
 -----------------
-The hand starts holding the block by its sides (grasped 40–60 % up its height, turned by at
+The hand starts holding the block by its sides (grasped 70–85 % up its height, turned by at
 most ±8° about z), about 0.55 m in front of the robot and 0.93 m up. It moves over the target
 block and lowers the held block's bottom onto the centre of the target's top, 2 mm above it;
 the hand lets go at the end.
@@ -93,9 +93,9 @@ class StackTask(Task):
     object_sets = (
         ObjectSet(MeshChoice("cube", "grasped"), MeshChoice("slab", "target"),
                   ObjectChoice("knife", "distractor")),
-        ObjectSet(MeshChoice("brick", "grasped"), ObjectChoice("pudding_box", "target"),
+        ObjectSet(MeshChoice("brick", "grasped"), ObjectChoice("wooden_block", "target"),
                   ObjectChoice("tuna_can", "distractor")),
-        ObjectSet(MeshChoice("cube", "grasped"), ObjectChoice("gelatin_box", "target"),
+        ObjectSet(MeshChoice("cube", "grasped"), ObjectChoice("pudding_box", "target"),
                   ObjectChoice("spatula", "distractor")),
     )
     affordance_parts = MappingProxyType({
@@ -124,10 +124,11 @@ class StackTask(Task):
         T_other = place_pose(other, *other_xy, rng.uniform(-math.pi, math.pi), self.table_z)
         hand = pose(None, hand_p)
         height = float(block.extents[2])
-        # the block's sides between the fingers, held at 40-60 % of its height
+        # the block's sides between the fingers, held at 70-85 % of its height (the hand, and
+        # the forearm behind it, stay clear of a low target's table)
         block_T = pose(rot("z", rng.uniform(-0.14, 0.14)),
                        hand_p + vec(rng.uniform(-0.005, 0.005), 0.0,
-                                    -height * rng.uniform(0.4, 0.6)))
+                                    -height * rng.uniform(0.70, 0.85)))
         return Layout(hand=hand, grasp=np.linalg.inv(hand) @ block_T,
                       poses={"o2": T_target, "o3": T_other},
                       capture=self.capture_pose(geometry["o1"], rng))
