@@ -116,7 +116,8 @@ def command(name: str, *args: str, cwd: Path, env: dict[str, str]) -> str:
     """Run the installed ``skillprior-<name>`` with ``args``; its stdout (it must succeed)."""
     run = subprocess.run([str(BIN / f"skillprior-{name}"), *args], cwd=cwd, env=env,
                          capture_output=True, text=True, timeout=900)
-    assert run.returncode == 0, f"skillprior-{name} failed:\n{run.stdout[-3000:]}\n{run.stderr[-6000:]}"
+    assert run.returncode == 0, (f"skillprior-{name} failed:\n{run.stdout[-3000:]}\n"
+                                 f"{run.stderr[-6000:]}")
     return run.stdout
 
 
@@ -131,7 +132,7 @@ def plain_torch(script: str, work: Path) -> subprocess.CompletedProcess:
     prelude = ("import importlib.util, sys\n"
                f"sys.path[:0] = [{str(work)!r}, {SITE!r}]\n"
                "assert importlib.util.find_spec('skillprior') is None, 'skillprior importable'\n"
-               "assert importlib.util.find_spec('stack_blocks') is None, 'the example importable'\n")
+               "assert importlib.util.find_spec('stack_blocks') is None, 'example importable'\n")
     (work / "controller.py").write_text(prelude + script)
     return subprocess.run([sys.executable, "-I", "-S", str(work / "controller.py")], cwd=work,
                           capture_output=True, text=True, timeout=300)

@@ -49,6 +49,7 @@ from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
+
 from skillprior.geometry import pose, rot, vec
 from skillprior.sim.tasks import Goal, ObjectChoice, ObjectSet, SkillRule, Success, Task, pos
 from skillprior.sim.tasks.motion import FINE_SPEED, Manner, hang, move_time, object_box
