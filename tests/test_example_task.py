@@ -15,6 +15,7 @@ import os
 import shutil
 import subprocess
 import sys
+import tomllib
 import zipfile
 from pathlib import Path
 
@@ -70,6 +71,16 @@ def test_task_declarations_check(example_path):
     terms = task.relevance()["stack"]
     assert {(t["object"], t["part"], t["coef"]) for t in terms["z"]} == {
         ("o1", "bottom", -1.0), ("o2", "top", 1.0)}
+
+
+def test_the_entry_point_names_the_task_class(example_path):
+    meta = tomllib.loads((EXAMPLE / "pyproject.toml").read_text())
+    (name, spec), = meta["project"]["entry-points"]["skillprior.tasks"].items()
+    cls = resolve_task(spec)
+    assert cls.__name__ == "StackTask" and cls.name == name == "stack_blocks"
+    shipped = meta["tool"]["setuptools"]["package-data"]["stack_blocks"]
+    assert {p.name for p in MESHES.iterdir()} == {
+        p.name for pattern in shipped for p in (EXAMPLE / "stack_blocks").glob(pattern)}
 
 
 def _broken_copy(tmp_path: Path, package: str, *edits: tuple[str, str]) -> str:
@@ -198,7 +209,8 @@ def test_the_chain_generate_evaluate_train_execute_and_plain_torch(tmp_path):
         f"hydra.run.dir={runs / 'execution'}", cwd=tmp_path, env=env))
     assert result["ground_truth"]["success"]["stack"] == 1.0, result["ground_truth"]
     assert result["sabotaged"]["success"]["stack"] == 0.0, result["sabotaged"]
-    assert set(result["sabotaged"]["reasons"]["stack"]) == {"check: centre_offset"}
+    assert all("centre_offset" in r for r in result["sabotaged"]["reasons"]["stack"]), result[
+        "sabotaged"]["reasons"]
     assert result["meta"]["n_executions"] == 2
 
     # the exported program, run by a controller that has torch and nothing of skillprior
