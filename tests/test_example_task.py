@@ -68,6 +68,9 @@ def test_task_declarations_check(example_path):
     assert task.skills == ("stack",)
     assert task.task_part_names["o1"] == ("whole", "bottom")
     assert task.catalogue_part_names(0)["o1"] == ("bottom", "top", "sides")
+    cube = task.object_sets[0].o1.build()  # a user mesh, with wood's mass and friction
+    assert cube.friction == (0.5, 0.4)
+    assert cube.mass == pytest.approx(600.0 * 0.05**3)
     terms = task.relevance()["stack"]
     assert {(t["object"], t["part"], t["coef"]) for t in terms["z"]} == {
         ("o1", "bottom", -1.0), ("o2", "top", 1.0)}
@@ -103,7 +106,7 @@ def test_a_rule_over_a_missing_part_is_named(tmp_path, monkeypatch):
                         ('x=Goal(pos("o2", "top", "x")', 'x=Goal(pos("o2", "lid", "x")'))
     monkeypatch.syspath_prepend(str(tmp_path))
     with pytest.raises(TaskSpecError, match=r"task 'stack_blocks_lid' \(stack_blocks_lid.task:"
-                                            r"StackTask\): .*stack/x: o2 has no part 'lid'"):
+                                            r"StackTask\): .*stack/x: .*o2 has no part 'lid'"):
         resolve_task(spec)
 
 
@@ -111,8 +114,11 @@ def test_an_affordance_part_the_mesh_lacks_is_named(tmp_path, monkeypatch):
     spec = _broken_copy(tmp_path, "stack_blocks_base",
                         ('"o1": {"bottom": ("bottom",)}', '"o1": {"bottom": ("base",)}'))
     monkeypatch.syspath_prepend(str(tmp_path))
-    with pytest.raises(TaskSpecError, match=r"object set 0 slot o1 has no catalogue part\(s\) "
-                                            r"\['base'\]"):
+    # the message names the task, the slot, the mesh file, the missing label and the labels
+    with pytest.raises(TaskSpecError, match=r"stack_blocks_base: object set 0 slot o1: .*"
+                                            r"meshes/cube\.ply .*\['base'\] for the affordance "
+                                            r"part 'bottom'; its labels: \['bottom', 'top', "
+                                            r"'sides'\]"):
         resolve_task(spec)
 
 

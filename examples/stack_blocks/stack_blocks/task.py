@@ -44,8 +44,6 @@ speed.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
-from pathlib import Path
 from types import MappingProxyType
 
 import numpy as np
@@ -56,13 +54,13 @@ from skillprior.sim.tasks.motion import FINE_SPEED, Manner, hang, move_time, obj
 from skillprior.sim.tasks.object_geometry import footprint_radius, place_pose
 from skillprior.sim.tasks.outcomes import Band, band_terms
 from skillprior.sim.tasks.rollouts import Layout, Rollout, SkillContext, Waypoint, sample_free_spot
-from skillprior.sim.world.object_model import ObjectModel
-from skillprior.sim.world.user_meshes import load_object
 
-MESH_DIR = Path(__file__).resolve().parent / "meshes"
+from .make_meshes import BLOCKS, MESH_DIR
+
 HAND_START = (0.55, -0.22, 0.93)
 CARRY_CLEARANCE = 0.04  # m, the held block's bottom over the target's top while carried over it
-WOOD_DENSITY = 600.0  # kg/m³, the user meshes' mass = density × volume
+WOOD_DENSITY = 600.0  # kg/m³: the blocks' mass is this × their volume
+WOOD_FRICTION = (0.5, 0.4)  # (static, dynamic) of the blocks in PhysX: wood on wood
 
 BANDS = MappingProxyType({
     "stack": (Band("height_above_top", -0.005, 0.015), Band("centre_offset", high=0.02),
@@ -73,30 +71,23 @@ BANDS = MappingProxyType({
 bottom's centre within 2 cm of the top's, tilted ≤ 10°; in PhysX it rests on the target."""
 
 
-@dataclass(frozen=True)
-class MeshChoice(ObjectChoice):
-    """A user mesh (``stack_blocks/meshes/<name>.ply`` and ``<name>.json``) in a role."""
-
-    density: float = WOOD_DENSITY
-
-    def build(self) -> ObjectModel:
-        model = load_object(MESH_DIR / f"{self.name}.ply", MESH_DIR / f"{self.name}.json",
-                            density=self.density)
-        return model
-
-    def describe(self):
-        return {**super().describe(), "mesh": f"{self.name}.ply", "density": self.density}
+def block(name: str, role: str) -> ObjectChoice:
+    """The user mesh ``meshes/<name>.ply`` (parts from ``meshes/<name>.json``) in ``role``: a
+    wooden block, :data:`WOOD_DENSITY` × its volume heavy, with wood's friction."""
+    extents = BLOCKS[name]
+    return ObjectChoice.from_mesh(MESH_DIR / f"{name}.ply", MESH_DIR / f"{name}.json", role,
+                                  mass=WOOD_DENSITY * math.prod(extents), friction=WOOD_FRICTION)
 
 
 class StackTask(Task):
     name = "stack_blocks"
     skills = ("stack",)
     object_sets = (
-        ObjectSet(MeshChoice("cube", "grasped"), MeshChoice("slab", "target"),
+        ObjectSet(block("cube", "grasped"), block("slab", "target"),
                   ObjectChoice("knife", "distractor")),
-        ObjectSet(MeshChoice("brick", "grasped"), ObjectChoice("wooden_block", "target"),
+        ObjectSet(block("brick", "grasped"), ObjectChoice("wooden_block", "target"),
                   ObjectChoice("tuna_can", "distractor")),
-        ObjectSet(MeshChoice("cube", "grasped"), ObjectChoice("pudding_box", "target"),
+        ObjectSet(block("cube", "grasped"), ObjectChoice("pudding_box", "target"),
                   ObjectChoice("spatula", "distractor")),
     )
     affordance_parts = MappingProxyType({
