@@ -57,11 +57,11 @@ WORKERS ?= $(shell nproc 2>/dev/null || echo 1)
 PYTEST  := $(PY) -m pytest -n $(WORKERS) --dist loadfile --durations=25
 
 test: system
-	$(PY) -m ruff check skillprior tests scripts
+	$(PY) -m ruff check skillprior tests scripts examples
 	$(PYTEST) -m "not slow and not cluster"
 
 test-all: system
-	$(PY) -m ruff check skillprior tests scripts
+	$(PY) -m ruff check skillprior tests scripts examples
 	$(PYTEST)
 
 # A single-node SLURM on this machine, for trying hydra/launcher=submitit_slurm by hand.

@@ -38,6 +38,7 @@ plugins:
 nav:
   - Home: index.md
   - The method: concepts.md
+  - Your own task: tasks.md
   - Your own demonstrations: demonstrations.md
   - Formats of the field: formats.md
   - Perception without simulator truth: truth_free_perception.md
