@@ -115,9 +115,13 @@ def test_trained_skills_are_written_as_programs(tmp_path, fake_tasks):
     import skillprior
     import skillprior.apps.train
 
-    run = tmp_path / "train"
+    from skillprior.data import read_task
+    from skillprior.data.affordance import gt_part_names
+
+    run, data_dir = tmp_path / "train", fake_tasks(n_per_set=5, seed=0)
+    parts = gt_part_names(read_task(data_dir / "cut.h5"))  # oracle parts: the file's, named
     run_app(skillprior.apps.train.main, "task=cut", "prior=uniform", "seed=1",
-            f"data_dir={fake_tasks(n_per_set=5, seed=0)}", "ssvs.num_samples=60",
+            f"data_dir={data_dir}", "ssvs.num_samples=60",
             "ssvs.warmup=15", "ssvs.num_chains=1", "progress=false", f"hydra.run.dir={run}")
     metrics = json.loads((run / "metrics.json").read_text())
     assert metrics["per_skill"]["cut"]["program"] == "cut/skill.pt2"
@@ -132,6 +136,10 @@ def test_trained_skills_are_written_as_programs(tmp_path, fake_tasks):
     for name, skill, cs, out in zip(names, skills, cases, outs, strict=True):
         assert out["info"]["feature_names"] == skill.feature_names
         assert out["info"]["metadata"]["skill"] == name
+        named = {(e["object"], e["part"]["index"]): e["part"]["name"]
+                 for e in out["info"]["features"]}
+        assert named == {(f"o{k}", i): n for k, ps in enumerate(parts, start=1)
+                         for i, n in enumerate(ps, start=1)}
         grid = rollout_grid(out["info"]["duration"])
         assert (out["info"]["rollout"]["num_steps"], out["info"]["rollout"]["horizon"]) == grid
         for case, got in zip(cs, out["outputs"], strict=True):

@@ -36,6 +36,7 @@ from pathlib import Path
 import numpy as np
 
 from skillprior.data import TaskData
+from skillprior.data.affordance import gt_part_names
 from skillprior.data.skill_data import SkillData, names_by_component
 from skillprior.learn.batch import ssvs_kwargs
 from skillprior.learn.priors import PriorSpec
@@ -143,11 +144,15 @@ def train_from_skills(skills: Mapping[str, SkillData], targets: Sequence[str], p
         artefacts.append(str(rel))
         if export:
             program = Path(s) / PROGRAM_FILE
-            if task_data is not None and sd.task in task_data:
-                plan = plans_from_demos(task_data[sd.task], {s: skill})[s]
+            data = (task_data or {}).get(sd.task)
+            if data is not None:
+                plan = plans_from_demos(data, {s: skill})[s]
             else:
                 plan = SkillPlan(skill, float(np.mean(sd.duration)))
-            export_plan(plan, out_dir / program)
+            # oracle parts are the file's affordance parts, so skill.json can name them
+            names = None if data is None or sd.parts != "oracle" else {
+                f"o{k}": parts for k, parts in enumerate(gt_part_names(data), start=1)}
+            export_plan(plan, out_dir / program, part_names=names)
             programs.append(str(program))
         offset = intercept[:, 0][None] + phi.T @ weights[:, :, 0].T  # (N, 3)
         error = sd.start[demos] + offset - sd.goal[demos]
