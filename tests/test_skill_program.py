@@ -114,7 +114,6 @@ def test_trained_skills_are_written_as_programs(tmp_path, fake_tasks):
     every skill.pt; each runs without skillprior and gives the saved skill's outputs."""
     import skillprior
     import skillprior.apps.train
-
     from skillprior.data import read_task
     from skillprior.data.affordance import gt_part_names
 
