@@ -1,6 +1,6 @@
 # Learn the skills of a task (python -m skillprior.apps.train task=pour prior=meta seed=3):
 # every skill of task.tasks is learned from n_demos of its demonstrations with the chosen prior
-# (meta | uniform | ground_truth | all) and saved as <run dir>/<skill>/skill.pt
+# (meta: calibrated, the default | meta_paper: the paper's | uniform | ground_truth | all) and saved as <run dir>/<skill>/skill.pt
 # (skillprior.load_skill). The meta prior / uniform c learn from the ground-truth relevance of
 # the OTHER tasks in pool_tasks (files <pool_dir>/<task>.h5). Sweep with -m, e.g.
 #   python -m skillprior.apps.train -m prior=meta,uniform seed='range(10)'

@@ -6,8 +6,9 @@ c estimates the slopes consistently but its intercept is off by logit(ȳ) − lo
 correction adds log(c / (1 − c)) − log(ȳ / (1 − ȳ)) to every logit. Checked here: (a) the exact
 identity against the closed form, (b) on a large pool drawn from a known logistic model, that the
 correction recovers the true intercept and the pool's base rate (the uncorrected fit does not),
-(c) that the default (the paper's, no correction) is bit for bit the plain σ(ϕᵀθ), and that the
-option reaches the prior from the configs.
+(c) that the paper's prior (no correction) is bit for bit the plain σ(ϕᵀθ), and that the
+option reaches the prior from the configs: calibrated by default for users, the paper's in the
+paper-reproduction experiments' ``meta`` row.
 """
 
 from __future__ import annotations
@@ -23,9 +24,11 @@ import pytest
 import torch
 
 from skillprior.learn.priors import (
+    PAPER_META,
     PoolCache,
     PriorSpec,
     fit_meta_prior,
+    paper_specs,
     pool,
     prior_specs,
     skill_priors,
@@ -183,7 +186,7 @@ def skills(tmp_path_factory):
 def test_fit_meta_prior_corrects_to_the_pools_fraction(skills):
     names = [s for s, d in skills.items() if d.task != "pour"]
     p, _ = pool(skills, names)
-    paper = fit_meta_prior(p, 7, PriorSpec("meta"))
+    paper = fit_meta_prior(p, 7, PAPER_META)
     base = fit_meta_prior(p, 7, PriorSpec("meta", calibration="base_rate"))
     assert torch.equal(paper.theta, base.theta) and float(paper.offset) == 0.0
     c = float(np.mean(p.labels))
@@ -193,11 +196,11 @@ def test_fit_meta_prior_corrects_to_the_pools_fraction(skills):
     assert float(whole.offset) == 0.0  # fitted on the pool itself: nothing to correct
 
 
-def test_skill_priors_default_unchanged_and_calibrated_lower(skills):
+def test_skill_priors_paper_unchanged_and_calibrated_lower(skills):
     target = next(s for s, d in skills.items() if d.task == "pour")
     demos = np.arange(3)
     cache = PoolCache(skills)
-    specs = {"meta": PriorSpec("meta"), "uniform": PriorSpec("uniform")}
+    specs = {"meta": PAPER_META, "uniform": PriorSpec("uniform")}
     explicit = {"meta": PriorSpec("meta", calibration="none"), "uniform": PriorSpec("uniform")}
     a, _, _ = skill_priors(skills, target, demos, specs, rng_for(0, 0, 1), cache)
     b, _, _ = skill_priors(skills, target, demos, explicit, rng_for(0, 0, 1), cache)
@@ -220,17 +223,40 @@ def _compose(app: str, overrides):
     return chosen_prior(job_config(cfg)) if app == "experiment" else job_config(cfg)
 
 
-def test_config_default_is_none_and_the_option_reaches_the_spec():
+def test_users_get_the_calibrated_prior_and_the_paper_experiments_both():
+    """The rule (docs/decisions.md): the paper-reproduction experiments' ``meta`` row is the
+    paper's prior, ``meta_calibrated`` beside it; everything a user runs on a new skill (train,
+    the curriculum, ``PriorSpec("meta")``) defaults to the calibrated one."""
     assert CALIBRATIONS == ("none", "base_rate")
-    paired = _compose("experiment", ["experiment=feature_selection"])
-    assert paired["priors"]["meta"]["calibration"] == "none"
-    assert prior_specs(paired["priors"])["meta"] == PriorSpec("meta")
-    for overrides in (["experiment=feature_selection", "priors.meta.calibration=base_rate"],
-                      ["experiment=goal_prediction", "priors.meta.calibration=base_rate"],
-                      ["experiment=feature_selection", "prior=meta",
-                       "prior.calibration=base_rate"]):
+    assert PriorSpec("meta").calibration == "base_rate"
+    assert PriorSpec.from_config({"kind": "meta"}).calibration == "base_rate"
+    assert PriorSpec("uniform").calibration == "none"
+    assert paper_specs(["meta", "uniform", "meta_calibrated"]) == {
+        "meta": PAPER_META, "uniform": PriorSpec("uniform"),
+        "meta_calibrated": PriorSpec("meta")}
+    for experiment in ("feature_selection", "goal_prediction", "execution", "refinement"):
+        paired = _compose("experiment", [f"experiment={experiment}"])
+        specs = prior_specs(paired["priors"])
+        assert specs["meta"] == PAPER_META, experiment
+        assert specs["meta_calibrated"] == PriorSpec("meta"), experiment
+    diagnosed = prior_specs(_compose("experiment", ["experiment=diagnose_meta"])["priors"])
+    assert diagnosed == {"meta": PAPER_META, "uniform": PriorSpec("uniform")}
+    curriculum = _compose("experiment", ["experiment=curriculum"])
+    assert prior_specs(curriculum["priors"])["meta"].calibration == "base_rate"
+    assert PriorSpec.from_config(_compose("train", [])["prior"]) == PriorSpec("meta")
+    # prior=<name> in a paper experiment: the calibrated prior keeps its row name
+    assert list(_compose("experiment", ["experiment=feature_selection", "prior=meta"])[
+        "priors"]) == ["meta_calibrated"]
+    paper = _compose("experiment", ["experiment=feature_selection", "prior=meta_paper"])
+    assert prior_specs(paper["priors"]) == {"meta": PAPER_META}
+    assert PriorSpec.from_config(_compose("train", ["prior=meta_paper"])["prior"]) == PAPER_META
+    for name, overrides in (
+            ("meta", ["experiment=feature_selection", "priors.meta.calibration=base_rate"]),
+            ("meta", ["experiment=goal_prediction", "priors.meta.calibration=base_rate"]),
+            ("meta_calibrated", ["experiment=feature_selection", "prior=meta_paper",
+                                 "prior.calibration=base_rate"])):
         specs = prior_specs(_compose("experiment", overrides)["priors"])
-        assert specs["meta"].calibration == "base_rate", overrides
+        assert specs[name].calibration == "base_rate", overrides
     train = _compose("train", ["prior=meta", "prior.calibration=base_rate"])
     spec = PriorSpec.from_config(train["prior"])
     assert spec == dataclasses.replace(PriorSpec("meta"), calibration="base_rate")
@@ -242,8 +268,11 @@ def test_bad_calibration_names_the_key():
         PriorSpec.from_config({"kind": "meta", "calibration": "bogus"})
     with pytest.raises(ValueError, match=r"^calibration: .*only the meta prior"):
         PriorSpec("uniform", calibration="base_rate")
-    bogus = _compose("experiment", ["experiment=feature_selection", "prior=meta",
-                                    "prior.calibration=bogus"])  # any string composes
+    bogus = ["experiment=feature_selection", "prior=meta", "prior.calibration=bogus"]
+    with pytest.raises(ValueError, match=r"^calibration: .*got 'bogus'"):
+        _compose("experiment", bogus)  # any string composes; the chosen prior is checked
+    bogus = _compose("experiment", ["experiment=feature_selection",
+                                    "priors.meta.calibration=bogus"])
     with pytest.raises(ValueError, match=r"^calibration: .*got 'bogus'"):
         prior_specs(bogus["priors"])
 

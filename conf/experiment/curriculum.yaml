@@ -2,7 +2,7 @@
 # Beyond the paper: skills learned one after another; each learned skill's SELECTED features
 # (as labels) join the meta prior's pool. Recall and precision vs the number of earlier skills.
 defaults:
-  - /prior@priors.meta: meta
+  - /prior@priors.meta: meta             # the calibrated meta prior (users' default)
 
 experiment:
   name: curriculum

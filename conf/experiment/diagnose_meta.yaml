@@ -3,7 +3,7 @@
 # meta prior alone against SSVS by feature group (skillprior.experiments.diagnose_meta).
 # Needs the benchmark's two priors; metrics.json holds the analyses, diagnose_meta.png the plot.
 defaults:
-  - /prior@priors.meta: meta
+  - /prior@priors.meta: meta_paper       # the paper's (calibration: none), diagnosed
   - /prior@priors.uniform: uniform
 
 experiment:

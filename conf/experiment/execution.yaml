@@ -7,13 +7,15 @@
 #   python -m skillprior.apps.experiment experiment=execution
 #   python -m skillprior.apps.experiment experiment=execution task=place experiment.executions=1
 #   python -m skillprior.apps.experiment experiment=execution parts=extracted seed=3
-# The priors (meta, uniform) and the controls (ground_truth: the task's rules as skills;
+# The priors (meta: the paper's; uniform; meta_calibrated: the calibrated meta prior, as users
+# train skills, docs/decisions.md) and the controls (ground_truth: the task's rules as skills;
 # sabotaged: the same with the goal displaced 5 cm along the task frame's x) run on the same
 # scenes (paired) (skillprior.experiments.execution). The run directory gets metrics.json,
 # trials.csv (one row per skill execution), summary.json, skills/<prior>/<skill>/skill.pt, png/.
 defaults:
-  - /prior@priors.meta: meta
+  - /prior@priors.meta: meta_paper       # the paper's (calibration: none)
   - /prior@priors.uniform: uniform
+  - /prior@priors.meta_calibrated: meta   # beyond the paper: the calibrated meta prior
 
 experiment:
   name: execution

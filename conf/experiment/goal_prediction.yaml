@@ -4,9 +4,10 @@
 # Paper: 4.33, 6.34, 9.86, 11.9 cm.
 defaults:
   - /prior@priors.ground_truth: ground_truth
-  - /prior@priors.meta: meta
+  - /prior@priors.meta: meta_paper       # the paper's (calibration: none)
   - /prior@priors.uniform: uniform
   - /prior@priors.all: all
+  - /prior@priors.meta_calibrated: meta   # beyond the paper: the calibrated meta prior
 
 experiment:
   name: goal_prediction

@@ -12,11 +12,13 @@
 # ...}. The run directory gets metrics.json (per skill: the search's history), trials.csv (the
 # evaluation's rows), summary.json and skills/{meta,refined}/<skill>/skill.pt.
 defaults:
-  - /prior@priors.meta: meta
+  - /prior@priors.meta: meta_paper       # the paper's (calibration: none)
+  - /prior@priors.meta_calibrated: meta   # beyond the paper: the calibrated meta prior
 
 experiment:
   name: refinement
-  prior: meta              # the entry of priors the skills are learned with
+  prior: meta              # the entry of priors the skills are learned with (one per run;
+                           #   experiment.prior=meta_calibrated: the calibrated meta prior)
   n_demos: null            # null: every demo of each task file (paper: 15)
   pool_tasks: ${pool_tasks}
   pool_dir: ${pool_dir}

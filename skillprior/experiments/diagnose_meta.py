@@ -86,7 +86,7 @@ from skillprior.data.skill_data import SkillData, names_by_component
 from skillprior.experiments.config_files import check_task_skills, experiment_files
 from skillprior.experiments.feature_selection import DEFAULT_PRIORS
 from skillprior.learn.batch import ssvs_kwargs
-from skillprior.learn.priors import PoolCache, fit_meta_prior, prior_specs
+from skillprior.learn.priors import PoolCache, fit_meta_prior, paper_specs
 from skillprior.learn.scores import confusion, scores_from_counts, selection_scores
 from skillprior.learn.streams import rng_for
 from skillprior.learn.task_skills import load_skills, one_torch_thread
@@ -139,7 +139,7 @@ def diagnosed_trials(skills: Mapping[str, SkillData], targets: Sequence[str], co
     calibrated meta prior, :data:`BASE_RATE`, in an SSVS batch of its own), "pool_c": {skill:
     c}, "offset": {skill: base-rate offset}}.
     """
-    specs = prior_specs(config.get("priors") or {})
+    specs = paper_specs(config.get("priors") or {})
     if list(specs) != list(DEFAULT_PRIORS) or specs["meta"].kind != "meta":
         raise ValueError(f"priors: expected the benchmark's {DEFAULT_PRIORS}, got {list(specs)}")
     n_demos = int(config["experiment"]["n_demos"])
@@ -380,7 +380,7 @@ def twins(skills, targets) -> dict:
 
 def ridge_check(skills, run, config) -> dict:
     """Repetition 0's meta priors refitted with ridge 0 on the same training set: max |Δp|."""
-    spec = prior_specs(config.get("priors") or {})["meta"]
+    spec = paper_specs(config.get("priors") or {})["meta"]
     plain = dataclasses.replace(spec, ridge=0.0)
     cache = PoolCache(skills)
     worst, failed = 0.0, []

@@ -75,7 +75,7 @@ from skillprior.data.affordance import LabelledCloud
 from skillprior.data.skill_data import SkillData
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
-from skillprior.learn.priors import PriorSpec, prior_specs
+from skillprior.learn.priors import PriorSpec, paper_specs
 from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import PROGRAM_FILE, train_from_skills
 from skillprior.names import AXES, SLOTS
@@ -357,8 +357,7 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
         raise ValueError(f"parts: expected one of {PARTS}, got {parts!r}")
     config = config or ExecutionConfig()
     out_dir = Path(out_dir)
-    specs = {n: p if isinstance(p, PriorSpec) else prior_specs({n: p})[n]
-             for n, p in priors.items()}
+    specs = paper_specs(priors)  # a bare "meta": the paper's
     if not specs:
         raise ValueError("no prior to learn the skills with (priors is empty)")
     controls = list(controls)

@@ -37,7 +37,7 @@ from tqdm.auto import tqdm
 
 from skillprior.data.skill_data import SkillData, names_by_component
 from skillprior.learn.batch import ssvs_kwargs
-from skillprior.learn.priors import prior_specs
+from skillprior.learn.priors import paper_specs
 from skillprior.learn.scores import (
     POWER,
     SCORES,
@@ -70,7 +70,7 @@ def run_feature_selection(
 ) -> dict:
     """The feature-selection benchmark (module docstring); returns a JSON-ready dict."""
     targets = check_targets(skills, targets)
-    specs = prior_specs(priors)
+    specs = paper_specs(priors)  # a bare "meta": the paper's
 
     def splits():
         jobs = [(r, s) for r in range(repetitions) for s in targets]

@@ -71,7 +71,7 @@ from tqdm.auto import tqdm
 
 from skillprior.data.skill_data import SkillData, names_by_component
 from skillprior.learn.batch import ssvs_kwargs
-from skillprior.learn.priors import prior_specs
+from skillprior.learn.priors import paper_specs
 from skillprior.learn.regression import regress
 from skillprior.learn.scores import SCORES, selection_scores, summarise
 from skillprior.learn.streams import rng_for
@@ -121,7 +121,7 @@ def run_goal_prediction(
             or clip_range < 0):
         raise ValueError(f"clip_range: expected None or a finite number >= 0, got {clip_range!r}")
     targets = check_targets(skills, targets)
-    specs = prior_specs(priors)
+    specs = paper_specs(priors)  # a bare "meta": the paper's
 
     def splits():
         jobs = [(r, s) for r in range(repetitions) for s in targets]

@@ -92,7 +92,7 @@ from skillprior.experiments.execution import (
     read_task_files,
     summarise,
 )
-from skillprior.learn.priors import PriorSpec, prior_specs
+from skillprior.learn.priors import PriorSpec, paper_specs
 from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import PROGRAM_FILE, train_from_skills
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
@@ -541,7 +541,7 @@ def run_refinement(task_files: Mapping[str, str | os.PathLike],
     refinement = refinement or RefinementConfig()
     out_dir = Path(out_dir)
     name, spec = prior
-    spec = spec if isinstance(spec, PriorSpec) else prior_specs({name: spec})[name]
+    spec = spec if isinstance(spec, PriorSpec) else paper_specs({name: spec})[name]
     tic = time.perf_counter()
     data, learned, features, trained, artefacts = _learn(
         {t: Path(p) for t, p in task_files.items()},

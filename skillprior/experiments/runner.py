@@ -66,9 +66,12 @@ def chosen_prior(config: dict) -> dict:
         return config
     name = str(chosen["kind"])
     experiment = config["experiment"]
-    if experiment["name"] == "curriculum" and name != "meta":
-        raise ValueError(f"prior={name}: the curriculum grows the meta prior; it has no "
-                         f"{name} variant (use prior=meta or leave prior out)")
+    if experiment["name"] == "curriculum":
+        if name != "meta":
+            raise ValueError(f"prior={name}: the curriculum grows the meta prior; it has no "
+                             f"{name} variant (use prior=meta or leave prior out)")
+    else:  # the calibrated meta prior keeps its row name (prior=meta_paper: the paper's meta)
+        name = PriorSpec.from_config(chosen).row_name
     return {**config, "priors": {name: chosen}, "experiment": {**experiment, "priors": None}}
 
 

@@ -5,7 +5,12 @@
   negatives, :func:`skillprior.prior.select_training_set`; ``"all"``: the whole pool); the
   skill's prior is the mean over its training demos of the per-demo priors.
   ``calibration="base_rate"`` (not the paper's) shifts its logits from the training set's
-  positive fraction to the pool's (:func:`skillprior.prior.case_control_offset`).
+  positive fraction to the pool's (:func:`skillprior.prior.case_control_offset`). It is the
+  default of kind ``"meta"`` (``PriorSpec("meta")``, what a user trains a new skill with: the
+  balanced training set's base rate ½ is known to be wrong for a new skill, whose features are
+  about 9 % relevant); the paper's protocol is ``calibration="none"`` (:data:`PAPER_META`, the
+  paper-reproduction experiments' ``meta`` row; the calibrated one is their
+  :data:`CALIBRATED_NAME` row).
 * ``"uniform"``: p(γ_j = 1) = c with c the fraction of relevant (feature, component) pairs over
   the pool's skills (``c`` fixes it instead).
 * ``"ground_truth"``: no sampling; the rule's features are selected.
@@ -42,6 +47,11 @@ SAMPLED = ("meta", "uniform")
 TRAINING_SETS = ("paper", "all")
 PRIOR_KEYS = frozenset({"kind", "ridge", "training_set", "c", "calibration"})
 """The keys of a ``conf/prior/*.yaml`` mapping (:meth:`PriorSpec.from_config`)."""
+DEFAULT_CALIBRATION = {"meta": "base_rate"}
+"""The calibration a kind gets when none is given (the others: ``"none"``)."""
+CALIBRATED_NAME = "meta_calibrated"
+"""The paper-reproduction experiments' name for the calibrated meta prior (their ``meta`` is
+the paper's, :data:`PAPER_META`)."""
 
 
 @dataclass(frozen=True)
@@ -52,9 +62,11 @@ class PriorSpec:
     ridge: float = DEFAULT_RIDGE
     training_set: str = "paper"
     c: float | None = None
-    calibration: str = "none"
+    calibration: str | None = None  # None: DEFAULT_CALIBRATION of the kind
 
     def __post_init__(self):
+        if self.calibration is None:
+            object.__setattr__(self, "calibration", DEFAULT_CALIBRATION.get(self.kind, "none"))
         if self.kind not in PRIOR_KINDS:
             raise ValueError(f"prior kind: expected one of {PRIOR_KINDS}, got {self.kind!r}")
         if self.training_set not in TRAINING_SETS:
@@ -82,18 +94,44 @@ class PriorSpec:
         return cls(kind=cfg["kind"], ridge=float(cfg.get("ridge", DEFAULT_RIDGE)),
                    training_set=cfg.get("training_set", "paper"),
                    c=None if cfg.get("c") is None else float(cfg["c"]),
-                   calibration=cfg.get("calibration", "none"))
+                   calibration=cfg.get("calibration"))
 
     @property
     def sampled(self) -> bool:
         return self.kind in SAMPLED
 
+    @property
+    def row_name(self) -> str:
+        """Its name in a paper-reproduction experiment's results: the kind, and
+        :data:`CALIBRATED_NAME` for the calibrated meta prior (the paper's is ``meta``)."""
+        return CALIBRATED_NAME if self.kind == "meta" and self.calibration != "none" \
+            else self.kind
 
-def prior_specs(priors: Mapping[str, Mapping | str] | Sequence[str]) -> dict[str, PriorSpec]:
-    """name → PriorSpec from a mapping of configs or a list of kinds (names = kinds)."""
+
+PAPER_META = PriorSpec("meta", calibration="none")
+"""The paper's meta prior (balanced training set, no calibration)."""
+
+
+def prior_specs(priors: Mapping[str, PriorSpec | Mapping | str] | Sequence[str]
+                ) -> dict[str, PriorSpec]:
+    """name → PriorSpec from a mapping of specs or configs, or a list of kinds (names = kinds,
+    each with its kind's defaults: ``"meta"`` is the calibrated meta prior)."""
     if isinstance(priors, Mapping):
-        return {name: PriorSpec.from_config(c) for name, c in priors.items()}
+        return {name: c if isinstance(c, PriorSpec) else PriorSpec.from_config(c)
+                for name, c in priors.items()}
     return {k: PriorSpec(k) for k in priors}
+
+
+def paper_specs(priors: Mapping[str, PriorSpec | Mapping | str] | Sequence[str]
+                ) -> dict[str, PriorSpec]:
+    """:func:`prior_specs` for the paper-reproduction experiments: a bare ``"meta"`` (a list
+    entry or a mapping's string value) is the paper's meta prior (:data:`PAPER_META`) and a bare
+    :data:`CALIBRATED_NAME` the calibrated one; specs and configs are taken as they are."""
+    named = {"meta": PAPER_META, CALIBRATED_NAME: PriorSpec("meta", calibration="base_rate")}
+    if not isinstance(priors, Mapping):
+        priors = {k: k for k in priors}
+    return prior_specs({n: named.get(c, c) if isinstance(c, str) else c
+                        for n, c in priors.items()})
 
 
 def pool(skills: Mapping[str, SkillData], names: Sequence[str],

@@ -6,6 +6,8 @@ W̃ (:mod:`skillprior.learn.task_skills`); the prior (:class:`PriorSpec`) is
 
 * ``meta``: fitted on the ground-truth relevance of the skills of the OTHER tasks among
   ``pool_files`` (leave-task-out, training set as in the paper, drawn with ``seed``);
+  ``PriorSpec("meta")`` is calibrated to the pool's relevant fraction (``calibration=
+  "base_rate"``, the default for a new skill; ``calibration="none"``: the paper's);
 * ``uniform``: c = those skills' fraction of relevant features (or ``prior.c``);
 * ``ground_truth`` / ``all``: no sampling, the rule's features / every feature.
 

@@ -25,7 +25,7 @@ for the curriculum, then ``overall``) × metric → mean, std (± 1 std over the
 median (a goal-prediction mean can be dominated by one extrapolating trial), n.
 
 Charts (PNG, matplotlib's Agg canvas): feature selection — accuracy, recall, precision per skill,
-meta (red) vs uniform (blue) bars with ± 1 std error bars (paper Figs. 8–10), the accuracy
+meta (red) vs uniform (blue) bars (and the calibrated meta prior, orange, where it ran) with ± 1 std error bars (paper Figs. 8–10), the accuracy
 chart with a dashed line at the accuracy of selecting nothing (``accuracy_none``); goal prediction —
 RMSE per skill and method with ± 1 standard error (Fig. 11's error bars); execution — success
 rate per skill and prior (± 1 standard error); curriculum — recall
@@ -78,12 +78,14 @@ MARKDOWN_KEYS = {"goal_prediction": ("rmse_cm",),
 """Columns of the Markdown table where not all keys (the CSV has all)."""
 README_KEYS = {"goal_prediction": ("rmse_cm",), "execution": ("success",)}
 """Columns of :func:`readme_table` where not the feature-selection scores."""
+SAMPLED_NAMES = ("meta", "uniform", "meta_calibrated")
+"""The feature-selection charts' priors (sampled), in the bars' order as found."""
 PERCENT = {"precision", "recall", "accuracy", "accuracy_none", "success"}
 LABELS = {"rmse_cm": "goal RMSE", "success": "success rate",
           "accuracy_none": "accuracy selecting nothing"}
 """Column names of :func:`comparison_table` where not the key itself."""
 COLOURS = {"meta": "tab:red", "uniform": "tab:blue", "ground_truth": "tab:green",
-           "all": "tab:gray"}
+           "all": "tab:gray", "meta_calibrated": "tab:orange", "sabotaged": "tab:brown"}
 
 
 # --------------------------------------------------------------------------------------------
@@ -464,7 +466,7 @@ def charts(agg: Mapping, out_dir: Path) -> list[Path]:
                                    f"skill execution success rate (± 1 s.e.){partial}"))
             continue
         for m in ("accuracy", "recall", "precision"):
-            shown = [p for p in priors if p in ("meta", "uniform")] or priors
+            shown = [p for p in priors if p in SAMPLED_NAMES] or priors
             paths.append(bar_chart(out_dir / f"fig_{m}{suffix}.png", rows, m, shown, values,
                                    "std", f"feature selection {m} (± 1 std){partial}",
                                    baseline="accuracy_none" if m == "accuracy" else None))
