@@ -47,3 +47,5 @@ experiment:
   png: true                # the priors' executions: png/<task>_e<i>_<prior>.png (final frame),
                            #   png/<task>_e<i>_<prep>_<prior>.png
   png_executions: null     # null: pictures of every execution | k: of the first k per task only
+  workers: null            # processes the scenes run in (one thread each; the same results as 1):
+                           #   null: the job's cores (skillprior.experiments.scene_pool)

@@ -45,7 +45,7 @@ The Hydra app: ``python -m skillprior.apps.experiment experiment=execution`` (``
 execution.yaml``); the last stdout line is ``{<prior or control>: {"success": {"overall",
 <skill>: rate}, "failures", "failures_by_skill", "reasons": {<skill>: {<label>: count}},
 "wall_s_per_execution": {"median", "tasks": {<task>: median}, "n"}, ...}, "physics_steps": int,
-"wall_s": {"total", "train", "prepare", "prepare_median", "execute", "png"},
+"wall_s": {"total", "train", "workers", "prepare", "prepare_median", "execute", "png"},
 "execution_parts": "oracle" | "extracted", "priors", "controls", "experiment", "run_dir",
 "skipped"}`` (the meta prior's entry has ``paper_overall``, the paper's 77.8 %). A reason's
 label names what failed (:func:`skillprior.sim.execute.executor.failure_label`: ``"check: <term>"``,
@@ -75,6 +75,7 @@ from skillprior.data.affordance import LabelledCloud
 from skillprior.data.skill_data import SkillData
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
+from skillprior.experiments.scene_pool import ordered_map, scene_workers
 from skillprior.learn.priors import PriorSpec, paper_specs
 from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import PROGRAM_FILE, train_from_skills
@@ -316,6 +317,86 @@ def _png_title(task: str, index: int, outcome: SkillOutcome, prior: str, objects
     return f"{task} #{index}, {outcome.skill} ({prior}{start}): {verdict}; {names}"
 
 
+class SceneRunner:
+    """One scene of the execution experiment, as a job (``(task, index, seed)``) for
+    :func:`skillprior.experiments.scene_pool.ordered_map`: the scene drawn from the seed
+    (:meth:`Executor.prepare`), every plan of the task executed in it (the priors', the
+    controls'), the priors' PNGs written under ``out_dir``; returns {"scene", "trials",
+    "pngs", "physics_steps", "rejections", "log"}. ``payload``: task → (name → skill → plan,
+    the task's part library or None). One :class:`Executor` per task and process."""
+
+    def __init__(self, config: ExecutionConfig, demonstrator: DemonstratorConfig | None,
+                 payload: Mapping[str, tuple[Mapping[str, Mapping[str, SkillPlan]],
+                                             PartLibrary | None]],
+                 priors: Sequence[str], many: bool, out_dir: str | os.PathLike) -> None:
+        self.config = config
+        self.demonstrator = demonstrator
+        self.payload = dict(payload)
+        self.priors = list(priors)
+        self.many = bool(many)
+        self.out_dir = Path(out_dir)
+        self._executors: dict[str, Executor] = {}
+
+    def __getstate__(self) -> dict:
+        return {**self.__dict__, "_executors": {}}  # each process builds its own scenes
+
+    def executor(self, task: str) -> Executor:
+        if task not in self._executors:
+            self._executors[task] = Executor(get_task(task), self.config, self.demonstrator)
+        return self._executors[task]
+
+    def __call__(self, job: tuple[str, int, int]) -> dict[str, Any]:
+        t, i, s = job
+        config, out_dir = self.config, self.out_dir
+        plans, library = self.payload[t]
+        executor = self.executor(t)
+        task = executor.task
+        prep_tic = time.perf_counter()
+        scene = executor.prepare(s, i)
+        if library is not None:
+            scene = replace(scene, skill_parts=transferred_parts(library, task, scene))
+        record = {"task": t, "execution": i, **scene.describe(), "seconds": {},
+                  "prepare_s": time.perf_counter() - prep_tic, "png_s": 0.0}
+        trials, pngs, lines, steps = [], [], [], 0
+        for name in plans:
+            result = executor.execute(scene, plans[name])
+            steps += int(result.physics_steps)
+            record["seconds"][name] = result.seconds
+            png_tic = time.perf_counter()
+            suffix = f"_{name}" if self.many else ""
+            for k, (o, run) in enumerate(zip(result.outcomes, result.runs, strict=True)):
+                png = None
+                if (config.png and name in self.priors  # pictures of the priors' executions
+                        and (config.png_executions is None or i < config.png_executions)):
+                    last = k == len(result.outcomes) - 1
+                    rel = Path("png") / (f"{t}_e{i}{suffix}.png" if last
+                                         else f"{t}_e{i}_{o.skill}{suffix}.png")
+                    title = _png_title(t, i, o, name, scene.describe()["objects"])
+                    # the strip: first, contact and last frame (physics); else the end state
+                    if executor.save_strip(result, k, out_dir / rel, title) is None:
+                        executor.save_png(scene, run.end, out_dir / rel, title)
+                    png = str(rel)
+                    pngs.append(png)
+                trials.append({"prior": name, "control": name not in self.priors, "task": t,
+                               "skill": o.skill, "execution": i,
+                               "repetition": i, "success": float(o.success),
+                               "reason": o.reason, "failure": o.failure,
+                               "started_from": o.started_from,
+                               "goal_error_cm": o.goal_error_cm,
+                               "goal_distance_cm": (None if o.goal_error_cm is None else
+                                                    float(np.linalg.norm(o.goal_error_cm))),
+                               "steps": o.steps,
+                               "objects": scene.describe()["objects"],
+                               "object_sets": list(scene.object_sets), "seed": scene.seed,
+                               "details": o.details, "detail": o.detail,
+                               "physics_steps": o.physics_steps, "png": png})
+            record["png_s"] += time.perf_counter() - png_tic
+            lines.append(f"{t} #{i} ({name}): " + ", ".join(
+                f"{o.skill} {'ok' if o.success else o.reason}" for o in result.outcomes))
+        return {"scene": record, "trials": trials, "pngs": pngs, "physics_steps": steps,
+                "rejections": dict(scene.rejections), "log": lines}
+
+
 def run_execution(task_files: Mapping[str, str | os.PathLike],
                   pool_files: Mapping[str, str | os.PathLike] | None,
                   priors: Mapping[str, PriorSpec | Mapping | str], out_dir: str | os.PathLike, *,
@@ -327,7 +408,7 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                   controls: Sequence[str] = CONTROLS,
                   sabotage_offset: Sequence[float] = SABOTAGE_OFFSET,
                   sabotage_directions: bool = False,
-                  progress: bool = False) -> dict[str, Any]:
+                  progress: bool = False, workers: int | None = None) -> dict[str, Any]:
     """Learn the skills of ``task_files`` with each prior (the pool: ``pool_files``' other
     tasks), execute each ``config.executions`` times in new scenes, return the results.
 
@@ -343,6 +424,11 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     ``sabotaged`` control's trials): the summary gets ``sabotage_directions`` (per direction
     and skill the failure rate and reasons) and ``out_dir`` the markdown table
     ``sabotage_directions.md``; without it the result is as before.
+
+    ``workers``: the scenes (one per task and execution, independent) run in that many spawned
+    processes, one thread each (:mod:`skillprior.experiments.scene_pool`; None: the job's cores,
+    :func:`~skillprior.experiments.scene_pool.scene_workers`); the results are those of
+    ``workers=1`` (one process), in the same order.
 
     Writes the skills (``skills/<prior>/<skill>/skill.pt``, and ``skill.pt2`` with the plan
     executed: :func:`skillprior.skill.export.export_plan`) and, with ``config.png``, a PNG per
@@ -398,10 +484,10 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
     trials: list[dict[str, Any]] = []
     scenes: list[dict[str, Any]] = []
     rejected: Counter[str] = Counter()
-    bar = tqdm(total=len(task_files) * config.executions, desc="execution", unit="scene",
-               disable=not progress)
     many = len(specs) + len(controls) > 1
     physics_steps = 0
+    payload: dict[str, tuple[dict[str, dict[str, SkillPlan]], PartLibrary | None]] = {}
+    jobs: list[tuple[str, int, int]] = []
     for t in task_files:
         d = data[t]
         task = get_task(t)
@@ -418,59 +504,29 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
             rule = control_plans(d, task, ["ground_truth"])["ground_truth"]
             plans.update({n: {s: displace_goal(p, off) for s, p in rule.items()}
                           for n, off in sweep.items()})
-        library = part_library(d, task) if parts == "extracted" else None
-        executor = Executor(task, config, demonstrator)
+        payload[t] = (plans, part_library(d, task) if parts == "extracted" else None)
         demo_seeds = {int(x.seed) for x in d.demos}
         for i in range(config.executions):
             s = execution_seed(seed, t, i)
             if s in demo_seeds:  # never in practice (other spawn keys); checked all the same
                 raise RuntimeError(f"{t}: execution seed {s} is a demo's seed")
-            prep_tic = time.perf_counter()
-            scene = executor.prepare(s, i)
-            if library is not None:
-                scene = replace(scene, skill_parts=transferred_parts(library, task, scene))
-            rejected.update(scene.rejections)
-            scenes.append({"task": t, "execution": i, **scene.describe(), "seconds": {},
-                           "prepare_s": time.perf_counter() - prep_tic, "png_s": 0.0})
-            for name in plans:
-                result = executor.execute(scene, plans[name])
-                physics_steps += int(result.physics_steps)
-                scenes[-1]["seconds"][name] = result.seconds
-                png_tic = time.perf_counter()
-                suffix = f"_{name}" if many else ""
-                for k, (o, run) in enumerate(zip(result.outcomes, result.runs, strict=True)):
-                    png = None
-                    if (config.png and name in specs  # pictures of the priors' executions
-                            and (config.png_executions is None or i < config.png_executions)):
-                        last = k == len(result.outcomes) - 1
-                        rel = Path("png") / (f"{t}_e{i}{suffix}.png" if last
-                                             else f"{t}_e{i}_{o.skill}{suffix}.png")
-                        title = _png_title(t, i, o, name, scene.describe()["objects"])
-                        # the strip: first, contact and last frame (physics); else the end state
-                        if executor.save_strip(result, k, out_dir / rel, title) is None:
-                            executor.save_png(scene, run.end, out_dir / rel, title)
-                        png = str(rel)
-                        artefacts.append(png)
-                    trials.append({"prior": name, "control": name not in specs, "task": t,
-                                   "skill": o.skill, "execution": i,
-                                   "repetition": i, "success": float(o.success),
-                                   "reason": o.reason, "failure": o.failure,
-                                   "started_from": o.started_from,
-                                   "goal_error_cm": o.goal_error_cm,
-                                   "goal_distance_cm": (None if o.goal_error_cm is None else
-                                                        float(np.linalg.norm(o.goal_error_cm))),
-                                   "steps": o.steps,
-                                   "objects": scene.describe()["objects"],
-                                   "object_sets": list(scene.object_sets), "seed": scene.seed,
-                                   "details": o.details, "detail": o.detail,
-                                   "physics_steps": o.physics_steps, "png": png})
-                scenes[-1]["png_s"] += time.perf_counter() - png_tic
-                log.info("%s #%d (%s): %s", t, i, name,
-                         ", ".join(f"{o.skill} {'ok' if o.success else o.reason}"
-                                   for o in result.outcomes))
-            bar.update()
+            jobs.append((t, i, s))
+    runner = SceneRunner(config, demonstrator, payload, list(specs), many, out_dir)
+    n_workers = scene_workers(workers, len(jobs))
+    bar = tqdm(total=len(jobs), desc=f"execution ({n_workers} process"
+               f"{'es' if n_workers > 1 else ''})", unit="scene", disable=not progress)
+    for (t, i, _), done_scene in zip(jobs, ordered_map(runner, jobs, n_workers), strict=True):
+        rejected.update(done_scene["rejections"])
+        scenes.append(done_scene["scene"])
+        trials += done_scene["trials"]
+        artefacts += done_scene["pngs"]
+        physics_steps += done_scene["physics_steps"]
+        for line in done_scene["log"]:
+            log.info("%s", line)
+        bar.update()
         done = list(task_files)[:list(task_files).index(t) + 1]
-        if len(done) < len(task_files):  # a run that stops keeps what it finished
+        if i == config.executions - 1 and len(done) < len(task_files):
+            # a run that stops keeps what it finished
             write_json_atomic(out_dir / PARTIAL_FILE, {
                 "status": "partial", "tasks_done": done, "wall_s": time.perf_counter() - tic,
                 "summary": {**_per_prior(trials, scenes, [*specs, *controls],
@@ -486,7 +542,7 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
         if spec.kind == "meta":
             per_prior[n]["paper_overall"] = PAPER.get("execution_success")
     total = time.perf_counter() - tic
-    wall = {"total": total, "train": train_s,
+    wall = {"total": total, "train": train_s, "workers": n_workers,
             "prepare": float(sum(sc["prepare_s"] for sc in scenes)),
             "prepare_median": _median([sc["prepare_s"] for sc in scenes]),
             "execute": float(sum(v for sc in scenes for v in sc["seconds"].values())),
@@ -511,7 +567,7 @@ def run_execution(task_files: Mapping[str, str | os.PathLike],
                      "n_demos": n_demos, "seed": seed,
                      "execution": asdict(config), "skill_dir": None if skill_dir is None
                      else str(skill_dir), "train_seconds": train_s,
-                     "execution_seconds": total - train_s},
+                     "execution_seconds": total - train_s, "workers": n_workers},
         "summary": summary,
         "per_skill": {n: {s: {"success": per_prior[n]["success"][s],
                               **trained.get(n, {}).get(s, {})} for s in targets}
@@ -557,4 +613,5 @@ def run_from_config(config: Mapping, run_dir: str | os.PathLike) -> dict[str, An
         sabotage_offset=(SABOTAGE_OFFSET if exp.get("sabotage_offset") is None
                          else [float(v) for v in exp["sabotage_offset"]]),
         sabotage_directions=sweep,
-        progress=bool(config.get("progress", False)))
+        progress=bool(config.get("progress", False)),
+        workers=None if exp.get("workers") is None else int(exp["workers"]))
