@@ -1,5 +1,6 @@
 # The main job (`make run`): demonstrations → parts → feature selection and goal prediction,
-# with extracted and oracle parts, at the paper's scale (python -m skillprior.apps.pipeline).
+# with extracted and oracle parts, and the execution experiment (PhysX executions of every
+# skill) with extracted parts, at the paper's scale (python -m skillprior.apps.pipeline).
 defaults:
   - paths: default
   - hydra: default
@@ -10,8 +11,13 @@ seed: 0
 data_dir: ${paths.data}           # the six task files; reused when valid and made with `seed`
                                   # and the sim settings, generated otherwise
 parts: [extracted, oracle]
-experiments: [feature_selection, goal_prediction]
+experiments: [feature_selection, goal_prediction, execution]
+# The execution experiment's parts: extracted, as the paper's robot executed skills learned from
+# the parts it extracted; oracle doubles the stage's cost (execution_parts=[extracted,oracle]).
+execution_parts: [extracted]
 overrides: []                     # extra overrides for every experiment, e.g. ["ssvs=paper"]
+execution_overrides: []           # and for the execution experiment only, after them,
+                                  # e.g. ["experiment.executions=1", "experiment.workers=1"]
 
 hydra:
   run:

@@ -265,6 +265,53 @@ def test_app_last_line_is_json_with_the_priors_and_controls(rendered_task, tmp_p
     assert call()["skipped"] is True  # resumed: same config, complete metrics
 
 
+@pytest.mark.slow  # 1-2.5 min on 2 shared cores: 2 PhysX scenes twice, two spawned workers
+def test_scenes_in_worker_processes_give_the_serial_results(rendered_task, tmp_path):
+    """The scenes run in two spawned processes (SAPIEN and PhysX in each) give exactly the
+    trials, scenes and numbers of one process with the same seed, in the same order."""
+    import dataclasses
+
+    from skillprior.experiments.execution import run_execution
+
+    task_file = rendered_task("place", seed=0, n_per_set=1, object_sets=[0, 1])
+    config = dataclasses.replace(ExecutionConfig(), executions=2, png=False)
+    runs = {w: run_execution({"place": task_file}, None, {"rule": "ground_truth"},
+                             tmp_path / f"w{w}", seed=4, config=config, workers=w,
+                             controls=["sabotaged"])
+            for w in (1, 2)}
+    serial, parallel = runs[1], runs[2]
+    assert serial["summary"]["wall_s"]["workers"] == 1
+    assert parallel["summary"]["wall_s"]["workers"] == 2
+    assert len(serial["trials"]) == 2 * 2 and serial["physics_steps"] > 0
+    assert parallel["trials"] == serial["trials"]  # every field, goal errors and details too
+    assert parallel["physics_steps"] == serial["physics_steps"]
+    assert parallel["rejected_scenes"] == serial["rejected_scenes"]
+    strip = ("seconds", "prepare_s", "png_s")  # wall times differ
+    assert [{k: v for k, v in sc.items() if k not in strip} for sc in parallel["scenes"]] == \
+        [{k: v for k, v in sc.items() if k not in strip} for sc in serial["scenes"]]
+    for name in ("rule", "sabotaged"):
+        assert parallel["summary"][name]["success"] == serial["summary"][name]["success"]
+    assert [sc["execution"] for sc in serial["scenes"]] == [0, 1]
+
+
+def test_scene_workers_follow_the_job_budget(monkeypatch):
+    from skillprior.experiments.scene_pool import WORKERS_ENV, ordered_map, scene_workers
+
+    monkeypatch.delenv(WORKERS_ENV, raising=False)
+    monkeypatch.delenv("SKILLPRIOR_JOB_THREADS", raising=False)
+    monkeypatch.delenv("SLURM_CPUS_PER_TASK", raising=False)
+    monkeypatch.setattr("skillprior.experiments.scene_pool.available_cores", lambda: 4)
+    assert scene_workers(None, 18) == 4 and scene_workers(None, 3) == 3
+    assert scene_workers(1, 18) == 1 and scene_workers(8, 2) == 2
+    monkeypatch.setenv("SKILLPRIOR_JOB_THREADS", "2")  # a sweep's budget per job
+    assert scene_workers(None, 18) == 2
+    monkeypatch.setenv(WORKERS_ENV, "3")  # an explicit count wins
+    assert scene_workers(None, 18) == 3
+    with pytest.raises(ValueError, match="workers: expected a positive integer, got 0"):
+        scene_workers(0, 5)
+    assert list(ordered_map(lambda j: j * j, [3, 1, 2], 1)) == [9, 1, 4]
+
+
 # -- parts at execution: extracted parts transferred from the demos --------------------------
 
 

@@ -4,6 +4,7 @@
     python -m skillprior.apps.pipeline                     # what `make run` runs
     (conf/pipeline.yaml)
     python -m skillprior.apps.pipeline parts=[oracle] experiments=[feature_selection]
+    python -m skillprior.apps.pipeline execution_overrides=[experiment.executions=1]
 
 1. Demonstrations: the six tasks' files in ``data_dir`` (15 demos each) are reused when they are
    valid task files made with ``seed`` and the ``sim`` settings (``conf/sim/``); the others are
@@ -15,12 +16,17 @@
    The job reads each task file once (stage 1) and computes each kind of parts' skills once
    for both experiments (:func:`skillprior.learn.task_skills.loaded_once`), and runs SSVS with
    ``progress=false``: every sweep in one compiled call instead of Pyro's per-sweep loop, the
-   same draws (``overrides=[progress=true]`` brings the progress bars back).
+   same draws (``overrides=[progress=true]`` brings the progress bars back). Then the
+   execution experiment (``conf/experiment/execution.yaml``: every skill learned from all 15
+   demos with each prior, executed 3 times in new PhysX scenes beside the ground-truth and
+   sabotaged controls) with ``execution_parts`` (extracted, as the paper's robot), its scenes
+   in one process per core (``experiment.workers``; the same results as one process).
 4. Per experiment run, its aggregate (CSV, Markdown, the paper's bar charts as PNGs) in
    ``<run>/aggregate/``; then one results table next to the paper's numbers (``results.md``,
    which ``scripts/readme_results.py`` copies into the README): each accuracy beside the
    accuracy of selecting nothing, the priors' power (posterior − prior) and the world's
-   structure (parts per scene, M, relevant fraction) under the feature-selection table. The
+   structure (parts per scene, M, relevant fraction) under the feature-selection table, the
+   execution's success per skill and its numbers of executions under its table. The
    last stdout line is one JSON object with the results and the wall time of each stage
    (``timings_s``).
 

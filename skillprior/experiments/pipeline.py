@@ -3,8 +3,10 @@ a stage of the job's :class:`~skillprior.runs.console.WarningLog`:
 
 1. demonstrations: the task files made or reused (the app's ``ensure_task_files``);
 2. parts: extracted from the demonstrations and scored (:func:`skillprior.perception.evaluate`);
-3. per experiment and kind of parts, the experiment app's config composed and run into
-   ``<run dir>/<experiment>-<parts>`` (:func:`skillprior.experiments.runner.run_experiment`),
+3. per experiment and kind of parts (``parts``; the execution experiment's:
+   ``execution_parts``), the experiment app's config composed and run into
+   ``<run dir>/<experiment>-<parts>`` (:func:`skillprior.experiments.runner.run_experiment`;
+   ``overrides`` for every experiment, ``execution_overrides`` after them for the execution),
    then aggregated (``<run>/aggregate/``);
 4. the results table (``results.md``) and the summary (``metrics.json``, with each stage's wall
    time in ``timings_s``).
@@ -15,6 +17,19 @@ from __future__ import annotations
 import time
 from collections.abc import Callable
 from pathlib import Path
+
+
+EXECUTION = "execution"
+"""The experiment whose kinds of parts are ``execution_parts`` (PhysX executions: the costly
+stage), not ``parts``."""
+
+
+def experiment_parts(cfg, experiment: str) -> list[str]:
+    """The kinds of parts ``experiment`` runs with in the main job: ``cfg.execution_parts`` for
+    the execution experiment (default ``cfg.parts``), ``cfg.parts`` for the others."""
+    if experiment == EXECUTION and cfg.get("execution_parts") is not None:
+        return list(cfg.execution_parts)
+    return list(cfg.parts)
 
 
 def run_stages(cfg, run_dir: Path, caught, compose, ensure_task_files: Callable
@@ -55,11 +70,13 @@ def _run_stages(cfg, run_dir: Path, caught, compose, ensure_task_files: Callable
 
     results, aggregates = {}, {}
     for experiment in cfg.experiments:
-        for part_mode in cfg.parts:
+        for part_mode in experiment_parts(cfg, experiment):
             # progress=false: SSVS without Pyro's per-sweep loop (the same draws)
             overrides = [f"experiment={experiment}", f"parts={part_mode}",
                          f"data_dir={cfg.data_dir}", f"seed={cfg.seed}", "progress=false",
                          *list(cfg.overrides)]
+            if experiment == EXECUTION:
+                overrides += list(cfg.get("execution_overrides") or [])
             exp_cfg = compose(config_name="experiment", overrides=overrides)
             exp_dir = run_dir / f"{experiment}-{part_mode}"
             start = time.perf_counter()
