@@ -15,7 +15,7 @@ from omegaconf import OmegaConf
 
 from skillprior.experiments.feature_selection import run_feature_selection
 from skillprior.learn.task_skills import load_skills
-from skillprior.reports.pipeline import results_table, world_lines
+from skillprior.reports.pipeline import console_table, results_table, world_lines
 from skillprior.reports.results import RunRecord, aggregate_records
 from skillprior.runs.folders import clean_json
 from skillprior.sim.fake import TASK_NAMES
@@ -67,6 +67,34 @@ def test_world_lines_put_the_structure_beside_the_papers():
     assert "extracted" not in text and world_lines({"oracle": {}}) == ""
 
 
+def _execution_aggregate(rates: dict[str, list[float]]):
+    """An execution run's aggregate: prior → successes (1/0) of skills a, b in turn."""
+    trials = [{"prior": p, "skill": "ab"[i % 2], "success": x}
+              for p, xs in rates.items() for i, x in enumerate(xs)]
+    return aggregate_records([RunRecord("run", [], "complete", "",
+                                        {"experiment": "execution", "trials": trials})])
+
+
+def test_execution_table_has_the_success_per_skill_and_the_executions():
+    agg = _execution_aggregate({"meta": [1, 0, 1, 1, 1, 1], "ground_truth": [1, 1, 1, 1, 1, 1],
+                                "sabotaged": [0, 0, 0, 0, 1, 0]})
+    table = results_table({("execution", "extracted"): (agg, "x")})
+    assert table.startswith("#### Execution (Sec. V-D: 77.8 % on the real PR2)")
+    # overall beside the paper's 77.8 % (the meta prior's; none for the controls), ± 1 s.e.:
+    # sqrt(p (1 − p) / n) = sqrt(5/36 / 6) = 15.2 %
+    assert "| extracted | meta | 83.3 ± 15.2 | 77.8 |" in table
+    assert "| extracted | sabotaged | 16.7 ± 15.2 | — |" in table
+    # per skill: rate (successes / executions); a: trials 0, 2, 4; b: 1, 3, 5
+    assert "| skill | meta | ground_truth | sabotaged |" in table
+    assert "| a | 100.0 % (3/3) | 100.0 % (3/3) | 33.3 % (1/3) |" in table
+    assert "| b | 66.7 % (2/3) | 100.0 % (3/3) | 0.0 % (0/3) |" in table
+    assert "| **overall** | 83.3 % (5/6) | 100.0 % (6/6) | 16.7 % (1/6) |" in table
+    # the console keeps the overall table and leaves the per-skill one to results.md
+    shown = console_table(table)
+    assert "| extracted | meta | 83.3 ± 15.2 | 77.8 |" in shown
+    assert "(3/3)" not in shown and "per skill" not in shown
+
+
 def _job(data: Path, run: Path) -> list[str]:
     """The main job's arguments: oracle parts, feature selection, one short repetition."""
     return [f"data_dir={data}", "parts=[oracle]", "experiments=[feature_selection]",
@@ -91,10 +119,11 @@ def test_pipeline_on_fake_tasks(tmp_path, fake_tasks, fake_part_cache, monkeypat
         ssvs = OmegaConf.to_container(compose("experiment", overrides=[
             "ssvs.num_samples=100", "ssvs.warmup=20"]).ssvs, resolve=True)
     skills = load_skills({t: data / f"{t}.h5" for t in TASK_NAMES})
-    lib = json.loads(json.dumps(clean_json(
-        run_feature_selection(skills, repetitions=1, seed=0, ssvs=ssvs)["summary"])))
+    priors = ["meta", "uniform", "meta_calibrated"]  # conf/experiment/feature_selection.yaml's
+    lib = json.loads(json.dumps(clean_json(run_feature_selection(
+        skills, priors=priors, repetitions=1, seed=0, ssvs=ssvs)["summary"])))
     got = last["results"]["feature_selection/oracle"]
-    for prior in ("meta", "uniform"):
+    for prior in priors:
         for k in ("precision", "recall", "accuracy", "accuracy_none"):
             assert got[prior][k] == pytest.approx(lib[prior][k], rel=1e-12), (prior, k)
         assert got[prior]["power"] == pytest.approx(lib[prior]["power"], rel=1e-12)
@@ -129,3 +158,47 @@ def test_pipeline_runs_as_a_program(tmp_path, fake_tasks, fake_part_cache, monke
     assert set(last["results"]) == {"feature_selection/oracle"}
     assert last == json.loads((run / "metrics.json").read_text())
     assert (run / "pipeline.log").is_file()
+
+
+@pytest.mark.slow  # 1-3 min on 2 cores: a rendered place task, 2 PhysX scenes in 2 processes
+def test_pipeline_runs_the_execution_experiment(tmp_path, fake_tasks, fake_part_cache,
+                                                rendered_task, monkeypatch):
+    """The main job's execution stage at a tiny scale: a rendered place task (PhysX needs
+    rendered objects) beside the fake pool tasks, two executions in two processes; its table
+    in results.md beside the paper's 77.8 %, its wall time in timings_s."""
+    import shutil
+
+    import skillprior.apps.pipeline as pipeline
+
+    data = tmp_path / "data"
+    shutil.copytree(fake_tasks(n_per_set=2), data)
+    shutil.copy(rendered_task("place", seed=0, n_per_set=1, object_sets=[0, 1]),
+                data / "place.h5")
+    cache = tmp_path / "cache"  # a copy: place's extraction is added to it
+    shutil.copytree(fake_part_cache(2), cache)
+    monkeypatch.setenv("SKILLPRIOR_CACHE_DIR", str(cache))
+    stamp = (data / "place.h5").stat().st_mtime_ns
+    run = tmp_path / "run"
+    last = run_app(pipeline.main, f"data_dir={data}", "parts=[oracle]",
+                   "experiments=[execution]", "execution_parts=[oracle]",
+                   "sim.n_per_set=1", "sim.object_sets=[0,1]", "sim.demonstrator.perceive=false",
+                   "overrides=['ssvs.num_samples=100','ssvs.warmup=20']",
+                   "execution_overrides=['task=place','experiment.executions=2',"
+                   "'experiment.workers=2','experiment.png=false']",
+                   f"hydra.run.dir={run}").last_json()
+    assert (data / "place.h5").stat().st_mtime_ns == stamp  # reused, not regenerated
+    summary = last["results"]["execution/oracle"]
+    assert summary["priors"] == ["meta", "uniform", "meta_calibrated"]
+    assert summary["controls"] == ["ground_truth", "sabotaged"]
+    assert summary["wall_s"]["workers"] == 2
+    assert summary["meta"]["paper_overall"] == pytest.approx(0.778)
+    for name in (*summary["priors"], *summary["controls"]):
+        assert summary[name]["n_executions"] == 2 * 2  # place_prep and place, twice
+    assert last["timings_s"]["execution-oracle_s"] > summary["wall_s"]["total"] > 0
+    results = (run / "results.md").read_text()
+    assert results.startswith("#### Execution (Sec. V-D: 77.8 % on the real PR2)")
+    meta = summary["meta"]["success"]["overall"]
+    assert f"| oracle | meta | {100 * meta:.1f} ± " in results
+    assert "| skill | meta | uniform | meta_calibrated | ground_truth | sabotaged |" in results
+    assert f"| **overall** | {100 * meta:.1f} % ({round(4 * meta)}/4) |" in results
+    assert (run / "execution-oracle" / "aggregate" / "fig_execution.png").is_file()
