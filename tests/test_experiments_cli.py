@@ -210,14 +210,15 @@ def test_a_prior_sweep_runs_each_prior_alone_and_aggregates_them_side_by_side(da
     _experiment("-m", "experiment=feature_selection", "prior=meta,uniform",
                 "experiment.skills=[place]", "experiment.repetitions=1", f"data_dir={data_dir}",
                 *TINY, f"hydra.sweep.dir={sweep}")
-    for job, prior in (("0", "meta"), ("1", "uniform")):
+    # prior=meta is the calibrated meta prior (conf/prior/meta.yaml): its row is meta_calibrated
+    for job, prior in (("0", "meta_calibrated"), ("1", "uniform")):
         metrics = json.loads((sweep / job / "metrics.json").read_text())
         assert set(metrics["summary"]) == {prior, "world"}
         assert {t["prior"] for t in metrics["trials"]} == {prior}
     agg = aggregate(sweep, plots=False)
     (group,) = agg["groups"].values()  # the priors are pooled into one group
     assert group["runs_complete"] == 2 and not agg["partial"]
-    assert {r["prior"] for r in agg["rows"]} == {"meta", "uniform"}
+    assert {r["prior"] for r in agg["rows"]} == {"meta_calibrated", "uniform"}
     # the curriculum grows the meta prior only
     run = _experiment("experiment=curriculum", "prior=uniform", f"data_dir={data_dir}", *TINY,
                       f"hydra.run.dir={tmp_path / 'cur'}", check=False)

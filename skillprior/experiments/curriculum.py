@@ -17,8 +17,8 @@ per repetition, ``shuffle=False`` keeps the task files' order). At step k (k ear
 3. ``meta``: the meta prior fitted on the pool, training set as in the paper (half the
    positives, as many negatives), calibrated by default to the pool's relevant fraction
    (``meta={"calibration": "none"}``: the paper's; see
-   :class:`skillprior.learn.priors.PriorSpec`). While the pool has no positive (or too few negatives) it falls
-   back to the uniform prior (``fallback``);
+   :class:`skillprior.learn.priors.PriorSpec`). While the pool has no positive (or too few
+   negatives) it falls back to the uniform prior (``fallback``);
 4. ``uniform``: the baseline, c = the pool's fraction of relevant labels, as the other
    experiments' c is their pool's (``initial_c``, the paper's 9.97 %, while the pool is empty or
    has no positive);

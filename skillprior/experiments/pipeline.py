@@ -18,7 +18,6 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
-
 EXECUTION = "execution"
 """The experiment whose kinds of parts are ``execution_parts`` (PhysX executions: the costly
 stage), not ``parts``."""

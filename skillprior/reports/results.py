@@ -25,8 +25,9 @@ for the curriculum, then ``overall``) × metric → mean, std (± 1 std over the
 median (a goal-prediction mean can be dominated by one extrapolating trial), n.
 
 Charts (PNG, matplotlib's Agg canvas): feature selection — accuracy, recall, precision per skill,
-meta (red) vs uniform (blue) bars (and the calibrated meta prior, orange, where it ran) with ± 1 std error bars (paper Figs. 8–10), the accuracy
-chart with a dashed line at the accuracy of selecting nothing (``accuracy_none``); goal prediction —
+meta (red) vs uniform (blue) bars (and the calibrated meta prior, orange, where it ran) with
+± 1 std error bars (paper Figs. 8–10), the accuracy chart with a dashed line at the accuracy of
+selecting nothing (``accuracy_none``); goal prediction —
 RMSE per skill and method with ± 1 standard error (Fig. 11's error bars); execution — success
 rate per skill and prior (± 1 standard error); curriculum — recall
 and precision vs the number of earlier skills (± 1 std band).
