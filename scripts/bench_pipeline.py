@@ -13,8 +13,10 @@ after ``make system``. Issue target (2 cores): total ≤ 240 s.
 ``--experiments-only``: the main job on an existing data directory (``--data-dir``, its six task
 files made with the job's seed and sim settings, so none is generated) and part cache
 (``--cache-dir``, else ``$SKILLPRIOR_CACHE_DIR`` or the default), so the demonstrations are
-only read and the parts come from the cache; the figure is the four experiment runs' wall time
-(``experiments_s``, the sum of their ``timings_s``; issue target ≤ 60 s on 2 cores).
+only read and the parts come from the cache; the figure is the experiment runs' wall time
+(``experiments_s``, the sum of their ``timings_s``; issue target ≤ 60 s on 2 cores for the four
+feature-selection and goal-prediction runs: pass ``-- experiments=[feature_selection,
+goal_prediction]`` to leave out the execution run, which the main job has since run after them).
 ``--baseline-src DIR``: also run the pipeline of another source tree (a copy with
 ``skillprior/`` and ``conf/``, e.g. the code before a change: run from ``DIR`` with
 ``PYTHONPATH=DIR``, same venv) alternately with this one, ``--repeats`` times each, so that both
