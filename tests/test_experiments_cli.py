@@ -95,8 +95,9 @@ def _lib(summary: dict) -> dict:
 @pytest.mark.filterwarnings("ignore:(?s).*validated against ConfigStore schema:UserWarning")
 def test_configs_compose_for_every_experiment_prior_and_launcher():
     with initialize_config_dir(config_dir=str(CONF), version_base="1.3"):
-        for exp, priors in (("feature_selection", {"meta", "uniform"}),
-                            ("goal_prediction", {"ground_truth", "meta", "uniform", "all"}),
+        for exp, priors in (("feature_selection", {"meta", "uniform", "meta_calibrated"}),
+                            ("goal_prediction", {"ground_truth", "meta", "uniform", "all",
+                                                 "meta_calibrated"}),
                             ("curriculum", {"meta"})):
             cfg = compose("experiment", overrides=[f"experiment={exp}", "ssvs=paper"])
             assert cfg.experiment.name == exp and set(cfg.priors) == priors

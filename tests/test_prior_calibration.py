@@ -294,3 +294,27 @@ def test_bad_population_rate_names_the_argument(rate):
 def test_bad_sample_rate_names_the_argument(rate):
     with pytest.raises(ValueError, match=r"^sample_rate: expected a probability"):
         case_control_offset(0.1, rate)
+
+
+def test_the_calibrated_row_leaves_the_papers_rows_as_they_are(skills):
+    """feature_selection with meta_calibrated beside the paper's priors: the paper's rows are
+    those of a run without it (it runs in an SSVS batch of its own), and its rows are those of
+    the calibrated prior run alone (the same splits, training sets and seed)."""
+    from skillprior.experiments.feature_selection import run_feature_selection
+
+    targets = [s for s, d in skills.items() if d.task in ("pour", "cut")]
+    kw = {"targets": targets, "n_demos": 2, "repetitions": 2, "seed": 5,
+          "ssvs": {"num_samples": 60, "warmup": 20}}
+    paper = run_feature_selection(skills, priors=["meta", "uniform"], **kw)
+    both = run_feature_selection(skills, priors=["meta", "uniform", "meta_calibrated"], **kw)
+    alone = run_feature_selection(skills, priors={"meta": PriorSpec("meta")}, **kw)
+
+    def rows(res, name):
+        return [{k: v for k, v in t.items() if k != "prior"} for t in res["trials"]
+                if t["prior"] == name]
+
+    for name in ("meta", "uniform"):
+        assert rows(both, name) == rows(paper, name), name
+    assert rows(both, "meta_calibrated") == rows(alone, "meta")
+    assert len(rows(both, "meta_calibrated")) == 2 * len(targets)
+    assert both["summary"]["meta"] == paper["summary"]["meta"]

@@ -49,7 +49,7 @@ from skillprior.learn.scores import (
 )
 from skillprior.learn.streams import rng_for
 from skillprior.learn.task_skills import check_targets
-from skillprior.learn.trials import SpecPriors, Split, draw_demos, run_trials
+from skillprior.learn.trials import Split, draw_demos, run_spec_trials
 from skillprior.learn.world import world_structure
 
 NAME = "feature_selection"
@@ -82,8 +82,10 @@ def run_feature_selection(
             rng = rng_for(seed, r, list(skills).index(s))
             yield Split(s, sd, draw_demos(rng, sd.n_demos, n_demos), rng, tag=r)
 
-    run = run_trials(splits(), SpecPriors(skills, specs), seed=seed, ssvs=ssvs,
-                     progress=progress)
+    # the paper's priors in one SSVS batch; any other (e.g. meta_calibrated) in its own, so
+    # that it leaves the paper's rows as they are without it
+    run = run_spec_trials(splits, skills, specs, together=DEFAULT_PRIORS, seed=seed, ssvs=ssvs,
+                          progress=progress)
 
     trials = []
     for t in run.trials:

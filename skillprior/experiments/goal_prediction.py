@@ -76,7 +76,7 @@ from skillprior.learn.regression import regress
 from skillprior.learn.scores import SCORES, selection_scores, summarise
 from skillprior.learn.streams import rng_for
 from skillprior.learn.task_skills import check_targets
-from skillprior.learn.trials import SpecPriors, Split, draw_demos, run_trials
+from skillprior.learn.trials import Split, draw_demos, run_spec_trials
 from skillprior.names import COMPONENTS
 
 NAME = "goal_prediction"
@@ -137,8 +137,10 @@ def run_goal_prediction(
                 sd = sd.imputed(train)
             yield Split(s, sd, train, rng, tag=(r, test))
 
-    run = run_trials(splits(), SpecPriors(skills, specs), seed=seed, ssvs=ssvs,
-                     progress=progress)
+    # the paper's priors in one SSVS batch; any other (e.g. meta_calibrated) in its own, so
+    # that it leaves the paper's rows as they are without it
+    run = run_spec_trials(splits, skills, specs, together=DEFAULT_PRIORS, seed=seed, ssvs=ssvs,
+                          progress=progress)
 
     trials = []
     for t in run.trials:

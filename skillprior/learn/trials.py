@@ -14,7 +14,7 @@ a progress bar over it keep the order of the loop that yields it.
 
 from __future__ import annotations
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Collection, Iterable, Mapping
 from dataclasses import dataclass, field
 from typing import Any
 
@@ -115,3 +115,35 @@ def run_trials(splits: Iterable[Split], fit: Callable[[Split], Priors], *, seed:
             prior[name] = np.stack([batch.priors[k] for k in idx])
         trials.append(Trial(split, {**selected, **priors.fixed}, inclusion, prior, priors.info))
     return TrialRun(trials, len(batch), batch.seconds)
+
+
+def _merged(a: Trial, b: Trial) -> Trial:
+    """One split's trial with ``b``'s priors after ``a``'s (their info dicts merged per key)."""
+    info = dict(a.info)
+    for k, v in b.info.items():
+        info[k] = {**info[k], **v} if isinstance(v, Mapping) and isinstance(
+            info.get(k), Mapping) else info.get(k, v)
+    return Trial(a.split, {**a.selected, **b.selected}, {**a.inclusion_prob, **b.inclusion_prob},
+                 {**a.prior, **b.prior}, info)
+
+
+def run_spec_trials(splits: Callable[[], Iterable[Split]], skills: Mapping[str, SkillData],
+                    specs: Mapping[str, PriorSpec], *, together: Collection[str] | None = None,
+                    seed: int = 0, ssvs: Mapping | None = None, progress: bool = False
+                    ) -> TrialRun:
+    """:func:`run_trials` of the ``specs`` (:class:`SpecPriors`) on ``splits()``: the priors
+    named in ``together`` (None: all) in one SSVS batch, every other prior in a batch of its
+    own on the same splits (``splits()`` is called again and must yield the same splits; each
+    batch draws the priors' training sets afresh from the split's stream, so a meta prior
+    outside ``together`` gets the same training set as the first one inside). Adding a prior
+    outside ``together`` thus leaves the others' selections exactly as they were. Each split's
+    trial holds every prior, in the order of ``specs``; problems and seconds are summed."""
+    names = list(specs)
+    groups = [[n for n in names if together is None or n in together]]
+    groups += [[n] for n in names if together is not None and n not in together]
+    runs = [run_trials(splits(), SpecPriors(skills, {n: specs[n] for n in g}), seed=seed,
+                       ssvs=ssvs, progress=progress) for g in groups if g]
+    trials = runs[0].trials
+    for other in runs[1:]:
+        trials = [_merged(a, b) for a, b in zip(trials, other.trials, strict=True)]
+    return TrialRun(trials, sum(r.n_problems for r in runs), sum(r.seconds for r in runs))
