@@ -193,12 +193,13 @@ def test_pipeline_runs_the_execution_experiment(tmp_path, fake_tasks, fake_part_
     assert summary["wall_s"]["workers"] == 2
     assert summary["meta"]["paper_overall"] == pytest.approx(0.778)
     for name in (*summary["priors"], *summary["controls"]):
-        assert summary[name]["n_executions"] == 2 * 2  # place_prep and place, twice
+        assert summary[name]["n_executions"] == 2  # the place skill, twice
     assert last["timings_s"]["execution-oracle_s"] > summary["wall_s"]["total"] > 0
     results = (run / "results.md").read_text()
     assert results.startswith("#### Execution (Sec. V-D: 77.8 % on the real PR2)")
     meta = summary["meta"]["success"]["overall"]
     assert f"| oracle | meta | {100 * meta:.1f} ± " in results
     assert "| skill | meta | uniform | meta_calibrated | ground_truth | sabotaged |" in results
-    assert f"| **overall** | {100 * meta:.1f} % ({round(4 * meta)}/4) |" in results
+    assert f"| place | {100 * meta:.1f} % ({round(2 * meta)}/2) |" in results
+    assert f"| **overall** | {100 * meta:.1f} % ({round(2 * meta)}/2) |" in results
     assert (run / "execution-oracle" / "aggregate" / "fig_execution.png").is_file()
