@@ -350,7 +350,7 @@ def test_prior_spec_refuses_unknown_keys_by_name():
     conf = Path(__file__).resolve().parents[1] / "conf" / "prior"
     for f in sorted(conf.glob("*.yaml")):
         spec = PriorSpec.from_config(yaml.safe_load(f.read_text()))
-        assert spec.kind == f.stem
+        assert spec.kind == f.stem.removesuffix("_paper")  # meta_paper: the paper's meta prior
 
 
 # --------------------------------------------------------------------------------------------
