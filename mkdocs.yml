@@ -42,6 +42,7 @@ nav:
   - Your own demonstrations: demonstrations.md
   - Formats of the field: formats.md
   - Perception without simulator truth: truth_free_perception.md
+  - Decisions the paper leaves open: decisions.md
   - API reference:
       - api/data.md
       - api/dmp.md

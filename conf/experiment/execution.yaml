@@ -7,13 +7,15 @@
 #   python -m skillprior.apps.experiment experiment=execution
 #   python -m skillprior.apps.experiment experiment=execution task=place experiment.executions=1
 #   python -m skillprior.apps.experiment experiment=execution parts=extracted seed=3
-# The priors (meta, uniform) and the controls (ground_truth: the task's rules as skills;
+# The priors (meta: the paper's; uniform; meta_calibrated: the calibrated meta prior, as users
+# train skills, docs/decisions.md) and the controls (ground_truth: the task's rules as skills;
 # sabotaged: the same with the goal displaced 5 cm along the task frame's x) run on the same
 # scenes (paired) (skillprior.experiments.execution). The run directory gets metrics.json,
 # trials.csv (one row per skill execution), summary.json, skills/<prior>/<skill>/skill.pt, png/.
 defaults:
-  - /prior@priors.meta: meta
+  - /prior@priors.meta: meta_paper       # the paper's (calibration: none)
   - /prior@priors.uniform: uniform
+  - /prior@priors.meta_calibrated: meta   # beyond the paper: the calibrated meta prior
 
 experiment:
   name: execution
@@ -45,3 +47,5 @@ experiment:
   png: true                # the priors' executions: png/<task>_e<i>_<prior>.png (final frame),
                            #   png/<task>_e<i>_<prep>_<prior>.png
   png_executions: null     # null: pictures of every execution | k: of the first k per task only
+  workers: null            # processes the scenes run in (one thread each; the same results as 1):
+                           #   null: the job's cores (skillprior.experiments.scene_pool)

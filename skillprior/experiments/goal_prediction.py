@@ -71,12 +71,12 @@ from tqdm.auto import tqdm
 
 from skillprior.data.skill_data import SkillData, names_by_component
 from skillprior.learn.batch import ssvs_kwargs
-from skillprior.learn.priors import prior_specs
+from skillprior.learn.priors import paper_specs
 from skillprior.learn.regression import regress
 from skillprior.learn.scores import SCORES, selection_scores, summarise
 from skillprior.learn.streams import rng_for
 from skillprior.learn.task_skills import check_targets
-from skillprior.learn.trials import SpecPriors, Split, draw_demos, run_trials
+from skillprior.learn.trials import Split, draw_demos, run_spec_trials
 from skillprior.names import COMPONENTS
 
 NAME = "goal_prediction"
@@ -121,7 +121,7 @@ def run_goal_prediction(
             or clip_range < 0):
         raise ValueError(f"clip_range: expected None or a finite number >= 0, got {clip_range!r}")
     targets = check_targets(skills, targets)
-    specs = prior_specs(priors)
+    specs = paper_specs(priors)  # a bare "meta": the paper's
 
     def splits():
         jobs = [(r, s) for r in range(repetitions) for s in targets]
@@ -137,8 +137,10 @@ def run_goal_prediction(
                 sd = sd.imputed(train)
             yield Split(s, sd, train, rng, tag=(r, test))
 
-    run = run_trials(splits(), SpecPriors(skills, specs), seed=seed, ssvs=ssvs,
-                     progress=progress)
+    # the paper's priors in one SSVS batch; any other (e.g. meta_calibrated) in its own, so
+    # that it leaves the paper's rows as they are without it
+    run = run_spec_trials(splits, skills, specs, together=DEFAULT_PRIORS, seed=seed, ssvs=ssvs,
+                          progress=progress)
 
     trials = []
     for t in run.trials:
