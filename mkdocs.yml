@@ -37,12 +37,20 @@ plugins:
             show_if_no_docstring: false
 nav:
   - Home: index.md
-  - The method: concepts.md
+  - Installing and testing: install.md
+  - The learning core in Python: learning_core.md
   - Your own task: tasks.md
   - Your own demonstrations: demonstrations.md
   - Formats of the field: formats.md
-  - Perception without simulator truth: truth_free_perception.md
+  - Sweeps on SLURM and on one machine: cluster.md
+  - The method: concepts.md
+  - Layout and data flow: layout.md
   - Decisions the paper leaves open: decisions.md
+  - The simulated world and perception: world.md
+  - Perception without simulator truth: truth_free_perception.md
+  - The experiments: experiments.md
+  - Performance: performance.md
+  - Known limitations: limitations.md
   - API reference:
       - api/data.md
       - api/dmp.md

@@ -5,14 +5,15 @@
     .venv/bin/python scripts/readme_results.py --execution outputs/execution_seeds/default
 
 ``--execution DIR`` instead replaces the block between ``<!-- execution-results:begin -->`` and
-``<!-- execution-results:end -->`` by ``DIR/seeds.md`` (``python -m
-skillprior.apps.execution_seeds``: the execution experiment's table over seeds, failure reasons,
-wall time per execution).
+``<!-- execution-results:end -->`` of the documentation's experiments page
+(``docs/experiments.md``) by ``DIR/seeds.md`` (``python -m skillprior.apps.execution_seeds``: the
+execution experiment's table over seeds, failure reasons, wall time per execution).
+``--readme FILE`` writes another file instead.
 
 The block between ``<!-- pipeline-results:begin -->`` and ``<!-- pipeline-results:end -->`` is
 replaced by the run's ``results.md`` (the table ``python -m skillprior.apps.pipeline`` printed),
 under
-a line that names the run, its wall time per stage and the machine. The README is written
+a line that names the run, its wall time per stage and the machine. The file is written
 atomically; a run without a complete ``metrics.json`` is refused.
 """
 
@@ -29,6 +30,7 @@ import yaml
 
 BEGIN, END = "<!-- pipeline-results:begin -->", "<!-- pipeline-results:end -->"
 EXEC_BEGIN, EXEC_END = "<!-- execution-results:begin -->", "<!-- execution-results:end -->"
+README, EXECUTION_PAGE = Path("README.md"), Path("docs/experiments.md")
 STAGES = {"demonstrations_s": "demonstrations", "parts_s": "part extraction and scoring",
           "total_s": "total"}
 
@@ -82,7 +84,7 @@ def render_execution(root: Path) -> str:
 def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
     """``text`` with the marked block replaced by ``block`` (which includes the markers)."""
     if text.count(begin) != 1 or text.count(end) != 1 or text.index(begin) > text.index(end):
-        raise ValueError(f"the README needs exactly one {begin} … {end} block")
+        raise ValueError(f"the file needs exactly one {begin} … {end} block")
     head, rest = text.split(begin)
     return head + block + rest.split(end, 1)[1]
 
@@ -91,11 +93,15 @@ def main(argv=None) -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("run", nargs="?", type=Path, help="pipeline run directory "
                         "(default: the newest under outputs/pipeline)")
-    parser.add_argument("--readme", type=Path, default=Path("README.md"))
+    parser.add_argument("--readme", type=Path, default=None, metavar="FILE",
+                        help=f"the file to write (default: {README}; with --execution, "
+                             f"{EXECUTION_PAGE})")
     parser.add_argument("--execution", type=Path, metavar="DIR",
                         help="put DIR/seeds.md (python -m skillprior.apps.execution_seeds) "
-                             "in the README's execution block instead")
+                             f"in the execution block of {EXECUTION_PAGE} instead")
     args = parser.parse_args(argv)
+    if args.readme is None:
+        args.readme = EXECUTION_PAGE if args.execution is not None else README
     try:
         if args.execution is not None:
             run = args.execution

@@ -1,6 +1,8 @@
 """The documentation site builds with warnings as errors (broken links and anchors included)."""
 
+import fnmatch
 import os
+import re
 import subprocess
 import sys
 from pathlib import Path
@@ -17,3 +19,71 @@ def test_the_docs_build_strict(tmp_path):
     assert (tmp_path / "site" / "concepts" / "index.html").is_file()
     api = (tmp_path / "site" / "api" / "ssvs" / "index.html").read_text()
     assert "select_features" in api  # the reference is generated from the docstrings
+
+
+# Repository paths the README and the docs cite: backticked spans (commands included) and link
+# targets. A path of the package's own folders (`sim/execute/physx_arm.py`) lies under skillprior/.
+_ROOTS = "skillprior|conf|scripts|docs|examples|tests"
+_PACKAGE = ("sim|perception|data|learn|skill|ssvs|prior|dmp|features|robot|runs|reports|"
+            "experiments|apps")
+_PATH = re.compile(rf"(?<![\w./<-])((?:{_ROOTS})/[\w.*/-]*[\w*/])")
+_PACKAGE_PATH = re.compile(rf"(?<![\w./<-])((?:{_PACKAGE})/[\w*/-]*\.py)\b")
+
+
+def _tracked() -> set[str]:
+    """The repository's files (git's index; the file system where this is no git checkout)."""
+    try:
+        out = subprocess.run(["git", "-C", str(ROOT), "ls-files", "-z"], capture_output=True,
+                             check=True, timeout=60).stdout.decode()
+        files = {f for f in out.split("\0") if f}
+    except (OSError, subprocess.SubprocessError):
+        files = set()
+    return files or {str(p.relative_to(ROOT)) for p in ROOT.rglob("*") if p.is_file()
+                     and ".venv" not in p.parts and "outputs" not in p.parts}
+
+
+def _exists(path: str, files: set[str]) -> bool:
+    path = path.rstrip("/")
+    if any(c in path for c in "*?["):
+        return any(fnmatch.fnmatch(f, path) for f in files)
+    return path in files or any(f.startswith(path + "/") for f in files)
+
+
+def cited_paths(text: str) -> set[str]:
+    """The repository paths ``text`` cites in backticks (repository-relative; the links are
+    checked from their page)."""
+    spans = re.findall(r"`([^`\n]+)`", text)
+    found = set()
+    for span in spans:
+        # a file (it has an extension) or a folder (a trailing /), not a name such as a column's
+        found.update(p for p in _PATH.findall(span)
+                     if p.endswith("/") or "." in p.rsplit("/", 1)[1])
+        found.update("skillprior/" + p for p in _PACKAGE_PATH.findall(span))
+    return found
+
+
+def test_cited_repository_paths_exist():
+    files = _tracked()
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    missing = []
+    for page in pages:
+        text = page.read_text()
+        for path in sorted(cited_paths(text)):
+            if not _exists(path, files):
+                missing.append(f"{page.relative_to(ROOT)}: `{path}`")
+        for link in re.findall(r"\]\(([^)\s]+)\)", text):  # relative links, from the page
+            target = link.split("#", 1)[0]
+            if not target or re.match(r"[a-z]+:", target):
+                continue
+            rel = (page.parent / target).resolve().relative_to(ROOT).as_posix()
+            if not _exists(rel, files):
+                missing.append(f"{page.relative_to(ROOT)}: link {link}")
+    assert not missing, "paths cited but not in the repository:\n" + "\n".join(missing)
+
+
+def test_the_docs_cite_no_file_outside_the_repository():
+    pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
+    for page in pages:
+        text = page.read_text()
+        assert "DESIGN.md" not in text, page
+        assert not re.search(r"\]\((?:/|\.\./\.\.)", text), page

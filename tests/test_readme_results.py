@@ -60,3 +60,32 @@ def test_an_unfinished_run_is_refused(tmp_path, capsys):
     run.mkdir()
     assert readme_results.main([str(run), "--readme", str(readme)]) == 2
     assert "not a finished pipeline run" in capsys.readouterr().err
+
+
+def test_the_execution_block_goes_to_the_experiments_page_by_default(tmp_path, monkeypatch):
+    (tmp_path / "seeds").mkdir()
+    (tmp_path / "seeds" / "seeds.md").write_text("Execution success (%) over seeds 0\n")
+    page = tmp_path / "docs" / "experiments.md"
+    page.parent.mkdir()
+    b, e = readme_results.EXEC_BEGIN, readme_results.EXEC_END
+    page.write_text(f"# The experiments\n{b}\nold\n{e}\nafter\n")
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{readme_results.BEGIN}\nkept\n{readme_results.END}\n")
+    monkeypatch.chdir(tmp_path)
+    assert readme_results.main(["--execution", "seeds"]) == 0
+    text = page.read_text()
+    assert "old" not in text and text.endswith(e + "\nafter\n")
+    assert text.index(b) < text.index("Execution success") < text.index(e)
+    assert readme.read_text() == f"{readme_results.BEGIN}\nkept\n{readme_results.END}\n"
+
+
+def test_the_repository_files_hold_their_blocks():
+    root = Path(__file__).resolve().parents[1]
+    readme = (root / readme_results.README).read_text()
+    page = (root / readme_results.EXECUTION_PAGE).read_text()
+    pipeline = (readme_results.BEGIN, readme_results.END)
+    execution = (readme_results.EXEC_BEGIN, readme_results.EXEC_END)
+    assert all(readme.count(m) == 1 for m in pipeline)
+    assert all(m not in readme for m in execution)
+    assert all(page.count(m) == 1 for m in execution)
+    assert all(m not in page for m in pipeline)
