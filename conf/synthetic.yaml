@@ -7,6 +7,8 @@ defaults:
 seed: 0
 n_demos: 5        # N demonstrations of the new skill (and of each earlier skill)
 n_earlier: 8      # earlier skills the meta prior is trained on
+calibration: base_rate  # the meta prior: base_rate, calibrated to the earlier skills' relevant
+                        # fraction (the default for a new skill) | none: the paper's
 ssvs:
   kernel: collapsed   # collapsed | paper
   num_samples: 1000

@@ -225,6 +225,32 @@ def test_own_demonstrations_from_import_to_an_exported_skill(example, monkeypatc
         assert program is not None and skill.is_file()
         prior = args[0].split("=")[1]
         assert res[prior]["train_rmse_cm"] < 3.0
+    # the imported file, exported to the field's formats, read back by their own readers
+    import pyarrow.parquet as pq
+    import robomimic.utils.obs_utils as ObsUtils
+    from robomimic.utils.dataset import SequenceDataset
+
+    from skillprior.data import read_task
+    from skillprior.data.export import export_task
+
+    data = read_task(out)
+    lengths = [d.time.shape[0] for d in data.demos]
+    export_task(out, "robomimic", root / "push_box_robomimic.hdf5", progress=False)
+    keys = ["hand_pos", "o2_points"]
+    ObsUtils.initialize_obs_utils_with_obs_specs({"obs": {"low_dim": keys}})
+    ds = SequenceDataset(hdf5_path=str(root / "push_box_robomimic.hdf5"), obs_keys=keys,
+                         dataset_keys=("actions",), seq_length=3, hdf5_cache_mode="low_dim",
+                         hdf5_use_swmr=False)
+    assert len(ds) == sum(lengths) and ds.n_demos == len(data.demos)
+    item = ds[lengths[0] + 5]  # demo 1, samples 5 .. 7
+    np.testing.assert_allclose(item["obs"]["hand_pos"], data.demos[1].hand_pos[5:8])
+    assert item["obs"]["o2_points"].shape == (3, 512, 3) and item["actions"].shape == (3, 7)
+    export_task(out, "lerobot", root / "push_box_lerobot", progress=False)
+    info = json.loads((root / "push_box_lerobot" / "meta" / "info.json").read_text())
+    table = pq.read_table(root / "push_box_lerobot" / "data" / "chunk-000" / "file-000.parquet")
+    assert len(table) == info["total_frames"] == sum(lengths)
+    assert info["total_episodes"] == len(data.demos)
+    assert set(info["features"]) <= set(table.column_names)
 
 
 MAPPING_ERRORS = {

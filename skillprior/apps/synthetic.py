@@ -23,7 +23,7 @@ def main(cfg) -> None:
     metrics = run(seed=cfg.seed, n_demos=cfg.n_demos, n_earlier=cfg.n_earlier,
                   kernel=cfg.ssvs.kernel, num_samples=cfg.ssvs.num_samples,
                   warmup=cfg.ssvs.warmup, num_chains=cfg.ssvs.num_chains, out_dir=out_dir,
-                  scaling=cfg.ssvs.get("scaling"))
+                  scaling=cfg.ssvs.get("scaling"), calibration=cfg.calibration)
     print(json.dumps({k: metrics[k] for k in ("meta", "uniform", "skill_path")}))
 
 

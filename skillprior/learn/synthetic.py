@@ -143,12 +143,22 @@ def make_skill_demos(rules, n_demos, rng, noise=0.003) -> SyntheticSkill:
     return SyntheticSkill(rules, stacked.phi, stacked.meta, w_target, relevant, stacked.names)
 
 
-def fit_meta_prior(earlier: list[SyntheticSkill], seed: int) -> MetaPrior:
-    """IRLS on half the earlier skills' positives and as many negatives (the paper's recipe)."""
+CALIBRATIONS = ("base_rate", "none")
+
+
+def fit_meta_prior(earlier: list[SyntheticSkill], seed: int,
+                   calibration: str = "base_rate") -> MetaPrior:
+    """IRLS on half the earlier skills' positives and as many negatives (the paper's recipe);
+    ``calibration="base_rate"`` (the default for a new skill) moves its logits from that
+    balanced set's base rate to the earlier skills' relevant fraction, ``"none"`` is the
+    paper's prior."""
+    if calibration not in CALIBRATIONS:
+        raise ValueError(f"calibration: expected one of {CALIBRATIONS}, got {calibration!r}")
     pool = meta_prior_pool([(s.meta, s.relevant) for s in earlier])
     train = select_training_set(torch.as_tensor(pool.meta_features),
                                 torch.as_tensor(pool.labels), seed)
-    return MetaPrior().fit(train.meta_features, train.labels)
+    rate = float(pool.labels.mean()) if calibration == "base_rate" else None
+    return MetaPrior().fit(train.meta_features, train.labels, population_rate=rate)
 
 
 def scores(selected: np.ndarray, truth: np.ndarray) -> dict:
@@ -159,15 +169,16 @@ def scores(selected: np.ndarray, truth: np.ndarray) -> dict:
 
 def run(seed: int = 0, n_demos: int = 5, n_earlier: int = 8, kernel: str = "collapsed",
         num_samples: int = 1000, warmup: int = 200, num_chains: int = 4,
-        out_dir: str | os.PathLike = "outputs/synthetic", scaling: str | None = None) -> dict:
+        out_dir: str | os.PathLike = "outputs/synthetic", scaling: str | None = None,
+        calibration: str = "base_rate") -> dict:
     """Learn one synthetic skill with the meta and the uniform prior; returns the metrics.
 
     ``scaling``: :func:`skillprior.ssvs.select_features`' scaling of Φ and W̃ (None: its
-    default)."""
+    default); ``calibration``: the meta prior's (:func:`fit_meta_prior`)."""
     rng = np.random.default_rng(seed)
     earlier = [make_skill_demos(random_rules(rng), n_demos, rng) for _ in range(n_earlier)]
     skill = make_skill_demos(random_rules(rng), n_demos, rng)
-    meta_prior = fit_meta_prior(earlier, seed)
+    meta_prior = fit_meta_prior(earlier, seed, calibration)
     labels = np.concatenate([s.relevant.ravel() for s in earlier])
     priors = {
         "meta": meta_prior.skill_prior(torch.as_tensor(skill.meta)),  # (3, M)
@@ -181,7 +192,8 @@ def run(seed: int = 0, n_demos: int = 5, n_earlier: int = 8, kernel: str = "coll
                           kernel=kernel, num_samples=num_samples, warmup=warmup,
                           num_chains=num_chains, seed=seed, progress=True,
                           **({} if scaling is None else {"scaling": scaling}))
-    metrics = {"seed": seed, "n_demos": n_demos, "n_features": len(skill.names)}
+    metrics = {"seed": seed, "n_demos": n_demos, "n_features": len(skill.names),
+               "calibration": calibration}
     for i, name in enumerate(priors):
         metrics[name] = scores(res.selected[i].numpy(), skill.relevant)
 
