@@ -46,11 +46,12 @@ def test_import_reads_every_demo_through_the_mapping(example):
         for i, demo in enumerate(task.demos):
             obs = f[f"data/demo_{i}/obs"]
             T = len(obs["robot0_eef_pos"])
-            # 20 Hz resampled onto a uniform grid of ceil(duration * 30) steps, same span
+            # 20 Hz resampled onto t0 + k / 30, k = 0 .. ceil(duration * 30): exactly 30 Hz,
+            # the last sample at or less than a step past the recording's end
             duration = (T - 1) / 20.0
-            assert demo.time[-1] == pytest.approx(duration)
             assert len(demo.time) == int(np.ceil(duration * 30 - 1e-9)) + 1
-            assert np.allclose(np.diff(demo.time), duration / (len(demo.time) - 1))
+            assert np.allclose(np.diff(demo.time), 1 / 30, rtol=0, atol=1e-12)
+            assert duration - 1e-9 <= demo.time[-1] - demo.time[0] < duration + 1 / 30
             assert np.array_equal(demo.hand_pos[[0, -1]], obs["robot0_eef_pos"][[0, -1]])
             assert demo.segments == {"push_to_target": (0, len(demo.time) - 1)}
             assert demo.joint_pos.shape == (len(demo.time), 7)

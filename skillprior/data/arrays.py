@@ -29,8 +29,10 @@ an object's model is in the object's own frame (the frame its pose trajectory mo
 Rates. The task file holds samples at least 30 Hz apart (``checks.MIN_RATE_HZ``): the DMP fit
 differentiates the hand's path twice by finite differences on the time stamps (any spacing), and
 part extraction subsamples the poses at 1 Hz by time, so a faster or uneven recording is kept
-as it is. A demo with a step longer than 1/30 s is resampled onto a uniform grid from its first
-to its last time stamp with ``ceil(duration · rate_hz)`` steps (``rate_hz`` >= 30, default 30):
+as it is. A demo with a step longer than 1/30 s is resampled onto the grid ``t0 + k / rate_hz`` from
+its first time stamp, k = 0 … ceil(duration · rate_hz) (``rate_hz`` >= 30, default 30: exactly
+that rate, so that a fixed-rate export such as LeRobot's takes the file as it is; a last sample
+past the recording's end, by less than one step, holds the recording's last values):
 positions and joints linearly, quaternions by spherical linear interpolation; its segments
 (converted to seconds where given in samples, by the original time stamps) go to the nearest new
 sample. ``TaskData.attrs["import"]`` records per resampled demo its original sample count and
@@ -269,8 +271,10 @@ def _segments(segments: Any, time: np.ndarray, skills: Sequence[str], unit: str,
 
 
 def _resample(time: np.ndarray, rate_hz: float) -> np.ndarray:
+    """The grid ``t0 + k / rate_hz``, k = 0 … ceil(duration · rate_hz): exactly ``rate_hz``,
+    its last sample at or up to one step past the recording's last."""
     n = max(1, math.ceil((time[-1] - time[0]) * rate_hz - 1e-9))
-    return np.linspace(time[0], time[-1], n + 1)
+    return time[0] + np.arange(n + 1) / float(rate_hz)
 
 
 def _interp(t_new: np.ndarray, t: np.ndarray, y: np.ndarray) -> np.ndarray:
@@ -346,13 +350,17 @@ def _demo(d: DemoArrays, i: int, skills: Sequence[str], quat_order: str, unit: s
     resampled = None
     if np.diff(time).max() > (1.0 + 1e-6) / MIN_RATE_HZ:
         t_new = _resample(time, rate_hz)
+        t_at = np.minimum(t_new, time[-1])  # a sample past the recording holds its last
         resampled = {"samples": T, "rate_hz": (T - 1) / float(time[-1] - time[0])}
-        hand_pos, joints = _interp(t_new, time, hand_pos), _interp(t_new, time, joints)
-        hand_quat = _slerp(t_new, time, hand_quat)
-        objects = [(o, _interp(t_new, time, pos), _slerp(t_new, time, quat), model)
+        hand_pos, joints = _interp(t_at, time, hand_pos), _interp(t_at, time, joints)
+        hand_quat = _slerp(t_at, time, hand_quat)
+        objects = [(o, _interp(t_at, time, pos), _slerp(t_at, time, quat), model)
                    for o, pos, quat, model in objects]
         time = t_new
-    segs = {s: (_nearest(time, a), _nearest(time, b)) for s, (a, b) in segments.items()}
+    end = time[-1] if resampled is None else float(t_at[-1])  # the recording's last stamp
+    # a segment to the recording's end ends at the last sample (which holds its last values)
+    segs = {s: (_nearest(time, a), len(time) - 1 if b >= end else _nearest(time, b))
+            for s, (a, b) in segments.items()}
     if unit == "samples" and resampled is None:  # exactly the given indices
         segs = {s: (int(a), int(b)) for s, (a, b) in d.segments.items()}
     tracks = {}
