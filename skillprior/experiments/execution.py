@@ -86,6 +86,7 @@ from skillprior.runs.folders import clean_json, write_json_atomic, write_text_at
 from skillprior.sim.execute.controls import rule_skill
 from skillprior.sim.execute.executor import ExecutionConfig, Executor, PreparedScene, SkillOutcome
 from skillprior.sim.tasks import get_task
+from skillprior.sim.tasks.registry import task_spec
 from skillprior.sim.tasks.task import Task
 from skillprior.sim.teach.demonstrator import DemonstratorConfig
 from skillprior.skill import Skill, load_skill
@@ -336,6 +337,9 @@ class SceneRunner:
         self.priors = list(priors)
         self.many = bool(many)
         self.out_dir = Path(out_dir)
+        # how a worker process finds each task: a plug-in resolved here by its name alone
+        # (from a task file or a config) is only known to this process's registry
+        self.task_specs = {t: task_spec(t) for t in self.payload}
         self._executors: dict[str, Executor] = {}
 
     def __getstate__(self) -> dict:
@@ -343,7 +347,8 @@ class SceneRunner:
 
     def executor(self, task: str) -> Executor:
         if task not in self._executors:
-            self._executors[task] = Executor(get_task(task), self.config, self.demonstrator)
+            self._executors[task] = Executor(get_task(self.task_specs[task]), self.config,
+                                             self.demonstrator)
         return self._executors[task]
 
     def __call__(self, job: tuple[str, int, int]) -> dict[str, Any]:
