@@ -355,3 +355,27 @@ def test_an_app_registers_the_plugin_configs_itself(tmp_path, monkeypatch):
     run = run_app(train.main, f"task={module}:StackTask", "--cfg", "job")
     assert run.error is None and f"spec: {module}:StackTask" in run.out
     assert f"file: ${{data_dir}}/{name}.h5" in run.out
+
+
+def _task_in_a_fresh_process(runner, task: str) -> str:
+    return type(runner.executor(task).task).__name__
+
+
+def test_a_scene_worker_in_a_fresh_process_builds_a_plugin_known_here_by_name(tmp_path,
+                                                                              monkeypatch):
+    """The execution experiment's scene runner, pickled into a spawned worker (as its scene
+    pool does), finds a plug-in this process resolved by ``module:Class`` and then knew by
+    name only."""
+    import multiprocessing
+    import os
+    from concurrent.futures import ProcessPoolExecutor
+
+    from skillprior.experiments.execution import ExecutionConfig, SceneRunner
+
+    module, name = _module(tmp_path, monkeypatch, STACK)
+    resolve_task(f"{module}:StackTask")
+    runner = SceneRunner(ExecutionConfig(), None, {name: ({}, None)}, [], False, tmp_path)
+    assert runner.task_specs == {name: f"{module}:StackTask"}
+    monkeypatch.setenv("PYTHONPATH", os.pathsep.join([str(tmp_path), *sys.path]))
+    with ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        assert pool.submit(_task_in_a_fresh_process, runner, name).result() == "StackTask"
