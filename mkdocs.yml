@@ -6,6 +6,9 @@ repo_name: skillprior
 docs_dir: docs
 site_dir: site
 strict: true
+# committed run artefacts (the main job's table and charts), shown by the pages, not pages
+not_in_nav: |
+  /runs/
 theme:
   name: material
   features: [navigation.sections, content.code.copy]

@@ -2,6 +2,15 @@
 
     .venv/bin/python scripts/readme_results.py                      # the newest complete run
     .venv/bin/python scripts/readme_results.py outputs/pipeline/2026-12-14/19-37-50
+    .venv/bin/python scripts/readme_results.py outputs/pipeline/<date>/<time> \
+        --archive docs/runs/main_job                # keep the run's artefacts in the repository
+    .venv/bin/python scripts/readme_results.py docs/runs/main_job   # regenerate from them
+
+``--archive DIR`` first copies what the docs show of the run into ``DIR`` (committed):
+``metrics.json``, ``results.md``, ``overrides.yaml``, ``run.json`` (the run's date and the
+machine) and each experiment's aggregate ``results.json`` and charts as
+``<experiment>-<parts>/<chart>.png``; the block is then written from ``DIR`` and cites it, so
+regenerating from ``DIR`` changes nothing.
     .venv/bin/python scripts/readme_results.py --execution outputs/execution_seeds/default
 
 ``--execution DIR`` instead replaces the block between ``<!-- execution-results:begin -->`` and
@@ -23,6 +32,7 @@ import argparse
 import json
 import os
 import platform
+import shutil
 import sys
 from pathlib import Path
 
@@ -48,8 +58,38 @@ def _minutes(seconds: float) -> str:
     return f"{seconds / 60:.1f} min" if seconds >= 90 else f"{seconds:.0f} s"
 
 
+def archive_run(run: Path, archive: Path) -> Path:
+    """Copy what the docs show of the finished pipeline run ``run`` into ``archive`` (see the
+    module docstring); returns ``archive``."""
+    for p in (run / "metrics.json", run / "results.md"):
+        if not p.is_file():
+            raise FileNotFoundError(f"{p} is missing: {run} is not a finished pipeline run")
+    from skillprior.runs.folders import write_json_atomic
+    from skillprior.runs.machine import machine_stamp
+
+    archive.mkdir(parents=True, exist_ok=True)
+    for name in ("metrics.json", "results.md"):
+        shutil.copyfile(run / name, archive / name)
+    overrides = run / ".hydra" / "overrides.yaml"
+    if overrides.is_file():
+        shutil.copyfile(overrides, archive / "overrides.yaml")
+    for agg in sorted(run.glob("*/aggregate")):
+        out = archive / agg.parent.name
+        out.mkdir(exist_ok=True)
+        for f in sorted([*agg.glob("*.png"), agg / "results.json"]):
+            if f.is_file():
+                shutil.copyfile(f, out / f.name)
+    stamp = machine_stamp()
+    day, time = (run.parts[-2:] if len(run.parts) >= 2 else ("", run.name))
+    date = f"{day} {time.replace('-', ':')}".strip()  # Hydra's <date>/<time> folders
+    write_json_atomic(archive / "run.json", {"run": run.name, "date": date,
+                                             "machine": stamp["machine"],
+                                             "cpus": stamp["cpus"]})
+    return archive
+
+
 def render(run: Path) -> str:
-    """The README block for one pipeline run directory."""
+    """The README block for one pipeline run directory (or its archive)."""
     metrics_path, table_path = run / "metrics.json", run / "results.md"
     for p in (metrics_path, table_path):
         if not p.is_file():
@@ -60,9 +100,17 @@ def render(run: Path) -> str:
               f"{_minutes(v)}" for k, v in timings.items()]
     parts = metrics.get("parts") or {}
     overrides = run / ".hydra" / "overrides.yaml"
+    if not overrides.is_file():
+        overrides = run / "overrides.yaml"  # an archive's
     given = (yaml.safe_load(overrides.read_text()) or []) if overrides.is_file() else []
     command = " ".join(["python -m skillprior.apps.pipeline", *map(str, given)])
-    lines = [f"From `{run}` (`{command}`, {os.cpu_count()} CPUs, {platform.machine()}); "
+    info = run / "run.json"
+    if info.is_file():  # an archive: the machine and date it recorded
+        meta = json.loads(info.read_text())
+        where = f"{meta['cpus']} CPUs, {meta['machine']}, run {meta['date']}"
+    else:
+        where = f"{os.cpu_count()} CPUs, {platform.machine()}"
+    lines = [f"From `{run}` (`{command}`, {where}); "
              f"wall time: {'; '.join(stages)}.", ""]
     if parts.get("mean_part_iou") is not None:
         lines += [f"Part extraction: mean IoU {parts['mean_part_iou']:.2f}; "
@@ -96,6 +144,9 @@ def main(argv=None) -> int:
     parser.add_argument("--readme", type=Path, default=None, metavar="FILE",
                         help=f"the file to write (default: {README}; with --execution, "
                              f"{EXECUTION_PAGE})")
+    parser.add_argument("--archive", type=Path, metavar="DIR", default=None,
+                        help="copy the run's artefacts into DIR (committed) and write the "
+                             "block from there")
     parser.add_argument("--execution", type=Path, metavar="DIR",
                         help="put DIR/seeds.md (python -m skillprior.apps.execution_seeds) "
                              f"in the execution block of {EXECUTION_PAGE} instead")
@@ -109,6 +160,8 @@ def main(argv=None) -> int:
                                  EXEC_END)
         else:
             run = args.run or latest_run(Path("outputs/pipeline"))
+            if args.archive is not None:
+                run = archive_run(run, args.archive)
             text = replace_block(args.readme.read_text(), render(run))
     except (FileNotFoundError, ValueError) as err:
         print(f"readme_results: {err}", file=sys.stderr)

@@ -89,3 +89,34 @@ def test_the_repository_files_hold_their_blocks():
     assert all(m not in readme for m in execution)
     assert all(page.count(m) == 1 for m in execution)
     assert all(m not in page for m in pipeline)
+
+
+def test_an_archived_run_regenerates_the_same_block_and_cites_the_archive(tmp_path):
+    """``--archive DIR`` keeps the run's artefacts; writing from DIR again changes nothing."""
+    readme = tmp_path / "README.md"
+    readme.write_text(f"{readme_results.BEGIN}\n{readme_results.END}\n")
+    run = _run(tmp_path / "pipeline", "10-00-00", "| parts | prior |\n|---|---|")
+    agg = run / "feature_selection-oracle" / "aggregate"
+    agg.mkdir(parents=True)
+    (agg / "fig_precision.png").write_bytes(b"\x89PNG fake")
+    (agg / "results.json").write_text("{}")
+    (agg / "trials.csv").write_text("not shown")
+    archive = tmp_path / "docs" / "runs" / "main_job"
+    assert readme_results.main([str(run), "--readme", str(readme), "--archive", str(archive)]) == 0
+    first = readme.read_text()
+    assert f"From `{archive}`" in first and "run 2026-12-14 10:00:00" in first
+    assert "data_dir=/tmp/d" in first  # the run's own overrides, kept in the archive
+    assert (archive / "feature_selection-oracle" / "fig_precision.png").read_bytes() == \
+        b"\x89PNG fake"
+    assert not (archive / "feature_selection-oracle" / "trials.csv").exists()
+    (run / "results.md").write_text("changed after archiving\n")  # the archive is its own copy
+    assert readme_results.main([str(archive), "--readme", str(readme)]) == 0
+    assert readme.read_text() == first
+
+
+def test_the_committed_archive_is_the_readme_s_block(monkeypatch):
+    """README's block is what the committed main-job archive renders (nothing drifted)."""
+    root = Path(__file__).resolve().parents[1]
+    monkeypatch.chdir(root)
+    block = readme_results.render(Path("docs/runs/main_job"))
+    assert block in (root / "README.md").read_text()
