@@ -8,7 +8,8 @@ the job's limits the same way, and perception need not import the experiments.
 from __future__ import annotations
 
 import os
-from collections.abc import Mapping
+from collections.abc import Iterator, Mapping
+from contextlib import contextmanager
 from typing import Any
 
 ENV_BUDGET = "SKILLPRIOR_JOB_THREADS"
@@ -43,3 +44,25 @@ def job_budget(environ: Mapping[str, str] | None = None) -> tuple[int | None, st
     if env.get(ENV_BUDGET):
         return positive_int(env[ENV_BUDGET], ENV_BUDGET), "sweep"
     return None, "none"
+
+
+SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
+                   "LP_NUM_THREADS": "1"}
+"""The environment a spawned worker of a parallel run starts with (BLAS, torch and lavapipe
+threads): one thread per process, so that ``n`` processes use ``n`` cores."""
+
+
+@contextmanager
+def environment(values: Mapping[str, str]) -> Iterator[None]:
+    """``os.environ`` updated with ``values`` inside the block (the processes started in it
+    inherit them), restored after it, a variable that was unset unset again."""
+    saved = {k: os.environ.get(k) for k in values}
+    os.environ.update(values)
+    try:
+        yield
+    finally:
+        for k, v in saved.items():
+            if v is None:
+                os.environ.pop(k, None)
+            else:
+                os.environ[k] = v

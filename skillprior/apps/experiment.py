@@ -18,7 +18,7 @@ from omegaconf import OmegaConf
 
 from skillprior.experiments.registry import help_lines
 from skillprior.experiments.runner import last_line, run_experiment
-from skillprior.runs.task_configs import register as register_task_configs
+from skillprior.runs.task_configs import command
 
 # --help's list of the experiments (conf/hydra/help/experiment.yaml)
 OmegaConf.register_new_resolver("skillprior.experiments", help_lines, replace=True)
@@ -32,11 +32,7 @@ def _app(cfg) -> dict:
     return metrics["summary"]
 
 
-def main(cfg_passthrough=None):
-    """The command: plug-in tasks (``task=<module>:<Class>``) registered with Hydra, then the
-    app (a registration a reset of Hydra's plug-ins dropped is redone on every call)."""
-    register_task_configs()
-    return _app(cfg_passthrough)
+main = command(_app)
 
 
 if __name__ == "__main__":

@@ -31,7 +31,7 @@ from scipy.spatial import cKDTree
 from skillprior.data import Demo
 from skillprior.data.frames import DemoFrames
 from skillprior.perception.head_kinect import PerceptionConfig, PerceptionError, perceive_demo
-from skillprior.runs.task_configs import register as register_task_configs
+from skillprior.runs.task_configs import command
 from skillprior.sim.tasks.registry import resolve_config_tasks
 from skillprior.sim.teach.demonstrator import DemoError
 from skillprior.sim.teach.generate import (
@@ -109,11 +109,7 @@ def _app(cfg: DictConfig) -> None:
         print(write_tasks(name, seed=seed, out=path, **kwargs)[0])
 
 
-def main(cfg_passthrough=None):
-    """The command: plug-in tasks (``task=<module>:<Class>``) registered with Hydra, then the
-    app (a registration a reset of Hydra's plug-ins dropped is redone on every call)."""
-    register_task_configs()
-    return _app(cfg_passthrough)
+main = command(_app)
 
 
 if __name__ == "__main__":

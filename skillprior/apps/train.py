@@ -20,7 +20,7 @@ from hydra.core.hydra_config import HydraConfig
 from omegaconf import OmegaConf
 
 from skillprior.experiments.runner import last_line, run_train
-from skillprior.runs.task_configs import register as register_task_configs
+from skillprior.runs.task_configs import command
 
 # the run directory's name: the task file's name with data=<file>, else the task= choice
 OmegaConf.register_new_resolver("skillprior.train_name",
@@ -36,11 +36,7 @@ def _app(cfg) -> dict:
     return metrics["summary"]
 
 
-def main(cfg_passthrough=None):
-    """The command: plug-in tasks (``task=<module>:<Class>``) registered with Hydra, then the
-    app (a registration a reset of Hydra's plug-ins dropped is redone on every call)."""
-    register_task_configs()
-    return _app(cfg_passthrough)
+main = command(_app)
 
 
 if __name__ == "__main__":

@@ -18,12 +18,11 @@ import os
 from collections.abc import Callable, Iterable, Iterator
 from typing import Any
 
-from skillprior.cores import available_cores, job_budget, positive_int
+from skillprior.cores import SINGLE_THREADED, available_cores, environment, job_budget, positive_int
 
 WORKERS_ENV = "SKILLPRIOR_SCENE_WORKERS"
 """An explicit number of processes for :func:`scene_workers` (wins over the default)."""
-SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-                   "NUMBA_NUM_THREADS": "1", "LP_NUM_THREADS": "1"}
+WORKER_ENVIRONMENT = {**SINGLE_THREADED, "NUMBA_NUM_THREADS": "1"}
 """The environment each worker starts with (BLAS, numba, lavapipe): one thread per process."""
 
 _RUNNER: Callable[[Any], Any] | None = None
@@ -72,20 +71,12 @@ def ordered_map(runner: Callable[[Any], Any], jobs: Iterable[Any], workers: int 
         return
     import concurrent.futures
 
-    saved = {k: os.environ.get(k) for k in SINGLE_THREADED}
-    os.environ.update(SINGLE_THREADED)  # the workers inherit it as they start (on submit)
     pool = concurrent.futures.ProcessPoolExecutor(
         max_workers=workers, mp_context=multiprocessing.get_context("spawn"),
         initializer=_start_worker, initargs=(runner,))
     try:
-        try:
+        with environment(WORKER_ENVIRONMENT):  # the workers inherit it as they start (on submit)
             futures = [pool.submit(_run, job) for job in jobs]
-        finally:
-            for k, v in saved.items():
-                if v is None:
-                    os.environ.pop(k, None)
-                else:
-                    os.environ[k] = v
         for future in futures:
             yield future.result()
     finally:

@@ -22,6 +22,10 @@ not import and why, which class is missing, ...).
 
 from __future__ import annotations
 
+import functools
+from collections.abc import Callable
+from typing import Any
+
 from hydra.core.config_search_path import ConfigSearchPath
 from hydra.core.object_type import ObjectType
 from hydra.core.plugins import Plugins
@@ -120,3 +124,17 @@ def register() -> None:
 
 
 register()
+
+
+def command(app: Callable[..., Any]) -> Callable[..., Any]:
+    """The installed command around the Hydra app ``app`` (its ``@hydra.main`` function): plug-in
+    tasks (``task=<module>:<Class>``) registered with Hydra, then the app, on every call (a
+    reset of Hydra's plug-ins, as a sweep's job or an in-process run does, drops the
+    registration)."""
+
+    @functools.wraps(app)
+    def main(cfg_passthrough=None):
+        register()
+        return app(cfg_passthrough)
+
+    return main

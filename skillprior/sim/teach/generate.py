@@ -44,6 +44,7 @@ from typing import Any
 
 import numpy as np
 
+from skillprior.cores import SINGLE_THREADED, environment
 from skillprior.data import TaskData, write_task
 from skillprior.names import name_key
 from skillprior.sim.tasks import TASK_NAMES, Task, get_task, relevance_fraction
@@ -207,12 +208,6 @@ def check_writable(path: str | Path, name: str = "out") -> Path:
     return path
 
 
-SINGLE_THREADED = {"OMP_NUM_THREADS": "1", "OPENBLAS_NUM_THREADS": "1", "MKL_NUM_THREADS": "1",
-                   "LP_NUM_THREADS": "1"}
-"""The environment of each worker of a parallel run (BLAS, torch and lavapipe threads): one
-thread per process, so that ``jobs`` processes use ``jobs`` cores and do not oversubscribe."""
-
-
 def _generate_and_write(task: str, path: Path, seed: int, kwargs: dict[str, Any]
                         ) -> tuple[Path, float]:
     start = time.perf_counter()
@@ -222,14 +217,13 @@ def _generate_and_write(task: str, path: Path, seed: int, kwargs: dict[str, Any]
 
 def write_parallel(targets: list[tuple[str, Path]], seed: int, jobs: int,
                     kwargs: dict[str, Any]) -> list[Path]:
-    """Each task in its own process (spawned, one thread each; :data:`SINGLE_THREADED`), at
+    """Each task in its own process (spawned, one thread each;
+    :data:`skillprior.cores.SINGLE_THREADED`), at
     most ``jobs`` at a time; every task's demos and file are those of a sequential run."""
     import concurrent.futures
     import multiprocessing
 
-    saved = {k: os.environ.get(k) for k in SINGLE_THREADED}
-    os.environ.update(SINGLE_THREADED)  # the workers inherit it when they start
-    try:
+    with environment(SINGLE_THREADED):  # the workers inherit it when they start
         with concurrent.futures.ProcessPoolExecutor(
                 max_workers=jobs, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = [pool.submit(_generate_and_write, task_spec(name), path, seed, kwargs)
@@ -239,12 +233,6 @@ def write_parallel(targets: list[tuple[str, Path]], seed: int, jobs: int,
                 path, seconds = future.result()
                 log.info("wrote %s (%s, %.1f s in its worker)", path, name, seconds)
                 written.append(path)
-    finally:
-        for k, v in saved.items():
-            if v is None:
-                os.environ.pop(k, None)
-            else:
-                os.environ[k] = v
     return written
 
 
