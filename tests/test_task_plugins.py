@@ -195,6 +195,28 @@ def test_hydra_composes_a_plugin_task(app, tmp_path, monkeypatch):
     assert list(resolve_config_tasks(cfg.task)) == [name]
 
 
+def test_a_plugin_task_s_train_folder_is_named_without_a_colon(tmp_path, monkeypatch):
+    from hydra.core.hydra_config import HydraConfig
+
+    import skillprior.apps.train  # noqa: F401  (registers the folder-name resolver)
+
+    module, _ = _module(tmp_path, monkeypatch, STACK)
+    with initialize_config_module("skillprior.conf", version_base="1.3"):
+        cfg = compose("train", overrides=[f"task={module}:StackTask", "prior=uniform"],
+                      return_hydra_config=True)
+        by_file = compose("train", overrides=["data=/d/push_box.h5", "prior=uniform"],
+                          return_hydra_config=True)
+    folders = []
+    for c in (cfg, by_file):
+        HydraConfig.instance().set_config(c)
+        try:
+            folders.append(Path(OmegaConf.to_container(c.hydra.run, resolve=True)["dir"]))
+        finally:
+            HydraConfig.instance().cfg = None
+    assert folders[0].parts[-3] == f"{module}_StackTask-uniform"
+    assert folders[1].parts[-3] == "push_box-uniform"
+
+
 def test_the_main_job_defaults_to_the_six_and_passes_its_task_on(tmp_path, monkeypatch):
     from hydra.core.hydra_config import HydraConfig
 

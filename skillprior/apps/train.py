@@ -13,6 +13,7 @@ the last stdout line is one JSON object: the summary per prior, ``skills`` (skil
 ``experiment`` ("train"), ``run_dir`` and ``skipped``.
 """
 
+import re
 from pathlib import Path
 
 import hydra
@@ -22,10 +23,15 @@ from omegaconf import OmegaConf
 from skillprior.experiments.runner import last_line, run_train
 from skillprior.runs.task_configs import command
 
-# the run directory's name: the task file's name with data=<file>, else the task= choice
-OmegaConf.register_new_resolver("skillprior.train_name",
-                                lambda task, data=None: Path(data).stem if data else task,
-                                replace=True)
+
+def train_name(task: str, data: str | None = None) -> str:
+    """The run directory's name: the task file's name with ``data=<file>``, else the ``task=``
+    choice; characters other than letters, digits, ``.``, ``_`` and ``-`` (the ``:`` of
+    ``task=module:Class``) become ``_``, so the folder is valid on every file system."""
+    return re.sub(r"[^\w.-]", "_", Path(data).stem if data else task)
+
+
+OmegaConf.register_new_resolver("skillprior.train_name", train_name, replace=True)
 
 
 @hydra.main(config_path="pkg://skillprior.conf", config_name="train", version_base="1.3")
