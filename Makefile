@@ -21,7 +21,7 @@ TORCH_PIN := torch==2.13.0
 # before it, where an earlier install left it), which would list the ones left out.
 ROBOMIMIC_PIN := robomimic==0.3.0
 
-.PHONY: run test test-all docs lock bootstrap system bench slurm-start slurm-stop clean
+.PHONY: run test test-all docs docs-data lock bootstrap system bench slurm-start slurm-stop clean
 
 # uv in .venv (from the package registry, at UV_PIN)
 bootstrap:
@@ -74,6 +74,11 @@ slurm-stop:
 # The documentation site into site/ (mkdocs.yml; a warning fails the build).
 docs: $(STAMP)
 	NO_MKDOCS_2_WARNING=1 $(VENV)/bin/mkdocs build --strict
+
+# Every generated table and timing of README.md and docs/ rewritten from the committed run
+# artefacts under docs/runs/ (each script's DOC_BLOCKS; `--check` changes nothing, fails on drift).
+docs-data: $(STAMP)
+	$(PY) scripts/docs_blocks.py
 
 bench: $(STAMP)
 	$(PY) scripts/bench_ssvs.py

@@ -19,11 +19,20 @@ regenerating from ``DIR`` changes nothing.
 execution experiment's table over seeds, failure reasons, wall time per execution).
 ``--readme FILE`` writes another file instead.
 
+    .venv/bin/python scripts/readme_results.py --strip RUN/execution-extracted/png/pour_e1_meta.png
+
+``--strip PNG`` copies an execution's picture strip (first, contact and last head-camera frame)
+to ``docs/img/execution_pour_strip.png``, the one copy README and the experiments page show.
+
 The block between ``<!-- pipeline-results:begin -->`` and ``<!-- pipeline-results:end -->`` is
 replaced by the run's ``results.md`` (the table ``python -m skillprior.apps.pipeline`` printed),
 under
 a line that names the run, its wall time per stage and the machine. The file is written
 atomically; a run without a complete ``metrics.json`` is refused.
+
+Both blocks are in ``DOC_BLOCKS`` (README's from ``docs/runs/main_job``, the experiments page's
+from ``docs/runs/execution_seeds``): ``scripts/docs_blocks.py`` regenerates them with every other
+generated block of the docs.
 """
 
 from __future__ import annotations
@@ -32,6 +41,7 @@ import argparse
 import json
 import os
 import platform
+import re
 import shutil
 import sys
 from pathlib import Path
@@ -41,6 +51,8 @@ import yaml
 BEGIN, END = "<!-- pipeline-results:begin -->", "<!-- pipeline-results:end -->"
 EXEC_BEGIN, EXEC_END = "<!-- execution-results:begin -->", "<!-- execution-results:end -->"
 README, EXECUTION_PAGE = Path("README.md"), Path("docs/experiments.md")
+MAIN_JOB_ARCHIVE, EXECUTION_ARCHIVE = Path("docs/runs/main_job"), Path("docs/runs/execution_seeds")
+STRIP = Path("docs/img/execution_pour_strip.png")
 STAGES = {"demonstrations_s": "demonstrations", "parts_s": "part extraction and scoring",
           "total_s": "total"}
 
@@ -126,7 +138,10 @@ def render_execution(root: Path) -> str:
     if not table.is_file():
         raise FileNotFoundError(f"{table} is missing: run python -m "
                                 f"skillprior.apps.execution_seeds --root {root} (or --collect)")
-    return "\n".join([EXEC_BEGIN, table.read_text().strip(), EXEC_END])
+    text = table.read_text().strip()
+    # the table names the folder it was collected in; the block cites where it is read from
+    text = re.sub(r"(\), from )`[^`]*`", lambda m: f"{m.group(1)}`{root}`", text, count=1)
+    return "\n".join([EXEC_BEGIN, text, EXEC_END])
 
 
 def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> str:
@@ -135,6 +150,22 @@ def replace_block(text: str, block: str, begin: str = BEGIN, end: str = END) -> 
         raise ValueError(f"the file needs exactly one {begin} … {end} block")
     head, rest = text.split(begin)
     return head + block + rest.split(end, 1)[1]
+
+
+DOC_BLOCKS = [(README, "pipeline-results", render, MAIN_JOB_ARCHIVE),
+              (EXECUTION_PAGE, "execution-results", render_execution, EXECUTION_ARCHIVE)]
+"""The two blocks this script writes, for ``scripts/docs_blocks.py``."""
+
+
+def copy_strip(png: Path, to: Path = STRIP) -> Path:
+    """Copy an execution's picture strip ``png`` to ``to`` (atomically); returns ``to``."""
+    if not png.is_file():
+        raise FileNotFoundError(f"{png} is missing: give a strip from an execution run's png/")
+    to.parent.mkdir(parents=True, exist_ok=True)
+    tmp = to.with_name(f".{to.name}.tmp")
+    shutil.copyfile(png, tmp)
+    os.replace(tmp, to)
+    return to
 
 
 def main(argv=None) -> int:
@@ -150,7 +181,16 @@ def main(argv=None) -> int:
     parser.add_argument("--execution", type=Path, metavar="DIR",
                         help="put DIR/seeds.md (python -m skillprior.apps.execution_seeds) "
                              f"in the execution block of {EXECUTION_PAGE} instead")
+    parser.add_argument("--strip", type=Path, metavar="PNG",
+                        help=f"copy an execution's picture strip PNG to {STRIP} instead")
     args = parser.parse_args(argv)
+    if args.strip is not None:
+        try:
+            print(f"{copy_strip(args.strip)}: from {args.strip}")
+        except FileNotFoundError as err:
+            print(f"readme_results: {err}", file=sys.stderr)
+            return 2
+        return 0
     if args.readme is None:
         args.readme = EXECUTION_PAGE if args.execution is not None else README
     try:

@@ -120,3 +120,37 @@ def test_the_committed_archive_is_the_readme_s_block(monkeypatch):
     monkeypatch.chdir(root)
     block = readme_results.render(Path("docs/runs/main_job"))
     assert block in (root / "README.md").read_text()
+
+
+def test_the_execution_block_cites_the_folder_it_is_read_from(tmp_path):
+    """seeds.md names the folder it was collected in; the block names the archive it is from."""
+    archive = tmp_path / "docs" / "runs" / "execution_seeds"
+    archive.mkdir(parents=True)
+    (archive / "seeds.md").write_text(
+        "Execution success (%) over seeds 0, 1 (mean ± sd over 2 seeds), from "
+        "`outputs/execution_seeds/three`.\n\n| | overall |\n|---|---|\n| meta | 50.0 ± 0.0 |\n")
+    block = readme_results.render_execution(archive)
+    assert f"seeds), from `{archive}`." in block and "outputs/execution_seeds" not in block
+    assert "| meta | 50.0 ± 0.0 |" in block
+    assert block.startswith(readme_results.EXEC_BEGIN) and block.endswith(readme_results.EXEC_END)
+
+
+def test_both_blocks_are_declared_for_docs_blocks():
+    declared = {(str(page), name, str(archive))
+                for page, name, _, archive in readme_results.DOC_BLOCKS}
+    assert declared == {("README.md", "pipeline-results", "docs/runs/main_job"),
+                        ("docs/experiments.md", "execution-results", "docs/runs/execution_seeds")}
+
+
+def test_the_strip_is_copied_to_the_one_place_the_docs_show(tmp_path, monkeypatch, capsys):
+    png = tmp_path / "run" / "png" / "pour_e1_meta.png"
+    png.parent.mkdir(parents=True)
+    png.write_bytes(b"\x89PNG strip")
+    monkeypatch.chdir(tmp_path)
+    assert readme_results.main(["--strip", str(png)]) == 0
+    assert (tmp_path / readme_results.STRIP).read_bytes() == b"\x89PNG strip"
+    assert readme_results.main(["--strip", "missing.png"]) == 2
+    assert "missing.png is missing" in capsys.readouterr().err
+    root = Path(__file__).resolve().parents[1]
+    assert (root / readme_results.STRIP).is_file()
+    assert f"]({readme_results.STRIP})" in (root / "README.md").read_text()
