@@ -90,6 +90,17 @@ def _load(script: Path):
     return module
 
 
+def _relative(path, root: Path) -> Path:
+    """``path`` relative to the repository ``root`` (an absolute path inside it is made so)."""
+    path = Path(path)
+    if path.is_absolute():
+        try:
+            return path.resolve().relative_to(root.resolve())
+        except ValueError:
+            return path
+    return path
+
+
 def discover(root: Path = ROOT) -> list[Block]:
     """Every block the scripts of ``root/scripts`` declare in their ``DOC_BLOCKS``."""
     blocks: dict[tuple[Path, str], Block] = {}
@@ -107,9 +118,10 @@ def discover(root: Path = ROOT) -> list[Block]:
                 raise BlockError(f"scripts/{script.name}: DOC_BLOCKS entry {entry!r} is not "
                                  "(page, block_name, render_fn, archive_dir)")
             page, name, render, archive = entry
-            block = Block(Path(page), name, render, Path(archive), script.stem)
+            block = Block(_relative(page, root), name, render, _relative(archive, root),
+                          script.stem)
             if block.page.is_absolute() or block.archive.is_absolute():
-                raise BlockError(f"{block}: page and archive_dir must be repository-relative")
+                raise BlockError(f"{block}: page and archive_dir must lie in the repository")
             key = (block.page, name)
             if key in blocks:
                 raise BlockError(f"{block.page}: block {name!r} is declared by both "

@@ -234,7 +234,8 @@ def render_ssvs(folder: Path) -> str:
     def cell(kernel, key, bold=False):
         if kernel is None or key not in kernel:
             return ""
-        return f"**{kernel[key]:.2f} s**" if bold else f"{kernel[key]:.3f} s"
+        text = f"{kernel[key]:.3f} s" if kernel[key] < 1 else f"{kernel[key]:.2f} s"
+        return f"**{text}**" if bold else text
 
     lines = ["| work | collapsed kernel (default sweep) | per-problem sweep, same run |",
              "|---|---|---|"]
@@ -338,12 +339,13 @@ def render_power(folder: Path) -> str:
 
 def render_demos_floor(folder: Path) -> str:
     """Why the demonstrations cannot take under a minute: pictures × the render's frame time."""
-    render, _ = _read(folder, "render")
+    render, run = _read(folder, "render")
     frame = render["later_frame_s"]["median"]
     pictures = 6 * 15 * CAPTURE_VIEWS + HEAD_FRAMES
     return (f"The six tasks take about {pictures} pictures ({CAPTURE_VIEWS} capture views per "
             f"demo + {HEAD_FRAMES} head-Kinect frames) at {_ms(frame)} each on lavapipe (the "
-            f"render benchmark's median later frame: ≈ {pictures * frame:.0f} s) before "
+            f"render benchmark's median later frame at load "
+            f"{_load(run['load_average_start'])}: ≈ {pictures * frame:.0f} s) before "
             "segmentation, noise, IK (each step starts from the last solution: batching changes "
             "the joints) and fusion.")
 
@@ -388,7 +390,7 @@ def main(argv: list[str] | None = None) -> int:
     except (FileNotFoundError, ValueError, RuntimeError) as err:
         print(f"performance_page: {err}", file=sys.stderr)
         return 2
-    print(f"{out}: kept; `scripts/docs_blocks.py` rewrites the page from it")
+    print(f"{out.relative_to(ROOT)}: kept; `scripts/docs_blocks.py` rewrites the page from it")
     return 0
 
 

@@ -41,6 +41,7 @@ def test_summary_counts_reads_pytest_s_last_summary_line():
         bench_tests.summary_counts("collected 0 items\n")
 
 
+@pytest.mark.slow  # two pytest processes with their xdist workers
 def test_both_tiers_of_a_tiny_suite_are_timed_and_counted(tmp_path, capsys):
     suite = tmp_path / "suite" / "test_tiny.py"
     suite.parent.mkdir()

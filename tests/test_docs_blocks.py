@@ -120,6 +120,17 @@ def test_a_block_claimed_by_two_scripts_or_a_malformed_entry_is_refused(tmp_path
         capsys.readouterr().err
 
 
+def test_absolute_paths_inside_the_repository_are_taken_outside_ones_refused(tmp_path, capsys):
+    root = _repo(tmp_path)
+    script = root / "scripts" / "bench_beta.py"
+    script.write_text(script.read_text().replace('"docs/runs/b"', f'"{root}/docs/runs/b"'))
+    assert docs_blocks.main([], root=root) == 0
+    assert "from `docs/runs/b`" in (root / "README.md").read_text()
+    script.write_text(script.read_text().replace(f'"{root}/docs/runs/b"', '"/elsewhere/b"'))
+    assert docs_blocks.main([], root=root) == 2
+    assert "must lie in the repository" in capsys.readouterr().err
+
+
 def test_a_renderer_that_fails_is_named_with_its_error(tmp_path, capsys):
     root = _repo(tmp_path)
     (root / "docs" / "runs" / "a" / "figures.json").write_text("{not json")

@@ -52,8 +52,8 @@ def test_the_ssvs_block_derives_the_cost_of_a_problem_sweep(tmp_path):
     # 0.648 s / (540 problems × 1200 sweeps) = 1.0 µs; 1.944 s → 3.0 µs; 0.07 / 0.007 = 10×
     assert "costs 1.0 µs of wall time" in block and "against 3.0 µs" in block
     assert "takes 0.07 s, 10.0× the compiled path" in block
-    assert "| 540 problems (M = 27, N = 5, K+1 = 5, 200 + 1000 sweeps), 1 chain | **0.65 s** | " \
-           "1.944 s |" in block
+    assert "| 540 problems (M = 27, N = 5, K+1 = 5, 200 + 1000 sweeps), 1 chain | **0.648 s** | " \
+           "1.94 s |" in block
     assert "error of an inclusion probability is 0.012" in block
     assert "load average 3.2 at the start and 5.5 at the end" in block
 
@@ -129,6 +129,9 @@ def test_the_overview_says_whether_the_parts_agree_across_workers(tmp_path):
     assert "0.68 ms, 3.5 s wall per 10 s of motion; with 40 spheres in the cup 0.70 ms" in block
     assert "5.8–7.2 s over 2 pours (1 succeeded), median 6.5 s" in block
     assert "32.8 s with 2 worker processes against 84.1 s in 1 (the same mean part IoU" in block
+    floor = page.render_demos_floor(tmp_path / "bench_render")
+    # 6 tasks × 15 demos × 12 views + 584 head frames = 1664 pictures; × 61.5 ms = 102 s
+    assert "about 1664 pictures" in floor and "at 62 ms each" in floor and "≈ 102 s" in floor
     (one / "parts_1worker.json").write_text(json.dumps(
         {**STAMP, "tasks": {**tasks, "cut": {"mean_part_iou": 0.4}}, "total_seconds": 84.1,
          "workers": 1}))
