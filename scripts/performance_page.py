@@ -118,6 +118,11 @@ def _ms(seconds: float) -> str:
     return f"{1000 * seconds:.0f} ms"
 
 
+def _signed(x: float) -> str:
+    """``-0.031`` → ``−0.031`` (a minus sign), ``0.12`` → ``+0.120``."""
+    return f"{x:+.3f}".replace("-", "−")
+
+
 def _span(values, fmt) -> str:
     lo, hi = min(values), max(values)
     return fmt(lo) if fmt(lo) == fmt(hi) else f"{fmt(lo)}–{fmt(hi)}"
@@ -182,13 +187,23 @@ def render_measured(runs: Path) -> str:
                  f"{one['total_seconds']:.1f} s in {one['workers']} "
                  f"({'the same' if same else 'DIFFERENT'} mean part IoU per task; load "
                  f"{_load(two_run['load_average_start'])})", "`scripts/bench_parts.py`"))
+    one_run = _read(runs / "bench_parts_1worker", "parts_1worker")[1]
+    measured = (("render", render_run, "bench_render"), ("IK", ik_run, "bench_ik"),
+                ("physics", physics_run, "bench_physics"),
+                ("parts, 2 workers", two_run, "bench_parts_2workers"),
+                ("parts, 1 worker", one_run, "bench_parts_1worker"))
+    machines = {(run["cpus"], run["machine"]) for _, run, _ in measured}
+    where = (f"on {next(iter(machines))[0]} CPUs ({next(iter(machines))[1]})"
+             if len(machines) == 1 else "")
+    each = "; ".join(
+        f"{what} {run['date']}, load {_load(run['load_average_start'])} → "
+        f"{_load(run['load_average_end'])}"
+        + ("" if where else f", {run['cpus']} CPUs ({run['machine']})")
+        + f" (`{runs / folder}`)" for what, run, folder in measured)
     lines = ["| what | figure | command |", "|---|---|---|",
              *(f"| {a} | {b} | {c} |" for a, b, c in rows),
-             "", "Measured: " + "; ".join(
-                 f"{what} {stamp(run, runs / folder)}" for what, run, folder in (
-                     ("render", render_run, "bench_render"), ("IK", ik_run, "bench_ik"),
-                     ("physics", physics_run, "bench_physics"),
-                     ("parts", two_run, "bench_parts_2workers"))) + "."]
+             "", f"Measured {where}{' — ' if where else ''}{each} (load: the 1-minute load "
+             "average at the start → at the end; each folder's `run.json` holds the command)."]
     return "\n".join(lines)
 
 
@@ -309,24 +324,26 @@ def render_power(folder: Path) -> str:
         shape, n, scaling = _cell_key(key)
         c = cells[key]
         name = f"**{scaling}**" if scaling == default else scaling
-        lines.append(f"| {shape} | {n} | {name} | {c['relevant_minus_prior']:+.3f} | "
-                     f"{c['irrelevant_minus_prior']:+.3f} | {c['recall']:.2f} | "
+        lines.append(f"| {shape} | {n} | {name} | {_signed(c['relevant_minus_prior'])} | "
+                     f"{_signed(c['irrelevant_minus_prior'])} | {c['recall']:.2f} | "
                      f"{c['false_positive_rate']:.3f} |")
     s = result["settings"]
     text = [f"{s['problems_per_cell']} problems per cell, seed {s['seed']}, flat prior c = "
             f"{s['prior']}, {s['ssvs']}. Measured: {stamp(run, folder)}."]
     n5, n15 = cells.get(f"mixed/N5/{default}"), cells.get(f"mixed/N15/{default}")
     if n5 and n15:
-        gains = n5["relevant_minus_prior"] > n5["irrelevant_minus_prior"]
+        def moves(c, n):
+            more = c["relevant_minus_prior"] > c["irrelevant_minus_prior"]
+            return (f"{'more' if more else 'no more'} than the irrelevant ones' at N = {n} "
+                    f"({_signed(c['relevant_minus_prior'])} against "
+                    f"{_signed(c['irrelevant_minus_prior'])})")
+
+        short = ", short of 50 %" if n15["recall"] < 0.5 else ""
         text.append(
-            f"With the shipped default (`{default}`, mixed shapes) relevant features "
-            f"{'move more than' if gains else 'do not move more than'} irrelevant ones at "
-            f"N = 5 ({n5['relevant_minus_prior']:+.3f} against "
-            f"{n5['irrelevant_minus_prior']:+.3f}) and at N = 15 "
-            f"({n15['relevant_minus_prior']:+.3f} against {n15['irrelevant_minus_prior']:+.3f}), "
-            f"and the majority vote finds {100 * n15['recall']:.0f} % of the planted features at "
-            f"N = 15 (false-positive rate {n15['false_positive_rate']:.3f})"
-            f"{', short of 50 %' if n15['recall'] < 0.5 else ''}.")
+            f"With the shipped default (`{default}`, mixed shapes) the relevant features' "
+            f"posteriors move {moves(n5, 5)} and {moves(n15, 15)}, and the majority vote finds "
+            f"{100 * n15['recall']:.0f} % of the planted features at N = 15 (false-positive "
+            f"rate {n15['false_positive_rate']:.3f}){short}.")
     half = [k for k, c in cells.items() if _cell_key(k)[1] == 15 and c["recall"] >= 0.5]
     if half:
         found = ", ".join(

@@ -71,10 +71,11 @@ def test_the_power_block_says_what_the_default_finds(tmp_path):
                   "mixed/N15/centimetre": cell(0.559, -0.068, 0.69, 0.006)}})
     block = page.render_power(folder)
     rows = [ln for ln in block.splitlines() if ln.startswith("| mixed")]
-    assert rows == ["| mixed | 5 | **physical** | -0.031 | -0.044 | 0.01 | 0.000 |",
-                    "| mixed | 15 | **physical** | +0.120 | -0.074 | 0.18 | 0.000 |",
-                    "| mixed | 15 | centimetre | +0.559 | -0.068 | 0.69 | 0.006 |"]
-    assert "relevant features move more than irrelevant ones at N = 5" in block
+    assert rows == ["| mixed | 5 | **physical** | −0.031 | −0.044 | 0.01 | 0.000 |",
+                    "| mixed | 15 | **physical** | +0.120 | −0.074 | 0.18 | 0.000 |",
+                    "| mixed | 15 | centimetre | +0.559 | −0.068 | 0.69 | 0.006 |"]
+    assert "posteriors move more than the irrelevant ones' at N = 5 (−0.031 against −0.044) " \
+           "and more than the irrelevant ones' at N = 15 (+0.120 against −0.074)" in block
     assert "finds 18 % of the planted features at N = 15 (false-positive rate 0.000), short " \
            "of 50 %" in block
     assert "only with `centimetre` (mixed shapes: recall 0.69" in block
@@ -129,6 +130,10 @@ def test_the_overview_says_whether_the_parts_agree_across_workers(tmp_path):
     assert "0.68 ms, 3.5 s wall per 10 s of motion; with 40 spheres in the cup 0.70 ms" in block
     assert "5.8–7.2 s over 2 pours (1 succeeded), median 6.5 s" in block
     assert "32.8 s with 2 worker processes against 84.1 s in 1 (the same mean part IoU" in block
+    assert "Measured on 2 CPUs (Linux-x86_64) — render 2026-12-24 18:00 UTC, load 3.2 → 5.5 " \
+           f"(`{tmp_path / 'bench_render'}`); IK 2026-12-24 18:00 UTC" in block
+    assert f"; parts, 1 worker 2026-12-24 18:00 UTC, load 3.2 → 5.5 " \
+           f"(`{tmp_path / 'bench_parts_1worker'}`) (load: " in block
     floor = page.render_demos_floor(tmp_path / "bench_render")
     # 6 tasks × 15 demos × 12 views + 584 head frames = 1664 pictures; × 61.5 ms = 102 s
     assert "about 1664 pictures" in floor and "at 62 ms each" in floor and "≈ 102 s" in floor
