@@ -9,8 +9,8 @@
 ``--archive DIR`` first copies what the docs show of the run into ``DIR`` (committed):
 ``metrics.json``, ``results.md``, ``overrides.yaml``, ``run.json`` (the run's date and the
 machine) and each experiment's aggregate ``results.json`` and charts as
-``<experiment>-<parts>/<chart>.png``; the block is then written from ``DIR`` and cites it, so
-regenerating from ``DIR`` changes nothing.
+``<experiment>-<parts>/<chart>.png``; the block is then written from ``DIR`` and cites it (the
+table's experiment folders too), so regenerating from ``DIR`` changes nothing.
     .venv/bin/python scripts/readme_results.py --execution outputs/execution_seeds/default
 
 ``--execution DIR`` instead replaces the block between ``<!-- execution-results:begin -->`` and
@@ -128,7 +128,12 @@ def render(run: Path) -> str:
         lines += [f"Part extraction: mean IoU {parts['mean_part_iou']:.2f}; "
                   f"{100 * parts['mode_parts_fraction']:.1f} % of object instances have their "
                   "mode number of parts (paper: 87.4 %).", ""]
-    return "\n".join([BEGIN, *lines, table_path.read_text().strip(), END])
+    table = table_path.read_text().strip()
+    if info.is_file():  # an archive: its copies of the experiments' folders, not the run's
+        table = re.sub(r"from `[^`\n]*/([\w.-]+)`",
+                       lambda m: (f"from `{run / m.group(1)}`" if (run / m.group(1)).is_dir()
+                                  else m.group(0)), table)
+    return "\n".join([BEGIN, *lines, table, END])
 
 
 def render_execution(root: Path) -> str:

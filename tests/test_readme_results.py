@@ -95,7 +95,9 @@ def test_an_archived_run_regenerates_the_same_block_and_cites_the_archive(tmp_pa
     """``--archive DIR`` keeps the run's artefacts; writing from DIR again changes nothing."""
     readme = tmp_path / "README.md"
     readme.write_text(f"{readme_results.BEGIN}\n{readme_results.END}\n")
-    run = _run(tmp_path / "pipeline", "10-00-00", "| parts | prior |\n|---|---|")
+    run = _run(tmp_path / "pipeline", "10-00-00", "| parts | prior |\n|---|---|\noracle: 1 "
+               "run, from `outputs/pipeline/2026-12-14/10-00-00/feature_selection-oracle`;\n"
+               "not archived: from `outputs/pipeline/2026-12-14/10-00-00/train`.")
     agg = run / "feature_selection-oracle" / "aggregate"
     agg.mkdir(parents=True)
     (agg / "fig_precision.png").write_bytes(b"\x89PNG fake")
@@ -106,6 +108,8 @@ def test_an_archived_run_regenerates_the_same_block_and_cites_the_archive(tmp_pa
     first = readme.read_text()
     assert f"From `{archive}`" in first and "run 2026-12-14 10:00:00" in first
     assert "data_dir=/tmp/d" in first  # the run's own overrides, kept in the archive
+    assert f"oracle: 1 run, from `{archive}/feature_selection-oracle`;" in first
+    assert "from `outputs/pipeline/2026-12-14/10-00-00/train`" in first  # no copy to cite
     assert (archive / "feature_selection-oracle" / "fig_precision.png").read_bytes() == \
         b"\x89PNG fake"
     assert not (archive / "feature_selection-oracle" / "trials.csv").exists()
