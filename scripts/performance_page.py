@@ -202,8 +202,8 @@ def render_measured(runs: Path) -> str:
         + f" (`{runs / folder}`)" for what, run, folder in measured)
     lines = ["| what | figure | command |", "|---|---|---|",
              *(f"| {a} | {b} | {c} |" for a, b, c in rows),
-             "", f"Measured {where}{' — ' if where else ''}{each} (load: the 1-minute load "
-             "average at the start → at the end; each folder's `run.json` holds the command)."]
+             "", f"Measured {where}{' — ' if where else ''}{each}. Load: the 1-minute load "
+             "average at the start → at the end; each folder's `run.json` holds the command."]
     return "\n".join(lines)
 
 

@@ -133,7 +133,7 @@ def test_the_overview_says_whether_the_parts_agree_across_workers(tmp_path):
     assert "Measured on 2 CPUs (Linux-x86_64) — render 2026-12-24 18:00 UTC, load 3.2 → 5.5 " \
            f"(`{tmp_path / 'bench_render'}`); IK 2026-12-24 18:00 UTC" in block
     assert f"; parts, 1 worker 2026-12-24 18:00 UTC, load 3.2 → 5.5 " \
-           f"(`{tmp_path / 'bench_parts_1worker'}`) (load: " in block
+           f"(`{tmp_path / 'bench_parts_1worker'}`). Load: " in block
     floor = page.render_demos_floor(tmp_path / "bench_render")
     # 6 tasks × 15 demos × 12 views + 584 head frames = 1664 pictures; × 61.5 ms = 102 s
     assert "about 1664 pictures" in floor and "at 62 ms each" in floor and "≈ 102 s" in floor
