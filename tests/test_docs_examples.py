@@ -36,6 +36,7 @@ import shutil
 import subprocess
 import sys
 import tomllib
+import warnings
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -53,9 +54,10 @@ FENCE = re.compile(r"^(\s*)```(.*)$")
 
 
 def pages() -> list[str]:
-    """README.md and the documentation pages (docs/runs/ holds run artefacts, not pages)."""
+    """README.md, CONTRIBUTING.md and the documentation pages (docs/runs/ holds run
+    artefacts, not pages)."""
     docs = sorted(p for p in (REPO / "docs").rglob("*.md") if "runs" not in p.parts)
-    return ["README.md", *(str(p.relative_to(REPO)) for p in docs)]
+    return ["README.md", "CONTRIBUTING.md", *(str(p.relative_to(REPO)) for p in docs)]
 
 
 # --------------------------------------------------------------------------------------------
@@ -314,7 +316,7 @@ def run_page(page: str, directory: Path, fixtures: dict) -> PageRun:
     """Prepare ``directory`` as :data:`PAGES` says and run the page's blocks there."""
     spec = PAGES[page]
     subs = spec.prepare(directory, fixtures)
-    todo = []
+    todo, used = [], set()
     for b in python_blocks(page):
         if b.marker and b.marker[0] == "file":
             path = directory / b.marker[1]
@@ -325,21 +327,32 @@ def run_page(page: str, directory: Path, fixtures: dict) -> PageRun:
             continue
         code = b.code
         for key, value in subs.items():
-            assert key in code or any(key in x.code for x in python_blocks(page)), key
+            used |= {key} if key in code else set()
             code = code.replace(key, value)
         check = "".join(c.code for c in spec.checks if c.after in b.code)
         todo.append({"id": b.id, "page": page, "line": b.line, "code": code, "check": check})
+    assert used == set(subs), f"{page}: placeholders no block has: {set(subs) - used}"
+    return run_blocks(todo, directory, spec.timeout)
+
+
+def run_blocks(todo: list[dict], directory: Path, timeout: float) -> PageRun:
+    """Run the blocks ``todo`` (``id``, ``page``, ``line``, ``code``, ``check``) in order in one
+    fresh Python process in ``directory``; a block after a failed one is not run."""
     (directory / ".blocks.json").write_text(json.dumps(todo))
     out = directory / ".results.json"
     env = {**os.environ, "MPLBACKEND": "Agg"}
-    proc = subprocess.run([sys.executable, "-c", DRIVER, str(directory / ".blocks.json"),
-                           str(out)], cwd=directory, capture_output=True, text=True,
-                          timeout=spec.timeout, env=env)
+    try:
+        proc = subprocess.run([sys.executable, "-c", DRIVER, str(directory / ".blocks.json"),
+                               str(out)], cwd=directory, capture_output=True, text=True,
+                              timeout=timeout, env=env)
+        ended, stderr = f"exit {proc.returncode}", proc.stderr
+    except subprocess.TimeoutExpired as e:
+        ended, stderr = f"killed after {timeout} s", (e.stderr or b"").decode(errors="replace")
     done = json.loads(out.read_text()) if out.is_file() else []
-    run = PageRun({r["id"]: r for r in done}, proc.stderr)
+    run = PageRun({r["id"]: r for r in done}, stderr)
     for b in todo:
-        run.results.setdefault(b["id"], {"status": f"not run: the process ended "
-                                                   f"(exit {proc.returncode})", "out": ""})
+        run.results.setdefault(b["id"], {"status": f"not run: the process ended ({ended})",
+                                         "out": ""})
     return run
 
 
@@ -388,6 +401,22 @@ def test_a_python_block_runs(block, page_runs):
         if check.after in block.code:
             for text in check.prints:
                 assert text in result["out"], f"{block.id} printed {result['out']!r}"
+
+
+def test_the_runner_reports_each_block_and_stops_at_the_first_failure(tmp_path):
+    todo = [{"id": "p.md:3", "page": "p.md", "line": 3, "code": "x = 2\nprint(x * 21)\n",
+             "check": "assert x == 2\n"},
+            {"id": "p.md:9", "page": "p.md", "line": 9, "code": "y = x + 1\nz = 1 / 0\n",
+             "check": ""},
+            {"id": "p.md:15", "page": "p.md", "line": 15, "code": "print('never')\n",
+             "check": ""}]
+    run = run_blocks(todo, tmp_path, 120)
+    assert run.results["p.md:3"] == {"id": "p.md:3", "status": "ok", "out": "42\n"}
+    failed = run.results["p.md:9"]["status"]
+    assert "ZeroDivisionError" in failed and 'File "p.md", line 11' in failed  # the page's line
+    assert run.results["p.md:15"]["status"].startswith("not run")
+    todo[0]["check"] = "assert x == 3, 'the check'\n"
+    assert "the check" in run_blocks(todo[:1], tmp_path, 120).results["p.md:3"]["status"]
 
 
 # --------------------------------------------------------------------------------------------
@@ -495,14 +524,18 @@ def compose_overrides(module: str, config_name: str, overrides: list[str],
         combos = [overrides]
     state = copy.deepcopy(Singleton.get_state())
     try:
-        for combo in combos:
-            with initialize_config_module("skillprior.conf", version_base="1.3"):
-                cfg = compose(config_name, list(combo), return_hydra_config=True)
-                HydraConfig.instance().set_config(cfg)
-                OmegaConf.select(cfg, "hydra.sweep.dir" if multirun else "hydra.run.dir",
-                                 throw_on_missing=True)
-                job = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
-                OmegaConf.to_container(job, resolve=True, throw_on_missing=False)
+        with warnings.catch_warnings():
+            # the launcher plugins' schemas (Hydra 1.3 warns that it matches them; the apps too)
+            warnings.filterwarnings("ignore", message=r"(?s).*validated against ConfigStore schema")
+            for combo in combos:
+                with initialize_config_module("skillprior.conf", version_base="1.3"):
+                    cfg = compose(config_name, list(combo), return_hydra_config=True)
+                    HydraConfig.instance().set_config(cfg)
+                    # the run (or sweep) folder and the job's values, interpolations resolved
+                    OmegaConf.select(cfg, "hydra.sweep.dir" if multirun else "hydra.run.dir",
+                                     throw_on_missing=True)
+                    job = OmegaConf.masked_copy(cfg, [k for k in cfg if k != "hydra"])
+                    OmegaConf.to_container(job, resolve=True, throw_on_missing=True)
     finally:
         Singleton.set_state(state)
     return len(combos)
@@ -543,7 +576,8 @@ def check_line(line: str, cwd: Path, env: dict[str, str]) -> str:
         missing = set(wanted) - make_targets()
         assert wanted and not missing, f"make: no target {sorted(missing)} in the Makefile"
         return "make targets exist"
-    if head == "python" and rest and rest[0].startswith("scripts/"):
+    python = head in ("python", "python3") or head.endswith("/python")  # .venv/bin/python
+    if python and rest and rest[0].startswith("scripts/"):
         script = REPO / rest[0]
         assert script.is_file(), f"{rest[0]} does not exist"
         assert "argparse" in script.read_text(), f"{rest[0]}: its flags are not argparse's"
@@ -552,9 +586,12 @@ def check_line(line: str, cwd: Path, env: dict[str, str]) -> str:
         return "flags parsed"
     if head == "export":
         name, _, value = rest[0].partition("=")
-        env[name] = value.replace("$PWD", str(cwd))
+        value = value.replace("$PWD", str(cwd))
+        if name == "PYTHONPATH" and env.get(name):  # the package under test stays importable
+            value += os.pathsep + env[name]
+        env[name] = value
         return "exported"
-    if head == "python" and rest and (rest[0] == "-c" or (cwd / rest[0]).is_file()):
+    if python and rest and (rest[0] == "-c" or (cwd / rest[0]).is_file()):
         done = subprocess.run([sys.executable, *rest], cwd=cwd, env=env, capture_output=True,
                               text=True, timeout=600)
         assert done.returncode == 0, f"{line}: {done.stderr[-3000:]}"
@@ -637,6 +674,7 @@ def test_a_shell_line_is_a_valid_command(page, k, shell_checks):
     ("python -m skillprior.apps.experiment -m prior=meta,unifrm seed='range(2)'", "unifrm"),
     ("python -m skillprior.apps.experiment -m hydra/launcher=submitit_slurm "
      "hydra.launcher.partitin=cpu", "partitin"),
+    ("skillprior-export data=cut.h5 format=robomimic", "Missing mandatory value: out"),
     ("skillprior-fake --out fake --n-per-sets 2", "--n-per-sets"),
     ("skillprior-results", "sources"),
     ("make tests", "tests"),
