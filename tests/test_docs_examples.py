@@ -551,11 +551,16 @@ def check_app(module: str, words: list[str]) -> str:
             k = words.index("--")
             hydra_overrides, words = words[k + 1:], words[:k]
         parse_flags(lambda: main(list(words)), module)
-        if hydra_overrides:
-            compose_overrides("skillprior.apps.experiment", "experiment", hydra_overrides, False)
+        if hydra_overrides:  # each seed's run: skillprior.runs.seeds.run_seed's command
+            compose_overrides("skillprior.apps.experiment", "experiment",
+                              ["experiment=execution", "seed=0", *hydra_overrides], False)
         return "flags parsed"
     multirun = any(w in ("-m", "--multirun") for w in words)
-    overrides = [w for w in words if w not in ("-m", "--multirun")]
+    overrides = [w for w in words if w not in ("-m", "--multirun", "--resolve")]
+    if "--cfg" in overrides:  # Hydra's own flag: show the config (job, hydra or all)
+        k = overrides.index("--cfg")
+        assert overrides[k + 1:k + 2] in (["job"], ["hydra"], ["all"]), f"{module}: --cfg what?"
+        del overrides[k:k + 2]
     flags = [w for w in overrides if w.startswith("-")]
     assert not flags, f"{module}: flags the test does not check: {flags}"
     n = compose_overrides(module, name, overrides, multirun)
@@ -664,6 +669,61 @@ def test_a_shell_line_is_a_valid_command(page, k, shell_checks):
 
 
 # --------------------------------------------------------------------------------------------
+# commands quoted in the prose: `skillprior-<app> ...` and `python -m skillprior.apps.<app> ...`
+# --------------------------------------------------------------------------------------------
+
+INLINE_PLACEHOLDERS = {
+    "<file or dir>": "outputs/data",  # a task file or a folder of them
+    "<run_dir>": "outputs/run",       # a run's or a sweep's folder
+    "<file>": "push_box.h5",          # a task file
+    "DIR": "outputs/dir",             # a folder
+}
+"""Placeholders of the commands quoted in the prose, and what the test puts in their place (a
+quoted command elided with ``...`` or ``…`` is not checked)."""
+
+INLINE = re.compile(r"`((?:skillprior-[a-z-]+|python -m skillprior\.apps\.[a-z_]+) [^`\n]+)`")
+
+
+def inline_commands() -> list[tuple[str, str]]:
+    """(``page:line``, command) per command quoted in a page's prose (not in a code block)."""
+    out = []
+    for page in pages():
+        fenced = {b.line + k for b in read_blocks(page) for k in range(b.code.count("\n") + 2)}
+        for n, text in enumerate((REPO / page).read_text().splitlines(), 1):
+            if n in fenced:
+                continue
+            for cmd in INLINE.findall(text):
+                if "..." in cmd or "…" in cmd:
+                    continue
+                for key, value in INLINE_PLACEHOLDERS.items():
+                    cmd = re.sub(rf"(?<![\w<]){re.escape(key)}(?![\w>])", value, cmd)
+                out.append((f"{page}:{n}", cmd))
+    return out
+
+
+@pytest.mark.parametrize("where, line", [pytest.param(w, x, id=f"{w} {x[:60]}")
+                                         for w, x in inline_commands()])
+def test_a_command_quoted_in_the_prose_is_valid(where, line, tmp_path):
+    from skillprior.sim.tasks import registry
+
+    assert "<" not in line, f"{where}: a placeholder INLINE_PLACEHOLDERS lacks: {line}"
+    if "my_lab" in line:  # docs/tasks.md's plug-in task: its files written as the page says
+        prepare_shell_directory("docs/tasks.md", tmp_path)
+        done = subprocess.run([sys.executable, "my_lab/make_block.py"], cwd=tmp_path,
+                              capture_output=True, text=True, timeout=300)
+        assert done.returncode == 0, done.stderr[-2000:]
+    modules = set(sys.modules)
+    with mock.patch.object(sys, "path", [str(tmp_path), *sys.path]), \
+            mock.patch.object(registry, "_RESOLVED", {}):
+        try:
+            check_line(line, tmp_path, dict(os.environ))
+        finally:
+            for name in set(sys.modules) - modules:
+                if (getattr(sys.modules[name], "__file__", None) or "").startswith(str(tmp_path)):
+                    del sys.modules[name]
+
+
+# --------------------------------------------------------------------------------------------
 # the checker refuses what has drifted
 # --------------------------------------------------------------------------------------------
 
@@ -676,6 +736,7 @@ def test_a_shell_line_is_a_valid_command(page, k, shell_checks):
      "hydra.launcher.partitin=cpu", "partitin"),
     ("skillprior-export data=cut.h5 format=robomimic", "Missing mandatory value: out"),
     ("skillprior-fake --out fake --n-per-sets 2", "--n-per-sets"),
+    ("skillprior-execution-seeds --seeds 0 1 -- experiment.executionz=1", "executionz"),
     ("skillprior-results", "sources"),
     ("make tests", "tests"),
     ("python scripts/bench_power.py --problemz 3", "--problemz"),
@@ -691,4 +752,7 @@ def test_the_checks_accept_a_multirun_and_count_its_runs(tmp_path):
     line = "python -m skillprior.apps.experiment -m prior=meta,uniform seed='range(3)'"
     assert check_line(line, tmp_path, dict(os.environ)) == "composed (6 runs)"
     assert check_line("skillprior-fake --out fake", tmp_path, dict(os.environ)) == "flags parsed"
+    line = ("skillprior-execution-seeds --jobs 2 -- 'task.tasks=[place,push]' "
+            "experiment.executions=1")
+    assert check_line(line, tmp_path, dict(os.environ)) == "flags parsed"
     assert not (tmp_path / "fake").exists()  # parsed, not run

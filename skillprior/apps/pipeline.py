@@ -4,7 +4,7 @@
     python -m skillprior.apps.pipeline                     # what `make run` runs
     (conf/pipeline.yaml)
     python -m skillprior.apps.pipeline parts=[oracle] experiments=[feature_selection]
-    python -m skillprior.apps.pipeline execution_overrides=[experiment.executions=1]
+    python -m skillprior.apps.pipeline "execution_overrides=['experiment.executions=1']"
 
 1. Demonstrations: the files of ``task.tasks`` (the ``task`` group: the six by default, or a
    plug-in, ``task=my_lab.tasks:StackTask``; docs/tasks.md) and the six tasks' files in
