@@ -69,7 +69,11 @@ DECISIONS: dict[str, list[tuple[str, str]]] = {
                      for t in TRAINING_SETS],
     "calibration": [("none", DEFAULT), ("base_rate", DEFAULT)],
 }
-"""Decision → [(option, the run that measures it)]; the first option is the default."""
+"""Decision → [(option, the run that measures it)]."""
+DEFAULT_OPTION = {"scaling": "physical", "ridge": "0.01", "training_set": "paper",
+                  "calibration": "none"}
+"""Each decision's default in the paper-reproduction experiments (their ``meta`` row; users'
+meta prior is calibrated, ``base_rate``)."""
 
 
 def experiment_overrides(run: str, experiment: str, parts: str, data_dir) -> list[str]:
@@ -262,19 +266,21 @@ def _footer(default: dict) -> str:
                   for p in PARTS], ".1f")
     gp = {k: _both([default["results"][f"goal_prediction/{p}"][k]["rmse_cm"] for p in PARTS],
                    ".2f") for k in ("ground_truth", "all")}
+    sem = _both([default["results"][f"goal_prediction/{p}"]["meta"]["rmse_cm_sem"]
+                 for p in PARTS], ".2f")
     return (f"Each cell: extracted / oracle parts; 90 trials per prior (9 skills × 10 "
             f"repetitions, N = 5, seed 0). On every row, selecting nothing scores an accuracy "
             f"of {none} %, and goal prediction with the rule's features "
-            f"{gp['ground_truth']} cm, with every feature {gp['all']} cm.")
+            f"{gp['ground_truth']} cm, with every feature {gp['all']} cm. One standard error "
+            f"of a goal RMSE: about {sem} cm (the default meta row's).")
 
 
-def _table(archive: Path, decision: str, priors: tuple[str, ...], label: str,
-           bold_default: bool = True) -> str:
+def _table(archive: Path, decision: str, priors: tuple[str, ...], label: str) -> str:
     default = _load(archive, DEFAULT)
     lines = [HEADER.format(option=label)]
-    for i, (option, run) in enumerate(DECISIONS[decision]):
+    for option, run in DECISIONS[decision]:
         data = _load(archive, run)
-        name = f"**{option}**" if i == 0 and bold_default else option
+        name = f"**{option}**" if option == DEFAULT_OPTION[decision] else option
         for prior in priors:
             lines.append(_row(name, prior, _figures(data, prior)))
     return "\n".join([*lines, "", _footer(default)])
@@ -297,15 +303,17 @@ def render_scaling(archive: Path) -> str:
         "A planted feature that explains the goal exactly (scripts/decision_tables.py's "
         f"`planted_check`: {s['problems_per_cell']} problems per cell shaped like the world's, "
         f"M = {s['M']}, one feature with w̃₀ = ±φ_j, flat prior {s['prior']}, the paper's "
-        "SSVS): its mean inclusion probability per scaling.", "", *lines])
+        "SSVS): its mean inclusion probability per scaling. Shape columns w̃₁..w̃_K: *goal "
+        "only*, constant across the demos; *mixed*, partly driven by the feature "
+        "(b ~ N(0, 0.5²)) plus 2 cm of noise; *noise*, 2 cm of noise alone.", "", *lines])
 
 
 def render_calibration(archive: Path) -> str:
     default = _load(archive, DEFAULT)
     lines = [HEADER.format(option="calibration")]
-    for option, prior in (("**none** (the paper's; the experiments' `meta`)", "meta"),
-                          ("base_rate (users' default; `meta_calibrated`)", "meta_calibrated")):
-        lines.append(_row(option, "meta", _figures(default, prior)))
+    for option, prior in (("**none** (the paper's)", "meta"),
+                          ("base_rate (what users get)", "meta_calibrated")):
+        lines.append(_row(option, prior, _figures(default, prior)))
     return "\n".join([*lines, "", _footer(default)])
 
 
@@ -328,7 +336,24 @@ def render_training_set(archive: Path) -> str:
     return _table(archive, "training_set", META_PRIORS, "training set")
 
 
+def render_run(archive: Path) -> str:
+    """Where and when the tables were measured, and what each option cost."""
+    runs = [_load(archive, r) for r in RUNS]
+    dates = sorted(r["date"] for r in runs)
+    loads = [x for r in runs for x in (r["load_average_start"][0], r["load_average_end"][0])]
+    walls = [r["wall_s"] for r in runs]
+    extra = {k: json.loads((Path(archive) / f"{k}.json").read_text())["wall_s"]
+             for k in ("planted", "ridge_fits")}
+    return (f"Measured {dates[0]} to {dates[-1]} on {runs[0]['machine']}, {runs[0]['cpus']} "
+            f"CPUs, shared with other jobs (1-minute load average {min(loads):.1f} to "
+            f"{max(loads):.1f}): each option's four experiments (feature selection and goal "
+            f"prediction, extracted and oracle parts) took {min(walls) / 60:.1f} to "
+            f"{max(walls) / 60:.1f} min, the planted check {extra['planted'] / 60:.1f} min, the "
+            f"IRLS fits {extra['ridge_fits'] / 60:.1f} min.")
+
+
 DOC_BLOCKS: list[tuple[Path, str, Callable[[Path], str], Path]] = [
+    (PAGE, "decisions-run", render_run, OUT),
     (PAGE, "decisions-scaling", render_scaling, OUT),
     (PAGE, "decisions-calibration", render_calibration, OUT),
     (PAGE, "decisions-ridge", render_ridge, OUT),
@@ -405,16 +430,21 @@ def main(argv=None) -> int:
             else:
                 result = run_option(step, args.data_dir, args.runs)
             result["wall_s"] = round(time.perf_counter() - start, 1)
+            if "date" not in result:
+                stamp = machine_stamp()
+                result.update(date=time.strftime("%Y-%m-%d %H:%M:%S"),
+                              machine=stamp["machine"], cpus=stamp["cpus"])
             write_json_atomic(path, result)
             ran.append(step)
             print(f"[{i}/{len(chosen)}] {step}: {result['wall_s']:.0f} s -> {path}", flush=True)
     if ran:  # the date and machine of the latest measurement (each run's JSON has its own)
         stamp = machine_stamp()
+        given = [a if a != str(args.data_dir) else "DATA"  # no machine's own paths
+                 for a in (sys.argv[1:] if argv is None else argv)]
         write_json_atomic(args.out / "run.json", {
             "date": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": stamp["machine"],
-            "cpus": stamp["cpus"], "command": "scripts/decision_tables.py "
-            + " ".join(sys.argv[1:] if argv is None else argv), "ran": ran,
-            "data": "the main job's task files (seed 0, six tasks × 15 demos)",
+            "cpus": stamp["cpus"], "command": "scripts/decision_tables.py " + " ".join(given),
+            "ran": ran, "data": "DATA: the main job's task files (seed 0, six tasks × 15 demos)",
             "wall_s": round(time.perf_counter() - begin, 1)})
     if args.docs:
         for page in write_docs():
