@@ -103,8 +103,10 @@ def test_the_default_run_is_the_main_jobs_run():
     main = json.loads((ROOT / "docs/runs/main_job/metrics.json").read_text())["results"]
     for key, summary in default["results"].items():
         for prior, figures in summary.items():
-            if prior != "world":
-                assert figures == main[key][prior], (key, prior)
+            if prior != "world":  # a new main job's archive needs new tables
+                assert figures == main[key][prior], (
+                    f"{key} {prior}: docs/runs/decisions/default.json differs from "
+                    "docs/runs/main_job; rerun scripts/decision_tables.py --force --docs")
 
 
 def test_selecting_nothing_scores_the_same_under_every_option():
