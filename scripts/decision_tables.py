@@ -1,6 +1,6 @@
 """The decisions the paper leaves open, each option measured on the main job's task files.
 
-    PYTHONPATH=. .venv/bin/python scripts/decision_tables.py --data-dir outputs/data
+    .venv/bin/python scripts/decision_tables.py --data-dir outputs/data
         [--out docs/runs/decisions] [--runs outputs/decisions] [--only default,ridge-0]
         [--force] [--planted-problems 40] [--docs]
 
