@@ -7,6 +7,7 @@
         outputs/diagnose_meta/oracle outputs/diagnose_meta/extracted
     .venv/bin/python scripts/experiments_page.py --archive-directions outputs/sabotage_directions
     .venv/bin/python scripts/experiments_page.py --archive-guards outputs/goal_guards/*
+    .venv/bin/python scripts/experiments_page.py --archive-curriculum outputs/curriculum
 
 The archives (committed, small):
 
@@ -19,7 +20,9 @@ The archives (committed, small):
 * ``docs/runs/goal_guards/``: goal_prediction runs with one guard on
   (``experiment.clip_features=0`` or ``experiment.unobserved_features=impute``), each
   aggregated by ``python -m skillprior.apps.results <run>``: ``<parts>-<guard>/results.json``
-  and ``run.json``; the unguarded figures are the main job's.
+  (the aggregate's goal RMSE rows) and ``run.json``; the unguarded figures are the main job's.
+* ``docs/runs/curriculum/``: ``experiment=curriculum``'s ``summary.json``, its curve
+  (``curve.json``) and ``run.json``.
 * ``docs/runs/sabotage_directions/``: ``experiment.sabotage_directions=true``'s
   ``sabotage_directions.md``, its summary's ``sabotage_directions`` (``sweep.json``) and
   ``run.json``.
@@ -50,6 +53,7 @@ SEEDS = Path("docs/runs/execution_seeds")
 DIAGNOSE = Path("docs/runs/diagnose_meta")
 DIRECTIONS = Path("docs/runs/sabotage_directions")
 GUARDS = Path("docs/runs/goal_guards")
+CURRICULUM = Path("docs/runs/curriculum")
 GUARD_KEYS = ("experiment.clip_features", "experiment.unobserved_features")
 """goal_prediction's two guards (options, off by default)."""
 MAIN_JOB_FILES = "the main job's task files (outputs/data, seed 0)"
@@ -315,8 +319,8 @@ def render_diagnose(archive: Path) -> str:
     offsets = o["base_rate_offset"].values()
     corr = o["twins"]["values_abs_corr_across_demos"]
     lines = [
-        f"From `{archive}` (seed 0, the benchmark's own trials: its SSVS selections with the "
-        f"meta prior are the main job's; {_run_line(archive)}); precision / recall (%), "
+        f"From `{archive}` (seed 0, the benchmark's own trials: its SSVS scores with the meta "
+        f"prior are the main job's; {_run_line(archive)}); precision / recall (%), "
         "mean over the trials, oracle parts" + (" (extracted in brackets)" if "extracted" in s
                                                else "") + ":", "",
         f"- the meta prior alone (p > 0.5) {both('meta_prior_alone')}, SSVS with it "
@@ -420,13 +424,15 @@ def render_seeds_summary(archive: Path) -> str:
         lines.append(text + ";" if name != controls[-1] else text + ".")
     rows = _trials(archive, seeds)
     base = _outcomes(rows, priors[0])
-    lines += ["", f"Paired with {priors[0]} on the same executions (skills passed that "
-                  f"{priors[0]} fails / failed that {priors[0]} passes):", ""]
+    lines += ["", f"Paired with {priors[0]} on the same executions (skill by skill):", ""]
     for name in priors[1:]:
         other = _outcomes(rows, name)
         gain = sum(other[key] and not base[key] for key in base)
         loss = sum(base[key] and not other[key] for key in base)
-        lines.append(f"- {name}: {gain} / {loss}")
+        lines.append(f"- {name} passes {gain} that {priors[0]} fails and fails {loss} that "
+                     f"{priors[0]} passes;" if name != priors[-1] else
+                     f"- {name} passes {gain} that {priors[0]} fails and fails {loss} that "
+                     f"{priors[0]} passes.")
     learned = [r for r in rows if r["skill"] == "tilt" and r["prior"] in priors
                and r["details"]]
     ys, slides = [], []
@@ -456,14 +462,15 @@ def render_directions(archive: Path) -> str:
     wall = sweep.get("wall_s") or {}
     total = wall.get("total") if isinstance(wall, Mapping) else wall
     head = (f"From `{archive}` (seed 0, {sweep['executions']} executions per skill and "
-            f"direction, the ground-truth rules only, no PNGs; {_run_line(archive)}"
+            f"direction; {_run_line(archive)}"
             + (f", {total:.0f} s" if total else "") + "):")
     return "\n".join([head, "", table.read_text().strip()])
 
 
 def archive_guards(runs: Sequence[Path], dst: Path = GUARDS) -> Path:
     """Copy goal_prediction runs with a guard on (each aggregated by ``python -m
-    skillprior.apps.results <run>``) into ``dst/<parts>-<guard>/results.json``."""
+    skillprior.apps.results <run>``) into ``dst/<parts>-<guard>/results.json`` (its goal
+    RMSE rows and the guard's override)."""
     import yaml
 
     spans, commands = [], []
@@ -473,11 +480,16 @@ def archive_guards(runs: Sequence[Path], dst: Path = GUARDS) -> Path:
             raise ValueError(f"{run}: the run is not complete")
         overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
         given = dict(o.split("=", 1) for o in overrides)
-        guards = [f"{k.split('.')[-1]}={given[k]}" for k in GUARD_KEYS if k in given]
+        guards = [k for k in GUARD_KEYS if k in given]
         if len(guards) != 1:
             raise ValueError(f"{run}: one guard expected among its overrides, got {guards}")
-        _copy(run / "aggregate" / "results.json",
-              dst / f"{given.get('parts', 'oracle')}-{guards[0]}" / "results.json")
+        key = guards[0].split(".")[-1]
+        agg = _load(run / "aggregate" / "results.json")
+        _write_json(dst / f"{given.get('parts', 'oracle')}-{key}" / "results.json",
+                    {"experiment": agg["experiment"], "unit": agg["unit"],
+                     "guard": f"{key}={given[guards[0]]}",
+                     "note": "the aggregate's goal RMSE rows (metric rmse_cm) only",
+                     "rows": [r for r in agg["rows"] if r["metric"] == "rmse_cm"]})
         spans.append((metrics["started"], metrics["finished"]))
         commands.append("python -m skillprior.apps.experiment " + " ".join(
             o for o in overrides if not o.startswith(("hydra.", "data_dir="))))
@@ -491,15 +503,15 @@ def render_guards(archive: Path) -> str:
     ``goal_prediction-<parts>``) and with each (``archive/<parts>-<guard>/results.json``)."""
     runs = sorted(p.parent.name for p in archive.glob("*/results.json"))
     if not runs:
-        raise FileNotFoundError(f"no <parts>-<guard>/results.json under {archive}")
+        raise FileNotFoundError(f"{archive}: no <parts>-<guard>/results.json in it")
     rows = []
     for parts in PARTS:
         rows.append((parts, "none", _per_skill(MAIN_JOB, f"goal_prediction-{parts}",
                                                "rmse_cm")))
         for name in runs:
             if name.startswith(f"{parts}-"):
-                rows.append((parts, name.split("-", 1)[1],
-                             _per_skill(archive, name, "rmse_cm")))
+                guard = _load(archive / name / "results.json")["guard"]
+                rows.append((parts, f"`{guard}`", _per_skill(archive, name, "rmse_cm")))
     skills = [v for (prior, v) in rows[0][2] if prior == "ground_truth" and v != "overall"]
     lines = [f"Ground truth's goal RMSE per skill (cm; no guard: `{MAIN_JOB}`, the guards: "
              f"`{archive}`, the same seed and trials; {_run_line(archive)}):", "",
@@ -509,6 +521,48 @@ def render_guards(archive: Path) -> str:
         lines.append(f"| {parts} | {guard} | " + " | ".join(
             f"{per[('ground_truth', s)]:.2f}" for s in [*skills, "overall"]) + " |")
     return "\n".join(lines)
+
+
+def archive_curriculum(run: Path, dst: Path = CURRICULUM) -> Path:
+    """Copy an ``experiment=curriculum`` run's ``summary.json`` and its curve (``curve.json``:
+    settings, orders, scores by the number of earlier skills, per skill) into ``dst``."""
+    import yaml
+
+    metrics = _load(run / "metrics.json")
+    if metrics.get("status") != "complete" or metrics.get("experiment") != "curriculum":
+        raise ValueError(f"{run}: not a complete curriculum run")
+    _copy(run / "summary.json", dst / "summary.json")
+    _write_json(dst / "curve.json", {k: metrics[k] for k in
+                                     ("settings", "orders", "by_n_earlier", "per_skill")})
+    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
+    _run_json(dst, _span([metrics["started"]], [metrics["finished"]]),
+              "python -m skillprior.apps.experiment " + " ".join(
+                  o for o in overrides if not o.startswith(("hydra.", "data_dir="))),
+              data_dir=MAIN_JOB_FILES, wall_s=metrics["wall_s"])
+    return dst
+
+
+def render_curriculum(archive: Path) -> str:
+    """The curriculum's trial means (``archive/summary.json``) and its first and last step
+    (``archive/curve.json``)."""
+    summary, curve = _load(archive / "summary.json"), _load(archive / "curve.json")
+    info = _load(archive / "run.json")
+    meta, uni = summary["meta"], summary["uniform"]
+    steps = curve["by_n_earlier"]["meta"]
+    first, last = steps[0], steps[-1]
+    calibration = curve["settings"]["meta"].get("calibration", "none")
+    return (f"From `{archive}` (seed 0, {curve['settings']['repetitions']} random orders, "
+            f"N = {curve['settings']['n_demos']}, the meta prior with calibration "
+            f"`{calibration}`; {_run_line(archive)}, {info['wall_s']:.0f} s): meta recall / "
+            f"precision {_scores_rp(meta)} %, the uniform prior (the pool's relevant fraction) "
+            f"{_scores_rp(uni)} %; accuracies {_pct(meta['accuracy'])} and "
+            f"{_pct(uni['accuracy'])} % against {_pct(meta['accuracy_none'])} % for selecting "
+            f"nothing. The meta prior's recall / precision with {first['n_earlier']} earlier "
+            f"skills {_scores_rp(first)} %, with {last['n_earlier']} {_scores_rp(last)} %.")
+
+
+def _scores_rp(s: Mapping) -> str:
+    return f"{_pct(s['recall'])} / {_pct(s['precision'])}"
 
 
 def _execution_results(archive: Path) -> str:
@@ -528,7 +582,8 @@ DOC_BLOCKS = [(PAGE, "main-job-priors", render_main_job, MAIN_JOB),
               (PAGE, "goal-guards", render_guards, GUARDS),
               (PAGE, "diagnose-meta", render_diagnose, DIAGNOSE),
               (PAGE, "execution-seeds-summary", render_seeds_summary, SEEDS),
-              (PAGE, "sabotage-directions", render_directions, DIRECTIONS)]
+              (PAGE, "sabotage-directions", render_directions, DIRECTIONS),
+              (PAGE, "curriculum", render_curriculum, CURRICULUM)]
 """The experiments page's blocks this script writes, for ``scripts/docs_blocks.py``."""
 
 
@@ -572,6 +627,8 @@ def main(argv: Sequence[str] | None = None) -> int:
                         help=f"first copy diagnose_meta runs (one per parts) into {DIAGNOSE}")
     parser.add_argument("--archive-guards", type=Path, nargs="+", metavar="RUN",
                         help=f"first copy goal_prediction runs with a guard into {GUARDS}")
+    parser.add_argument("--archive-curriculum", type=Path, metavar="RUN",
+                        help=f"first copy an experiment=curriculum run into {CURRICULUM}")
     parser.add_argument("--archive-directions", type=Path, metavar="RUN",
                         help="first copy an execution run with "
                              f"experiment.sabotage_directions=true into {DIRECTIONS}")
@@ -584,6 +641,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{archive_diagnose(args.archive_diagnose, root / DIAGNOSE)}")
         if args.archive_guards:
             print(f"{archive_guards(args.archive_guards, root / GUARDS)}")
+        if args.archive_curriculum:
+            print(f"{archive_curriculum(args.archive_curriculum, root / CURRICULUM)}")
         if args.archive_directions:
             print(f"{archive_directions(args.archive_directions, root / DIRECTIONS)}")
         text = rendered_page(root)

@@ -81,6 +81,63 @@ def test_cited_repository_paths_exist():
     assert not missing, "paths cited but not in the repository:\n" + "\n".join(missing)
 
 
+_IGNORED_PATH = re.compile(r"(?<![\w./<-])(outputs/[\w.*/<>-]*[\w*/>])")
+_DATED = re.compile(r"/\d{4}-\d{2}-\d{2}(?:/|$)")
+
+
+def _git_ignored(paths: set[str]) -> set[str]:
+    """The paths of ``paths`` git ignores (none where this is no git checkout)."""
+    if not paths:
+        return set()
+    try:
+        done = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "--no-index", "--stdin"],
+                              input="\n".join(sorted(paths)), capture_output=True, text=True,
+                              timeout=60)
+    except (OSError, subprocess.SubprocessError):
+        return set()
+    return set(done.stdout.split()) if done.returncode in (0, 1) else set()
+
+
+def ignored_evidence(text: str) -> set[str]:
+    """The git-ignored paths ``text`` shows as evidence: link and image targets, and backticked
+    paths that name one run (after "from", or holding a dated folder such as Hydra's
+    ``outputs/pipeline/<date>/<time>``). A command's or a default's path (``data_dir=outputs/
+    data``, "writes under `outputs/`") is an instruction, not evidence."""
+    found = set()
+    for link in re.findall(r"\]\(([^)\s]+)\)", text):
+        target = link.split("#", 1)[0]
+        if target.startswith("outputs/"):
+            found.add(target)
+    for m in re.finditer(r"(from\s+)?`([^`\n]+)`", text):
+        for path in _IGNORED_PATH.findall(m.group(2)):
+            if "<" in path:  # a placeholder: where a command writes
+                continue
+            if m.group(1) or _DATED.search(path):
+                found.add(path)
+    return _git_ignored(found)
+
+
+def test_the_docs_show_no_ignored_run_folder_as_evidence():
+    """Figures and tables cite the committed artefacts under docs/runs/, never a run folder a
+    reader's checkout does not have (docs/runs/ itself: the archives record where they came
+    from)."""
+    pages = [p for p in sorted((ROOT / "docs").rglob("*.md"))
+             if "runs" not in p.relative_to(ROOT / "docs").parts[:1]]
+    cited = {f"{p.relative_to(ROOT)}: {path}" for p in pages
+             for path in ignored_evidence(p.read_text())}
+    assert not cited, "git-ignored run folders cited as evidence:\n" + "\n".join(sorted(cited))
+
+
+def test_ignored_evidence_tells_evidence_from_instructions():
+    assert ignored_evidence("table from `outputs/execution_seeds/six`.") == {
+        "outputs/execution_seeds/six"}
+    assert ignored_evidence("![strip](outputs/strip.png)") == {"outputs/strip.png"}
+    assert ignored_evidence("see `outputs/pipeline/2026-12-24/16-15-37/x`") == {
+        "outputs/pipeline/2026-12-24/16-15-37/x"}
+    assert not ignored_evidence("`data_dir=outputs/data`; writes under `outputs/`; "
+                                "`outputs/pipeline/<date>/<time>/`; from `docs/runs/x`")
+
+
 def test_the_docs_cite_no_file_outside_the_repository():
     pages = [ROOT / "README.md", *sorted((ROOT / "docs").rglob("*.md"))]
     for page in pages:

@@ -47,25 +47,9 @@ Reported (``metrics.json``; the app's last stdout line is its summary, the trial
   own, to show whether a calibrated prior leaves precision to the data; ``base_rate_offset``:
   the shift per skill.
 
-Measured (the main job's task files, seed 0, 9 skills x 10 repetitions, N = 5, collapsed SSVS;
-trial means; oracle parts, extracted in brackets). SSVS with the meta prior 29.2 / 89.3 %
-precision / recall (31.5 / 86.1), the meta prior alone (p > 0.5) 29.3 / 88.3 (31.3 / 88.0): the
-two agree on 95.6 % of the pairs; SSVS vetoes 153 of the prior's 1415 false positives and the
-posterior of a prior-selected irrelevant pair moves by -0.027 on average. 96.5 % of the prior's
-false positives are features aligned with the component; 71 % are whole parts; 88 % are a
-relative of a relevant feature in the same trial (its whole/affordance twin 600, its pos/len
-sibling 345, the twin's sibling 302; none 168). Twins share phi3, phi6, phi7, phi8 exactly and
-differ by 0.08 (phi1, phi4) and 0.001 (phi2, phi5) pooled std; their values correlate
-|r| = 0.987 (median) across the demos. Selecting every aligned feature of the held and the
-acted-on object gives 620 / 2040 = 30.4 % precision: what the prior does. The prior ranks well
-(AUC 0.89-0.97, tilt 0.68) but its top-k precision is ~0.5. Without the ridge (plain IRLS,
-converged everywhere) the priors move by 0.010 on average, precision 29.5 -> 30.0 % (pooled).
-With the base-rate correction (not the paper's; ``prior.calibration=base_rate``, offsets
--2.43 to -2.32, extracted -2.42 to -2.21): SSVS 39.7 / 62.4 % (41.9 / 61.6), the same as the
-inline shift this script had before the option. The benchmark itself with
-``priors.meta.calibration=base_rate`` (the calibrated problems in the uniform prior's batch, so
-other SSVS streams): 40.1 / 63.4 % (42.2 / 62.4), accuracy 89.2 % (89.1; selecting nothing 91.5,
-91.0).
+Measured on the main job's task files (seed 0, 9 skills x 10 repetitions, N = 5, collapsed
+SSVS, oracle and extracted parts): the committed run in ``docs/runs/diagnose_meta/``, whose
+figures the experiments page shows (``scripts/experiments_page.py`` writes them from it).
 """
 
 from __future__ import annotations
