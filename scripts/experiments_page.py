@@ -21,6 +21,8 @@ The archives (committed, small):
   (``experiment.clip_features=0`` or ``experiment.unobserved_features=impute``), each
   aggregated by ``python -m skillprior.apps.results <run>``: ``<parts>-<guard>/results.json``
   (the aggregate's goal RMSE rows) and ``run.json``; the unguarded figures are the main job's.
+* ``docs/runs/shuffled_labels/``: ``scripts/shuffled_labels.py``'s JSON and ``run.json``
+  (it writes them there itself).
 * ``docs/runs/curriculum/``: ``experiment=curriculum``'s ``summary.json``, its curve
   (``curve.json``) and ``run.json``.
 * ``docs/runs/sabotage_directions/``: ``experiment.sabotage_directions=true``'s
@@ -54,6 +56,7 @@ DIAGNOSE = Path("docs/runs/diagnose_meta")
 DIRECTIONS = Path("docs/runs/sabotage_directions")
 GUARDS = Path("docs/runs/goal_guards")
 CURRICULUM = Path("docs/runs/curriculum")
+SHUFFLED = Path("docs/runs/shuffled_labels")
 GUARD_KEYS = ("experiment.clip_features", "experiment.unobserved_features")
 """goal_prediction's two guards (options, off by default)."""
 MAIN_JOB_FILES = "the main job's task files (outputs/data, seed 0)"
@@ -565,6 +568,25 @@ def _scores_rp(s: Mapping) -> str:
     return f"{_pct(s['recall'])} / {_pct(s['precision'])}"
 
 
+def render_shuffled(archive: Path) -> str:
+    """The shuffled-label control (``scripts/shuffled_labels.py``'s
+    ``archive/shuffled_labels.json``), and whether its true-label run is the main job's."""
+    result, info = _load(archive / "shuffled_labels.json"), _load(archive / "run.json")
+    true, shuffled = result["true"], result["shuffled"]["meta"]
+    settings = result["settings"]
+    main = _load(MAIN_JOB / "metrics.json")["results"].get(
+        f"feature_selection/{settings['parts']}", {}).get("meta", {})
+    same = all(math.isclose(main.get(k, math.nan), true["meta"][k], abs_tol=1e-9)
+               for k in ("precision", "recall"))
+    return (f"From `{archive}` ({settings['parts']} parts, seed {settings['seed']}, "
+            f"{settings['repetitions']} repetitions, N = {settings['n_demos']}; "
+            f"{_run_line(archive)}, {info['wall_s']:.0f} s"
+            + (f"; the true labels' run is the main job's, `{MAIN_JOB}`" if same else "")
+            + f"): recall / precision of the meta prior learned from shuffled labels "
+            f"{_scores_rp(shuffled)} %, from the true labels {_scores_rp(true['meta'])} %, "
+            f"the uniform prior {_scores_rp(true['uniform'])} %.")
+
+
 def _execution_results(archive: Path) -> str:
     """``scripts/readme_results.py``'s execution block read from ``archive``, citing it (the
     table names the folder it was collected in)."""
@@ -583,7 +605,8 @@ DOC_BLOCKS = [(PAGE, "main-job-priors", render_main_job, MAIN_JOB),
               (PAGE, "diagnose-meta", render_diagnose, DIAGNOSE),
               (PAGE, "execution-seeds-summary", render_seeds_summary, SEEDS),
               (PAGE, "sabotage-directions", render_directions, DIRECTIONS),
-              (PAGE, "curriculum", render_curriculum, CURRICULUM)]
+              (PAGE, "curriculum", render_curriculum, CURRICULUM),
+              (PAGE, "shuffled-labels", render_shuffled, SHUFFLED)]
 """The experiments page's blocks this script writes, for ``scripts/docs_blocks.py``."""
 
 

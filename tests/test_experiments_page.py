@@ -13,7 +13,8 @@ from script_modules import load_script
 page_script = load_script("experiments_page")
 ROOT = Path(__file__).resolve().parents[1]
 ARCHIVES = (page_script.MAIN_JOB, page_script.SEEDS, page_script.DIAGNOSE,
-            page_script.DIRECTIONS, page_script.GUARDS, page_script.CURRICULUM)
+            page_script.DIRECTIONS, page_script.GUARDS, page_script.CURRICULUM,
+            page_script.SHUFFLED)
 
 
 def _copy_repo(tmp_path: Path) -> Path:
