@@ -86,16 +86,24 @@ _DATED = re.compile(r"/\d{4}-\d{2}-\d{2}(?:/|$)")
 
 
 def _git_ignored(paths: set[str]) -> set[str]:
-    """The paths of ``paths`` git ignores (none where this is no git checkout)."""
+    """The paths of ``paths`` git ignores; where this is no git checkout, those under
+    ``outputs/`` but not under one of .gitignore's ``!outputs/...`` exceptions."""
     if not paths:
         return set()
     try:
         done = subprocess.run(["git", "-C", str(ROOT), "check-ignore", "--no-index", "--stdin"],
                               input="\n".join(sorted(paths)), capture_output=True, text=True,
                               timeout=60)
+        if done.returncode in (0, 1):
+            return set(done.stdout.split())
     except (OSError, subprocess.SubprocessError):
-        return set()
-    return set(done.stdout.split()) if done.returncode in (0, 1) else set()
+        pass
+    ignore = ROOT / ".gitignore"
+    kept = [line[1:].rstrip("/") for line in (ignore.read_text().splitlines()
+                                              if ignore.is_file() else [])
+            if line.startswith("!outputs/")]
+    return {p for p in paths if p.startswith("outputs/")
+            and not any(p == k or p.startswith(k + "/") for k in kept)}
 
 
 def ignored_evidence(text: str) -> set[str]:
