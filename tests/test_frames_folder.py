@@ -134,3 +134,93 @@ def test_the_import_command_takes_a_folder_of_recordings(folder, tmp_path):
         capture_output=True, text=True, timeout=300)
     assert done.returncode != 0 and "no recording" in done.stderr
     assert not (tmp_path / "none.h5").exists()
+
+
+def _first_frame_segments(fr):
+    """The first picture segmented (noise off, the simulator's robot mask)."""
+    from skillprior.perception.kinect import KinectNoise, apply_noise
+    from skillprior.perception.segmentation import segment_table_top
+
+    raw = apply_noise(fr.frames[0][1], KinectNoise.off(), np.random.default_rng(0))
+    seg = segment_table_top(raw.points, raw.valid, exclude=raw.mask(fr.robot_ids),
+                            rng=np.random.default_rng(0))
+    return raw, seg
+
+
+def _true_box(raw, fr, slot, pad=0.01):
+    """(2, 3) the box around the object's visible points (the simulator's ids), ``pad`` wider."""
+    pts = raw.points[raw.valid & (raw.segmentation == fr.object_ids[slot])]
+    return np.stack([pts.min(axis=0) - pad, pts.max(axis=0) + pad])
+
+
+def test_a_box_seed_names_the_objects_segment(folder):
+    from skillprior.perception.segmentation import name_by_seeds
+
+    _path, _demo, fr = folder
+    raw, seg = _first_frame_segments(fr)
+    boxes = {s: _true_box(raw, fr, s) for s in ("o2", "o3")}
+    named = name_by_seeds(seg, raw.points, boxes, 0.1)
+    for slot, cluster in named.items():
+        ids = raw.segmentation[seg.labels == cluster]
+        # the reference: the simulator's ids of the cluster's pixels
+        assert np.mean(ids == fr.object_ids[slot]) > 0.9, slot
+    # a box for one object and a point for the other name the same segments as two points
+    points = {s: c[0] for s, c in fr.centres.items() if s in ("o2", "o3")}
+    assert name_by_seeds(seg, raw.points, {"o2": boxes["o2"], "o3": points["o3"]}, 0.1) \
+        == name_by_seeds(seg, raw.points, points, 0.1) == named
+
+
+def test_bad_box_seeds_name_the_object(folder):
+    from skillprior.perception.segmentation import name_by_seeds
+
+    _path, _demo, fr = folder
+    raw, seg = _first_frame_segments(fr)
+    empty = np.array([[5.0, 5.0, 5.0], [5.1, 5.1, 5.1]])
+    with pytest.raises(ValueError, match="box of 'o3' holds no segment"):
+        name_by_seeds(seg, raw.points, {"o2": _true_box(raw, fr, "o2"), "o3": empty}, 0.1)
+    o2 = _true_box(raw, fr, "o2")
+    with pytest.raises(ValueError, match="boxes of 'o2' and 'o3' overlap"):
+        name_by_seeds(seg, raw.points, {"o2": o2, "o3": o2 + 0.01}, 0.1)
+    with pytest.raises(ValueError, match=r"seeds\['o2'\].*min below max"):
+        name_by_seeds(seg, raw.points, {"o2": o2[::-1]}, 0.1)
+
+
+def test_box_seeds_in_meta_json(folder, tmp_path):
+    """A box per object in meta.json: written, read back, perceived; bad ones named."""
+    import shutil
+
+    path, _demo, fr = folder
+    raw, _seg = _first_frame_segments(fr)
+    boxes = {s: _true_box(raw, fr, s) for s in ("o2", "o3")}
+    box_dir = tmp_path / "boxes"
+    shutil.copytree(path, box_dir, symlinks=True)
+    meta = json.loads((box_dir / "meta.json").read_text())
+    meta["seeds"] = {s: {"box": b.tolist()} for s, b in boxes.items()}
+    (box_dir / "meta.json").write_text(json.dumps(meta))
+    rec = read_frames_folder(box_dir)
+    assert all(np.array_equal(rec.seeds[s], boxes[s]) for s in boxes)
+    out = import_frames_folder(box_dir, tmp_path / "boxes.h5")
+    (d,) = read_task(out).demos
+    assert set(d.objects) == {"o1", "o2", "o3"}
+    points = read_task(import_frames_folder(path, tmp_path / "points.h5")).demos[0]
+    for slot in ("o2", "o3"):  # the same segments: the same models
+        assert np.allclose(d.objects[slot].points, points.objects[slot].points)
+
+    def refused(seeds, match):
+        bad = dict(meta, seeds=seeds)
+        (box_dir / "meta.json").write_text(json.dumps(bad))
+        with pytest.raises(DatasetError, match=match):
+            read_frames_folder(box_dir)
+
+    b2 = boxes["o2"].tolist()
+    refused({"o2": {"box": b2}, "o3": {"box": (boxes["o2"] + 0.01).tolist()}},
+            r"seeds: the boxes of 'o2' and 'o3' overlap")
+    refused({"o2": {"box": b2[::-1]}, "o3": [0, 0, 0]}, r"seeds\.o2: box's min .* below its max")
+    refused({"o2": {"corners": b2}, "o3": [0, 0, 0]}, r"seeds\.o2: a seed is \[x, y, z\]")
+    refused({"o2": [1, 2], "o3": [0, 0, 0]}, r"seeds\.o2: a seed is")
+    with pytest.raises(DatasetError, match="overlap"):
+        write_frames_folder(tmp_path / "never", frames=[], model_view=(None, None, {}),
+                            intrinsics=np.eye(3), time=np.zeros(1), hand=np.eye(4)[None],
+                            held="o1", seeds={"o2": boxes["o2"], "o3": boxes["o2"] + 0.01},
+                            objects={})
+    assert not (tmp_path / "never").exists()

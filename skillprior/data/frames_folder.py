@@ -17,19 +17,23 @@ radians, seconds)::
      "depth_scale": 1.0,                                    # depth file units -> metres
      "held": "o1", "arm": "right", "joint_names": [...],    # joint_pos's columns
      "objects": {"o1": {"name": "cup", "role": "grasped"}, "o2": {...}, ...},
-     "seeds": {"o2": [x, y, z], "o3": [x, y, z]},           # a point on or in each object not
-                                                            # held, at the first frame (a click)
+     "seeds": {"o2": [x, y, z],                             # per object not held, at the first
+               "o3": {"box": [[x0, y0, z0], [x1, y1, z1]]}}, # frame: a point on or in it (a
+                                                            # click) or an axis-aligned box
+                                                            # (min and max corners) around it
      "frames": [{"index": 0, "depth": "frames/000000.npy",
                  "camera_pose": T_base_camera,              # optical frame, OpenCV axes
                  "joints": {"head_tilt_joint": 0.7, ...}},  # every joint (the self filter's)
                 ...],                                       # indices into trajectory, from 0
      "model_view": {"depth": "frames/model_view.npy", "camera_pose": ..., "joints": {...},
                     "seed": [x, y, z]}}                     # the held object alone on the
-                                                            # table; "seed" optional
+                                                            # table; "seed" (a point or a box,
+                                                            # in that picture) optional
 
 :func:`read_frames_folder` checks it and returns a :class:`RecordedFrames` (each picture a
-:class:`~skillprior.data.frames.Frame` with its points from the depth); :func:`write_frames_folder`
-writes one (atomically: a temporary folder renamed into place).
+:class:`~skillprior.data.frames.Frame` with its points from the depth; each seed (3,) a point
+or (2, 3) a box's min and max corners: :func:`seed_array`; two objects' boxes must not overlap);
+:func:`write_frames_folder` writes one (atomically: a temporary folder renamed into place).
 """
 
 from __future__ import annotations
@@ -48,7 +52,8 @@ import numpy as np
 from skillprior.data.demonstration import DatasetError
 from skillprior.data.frames import Frame
 
-__all__ = ["RecordedFrames", "depth_frame", "read_frames_folder", "write_frames_folder"]
+__all__ = ["RecordedFrames", "depth_frame", "read_frames_folder", "seed_array", "seed_json",
+           "write_frames_folder"]
 
 
 @dataclass(frozen=True)
@@ -57,8 +62,9 @@ class RecordedFrames:
 
     ``frames``: (sample index, Frame) increasing from 0; ``joints``: per frame every joint's
     position; ``model_view``: (held slot, Frame) and ``model_view_joints``, ``model_view_seed``
-    ((3,) or None); ``time`` (T,), ``hand`` (T, 4, 4), ``joint_pos`` (T, J) or None;
-    ``seeds``: slot → (3,); ``objects``: slot → {"name", "role"}; ``meta``: the rest of
+    ((3,), (2, 3) or None); ``time`` (T,), ``hand`` (T, 4, 4), ``joint_pos`` (T, J) or None;
+    ``seeds``: slot → (3,) a point or (2, 3) a box (min, max corners); ``objects``: slot →
+    {"name", "role"}; ``meta``: the rest of
     meta.json (task, skills, segments, arm, joint_names).
     """
 
@@ -83,6 +89,49 @@ def _pose(value, what: str) -> np.ndarray:
     if not np.allclose(T[:3, :3] @ T[:3, :3].T, np.eye(3), atol=1e-5):
         raise DatasetError(f"{what}: its rotation is not orthonormal")
     return T
+
+
+def seed_array(value, what: str) -> np.ndarray:
+    """A seed from meta.json: ``[x, y, z]`` (a point) -> (3,), ``{"box": [[x0, y0, z0],
+    [x1, y1, z1]]}`` (an axis-aligned box, min and max corners) -> (2, 3); anything else, or a
+    box whose min is not below its max on every axis, raises DatasetError naming ``what``."""
+    if isinstance(value, Mapping):
+        if set(value) != {"box"}:
+            raise DatasetError(f"{what}: a seed is [x, y, z] or {{\"box\": [[x0, y0, z0], "
+                               f"[x1, y1, z1]]}}, got the keys {sorted(value)}")
+        try:
+            box = np.asarray(value["box"], dtype=np.float64)
+        except (TypeError, ValueError) as err:
+            raise DatasetError(f"{what}: box is not numbers ({err})") from err
+        if box.shape != (2, 3) or not np.isfinite(box).all():
+            raise DatasetError(f"{what}: box must be [[x0, y0, z0], [x1, y1, z1]] finite, got "
+                               f"{value['box']!r}")
+        if not (box[0] < box[1]).all():
+            raise DatasetError(f"{what}: box's min {box[0].tolist()} must be below its max "
+                               f"{box[1].tolist()} on every axis")
+        return box
+    try:
+        point = np.asarray(value, dtype=np.float64)
+    except (TypeError, ValueError) as err:
+        raise DatasetError(f"{what}: a seed point is [x, y, z] ({err})") from err
+    if point.shape != (3,) or not np.isfinite(point).all():
+        raise DatasetError(f"{what}: a seed is [x, y, z] or {{\"box\": [[x0, y0, z0], "
+                           f"[x1, y1, z1]]}}, got {value!r}")
+    return point
+
+
+def seed_json(seed: np.ndarray):
+    """meta.json's form of a seed (:func:`seed_array`'s inverse)."""
+    a = np.asarray(seed, dtype=np.float64)
+    return {"box": a.tolist()} if a.shape == (2, 3) else a.tolist()
+
+
+def _check_boxes(seeds: Mapping[str, np.ndarray]) -> None:
+    boxes = [(k, v) for k, v in seeds.items() if v.shape == (2, 3)]
+    for (a, p), (b, q) in itertools.combinations(boxes, 2):
+        if (np.maximum(p[0], q[0]) < np.minimum(p[1], q[1])).all():
+            raise DatasetError(f"seeds: the boxes of {a!r} and {b!r} overlap (each box must "
+                               "hold one object)")
 
 
 def depth_frame(depth: np.ndarray, intrinsics: np.ndarray, T_base_camera: np.ndarray) -> Frame:
@@ -159,7 +208,10 @@ def read_frames_folder(src: str | Path) -> RecordedFrames:
         raise DatasetError(f"held {held!r} is not one of the objects {sorted(meta['objects'])}")
     view = depth_frame(_depth(root, mv["depth"], scale, "model_view"), K,
                        _pose(mv["camera_pose"], "model_view.camera_pose"))
-    seeds = {str(k): np.asarray(v, np.float64).reshape(3) for k, v in meta["seeds"].items()}
+    if not isinstance(meta["seeds"], Mapping):
+        raise DatasetError(f"seeds: expected object -> seed, got {type(meta['seeds']).__name__}")
+    seeds = {str(k): seed_array(v, f"seeds.{k}") for k, v in meta["seeds"].items()}
+    _check_boxes(seeds)
     missing = sorted(set(meta["objects"]) - set(seeds) - {held})
     if missing:
         raise DatasetError(f"seeds: none for {missing} (every object not held needs one)")
@@ -167,7 +219,8 @@ def read_frames_folder(src: str | Path) -> RecordedFrames:
     return RecordedFrames(
         frames=frames, joints=joints, model_view=(held, view),
         model_view_joints={str(k): float(v) for k, v in mv.get("joints", {}).items()},
-        model_view_seed=None if mv.get("seed") is None else np.asarray(mv["seed"], np.float64),
+        model_view_seed=None if mv.get("seed") is None
+        else seed_array(mv["seed"], "model_view.seed"),
         time=time, hand=hand, joint_pos=joint_pos, held=held, seeds=seeds,
         objects={k: dict(v) for k, v in meta["objects"].items()}, meta=rest)
 
@@ -182,7 +235,13 @@ def write_frames_folder(out: str | Path, *, frames: Sequence[tuple[int, np.ndarr
                         joint_pos: np.ndarray | None = None, **meta) -> Path:
     """Write a frames folder at ``out`` (replaced if it exists): ``frames`` (index, depth (H, W)
     metres, T_base_camera, joints) per picture, ``model_view`` (depth, T_base_camera, joints);
-    ``meta``: more meta.json keys (task, skills, segments, arm, joint_names)."""
+    ``seeds`` and ``model_view_seed``: each (3,) a point or (2, 3) a box (min, max corners);
+    ``meta``: more meta.json keys (task, skills, segments, arm, joint_names). Seeds that
+    :func:`read_frames_folder` would refuse raise DatasetError, and nothing is written."""
+    checked = {str(k): seed_array(seed_json(v), f"seeds.{k}") for k, v in seeds.items()}
+    _check_boxes(checked)
+    if model_view_seed is not None:
+        seed_array(seed_json(model_view_seed), "model_view.seed")
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(dir=out.parent, prefix=out.name + ".", suffix=".tmp"))
@@ -199,10 +258,10 @@ def write_frames_folder(out: str | Path, *, frames: Sequence[tuple[int, np.ndarr
         np.save(tmp / "frames/model_view.npy", np.asarray(depth, np.float32))
         mv = {"depth": "frames/model_view.npy", "camera_pose": np.asarray(T, float).tolist(),
               "joints": {k: float(v) for k, v in joints.items()},
-              "seed": None if model_view_seed is None else np.asarray(model_view_seed).tolist()}
+              "seed": None if model_view_seed is None else seed_json(model_view_seed)}
         doc = {**meta, "intrinsics": np.asarray(intrinsics, float).tolist(), "depth_scale": 1.0,
                "held": held, "objects": {k: dict(v) for k, v in objects.items()},
-               "seeds": {k: np.asarray(v, float).tolist() for k, v in seeds.items()},
+               "seeds": {k: seed_json(v) for k, v in seeds.items()},
                "frames": entries, "model_view": mv}
         (tmp / "meta.json").write_text(json.dumps(doc, indent=1))
         arrays = {"time": np.asarray(time, float), "hand": np.asarray(hand, float)}

@@ -50,8 +50,9 @@ above are replaced:
 1. the self filter renders the PR2's URDF meshes at the recorded joints
    (:mod:`skillprior.perception.self_filter`: depth within ``self_filter_tolerance`` of the
    robot's rendered depth within ``self_filter_px`` pixels);
-2. the objects on the table are named at the first frame by seed points (a point on or in
-   each, what a user clicks: :func:`~skillprior.perception.segmentation.name_by_seeds`), the
+2. the objects on the table are named at the first frame by seeds (a point on or in each,
+   what a user clicks, or a box around it:
+   :func:`~skillprior.perception.segmentation.name_by_seeds`), the
    held object in its own picture by its seed (or, without one, every segment near the largest
    one), and in the demo by the hand: the segment that moves with the hand's forward
    kinematics (:func:`~skillprior.perception.grasp.find_held`);
@@ -59,7 +60,9 @@ above are replaced:
    segment_frame`: on the table, z up, x the footprint's principal direction), and a
    table object's pose at the first frame is that frame;
 4. the grasp is the hand-to-model transform registered to the held object's segments fused in
-   the hand's frame (:func:`~skillprior.perception.grasp.estimate_grasp`).
+   the hand's frame, the fit chosen among its hypotheses by what every in-hand picture saw
+   (the free space in front of the measured depth, away from the robot's own pixels:
+   :func:`~skillprior.perception.grasp.estimate_grasp`).
 
 With the truth given for scoring, ``settings["model_frames"]`` holds each model frame in the
 object's true frame (``T_object_model``, 16 numbers row-major; identity with ``use_truth``), the
@@ -90,12 +93,14 @@ from scipy.spatial import cKDTree
 from skillprior.data import KinectFrames, PerceivedObject
 from skillprior.data.frames import Frame
 from skillprior.geometry import poses_to_xyzwxyz, transform_points
+from skillprior.perception.free_space import DepthView
 from skillprior.perception.grasp import estimate_grasp, find_held
 from skillprior.perception.kinect import KinectNoise, apply_noise
 from skillprior.perception.object_frame import segment_frame
 from skillprior.perception.segmentation import (
     SegmentationConfig,
     TableTopSegmentation,
+    clusters_in_box,
     clusters_within,
     name_by_seeds,
     name_clusters,
@@ -134,7 +139,9 @@ class PerceptionConfig:
     tracker's inlier distance); ``voxel``: the stored clouds' spacing; ``use_truth``: the
     simulator's robot mask, ids and true poses name, frame and grasp the objects (else the
     truth-free steps of the module docstring: ``self_filter_tolerance``, ``hand_distance``
-    and ``follow_distance`` are theirs, see :func:`~skillprior.perception.grasp.find_held`).
+    and ``follow_distance`` are theirs, see :func:`~skillprior.perception.grasp.find_held`;
+    ``grasp_free_space``: the grasp's fits are checked against every in-hand picture's free
+    space, see :func:`~skillprior.perception.grasp.estimate_grasp`).
     """
 
     noise: KinectNoise = field(default_factory=KinectNoise)
@@ -151,6 +158,7 @@ class PerceptionConfig:
     use_truth: bool = True
     hand_distance: float = 0.06
     follow_distance: float = 0.03
+    grasp_free_space: bool = True
 
     def as_dict(self) -> dict:
         return dataclasses.asdict(self)
@@ -246,9 +254,11 @@ def perceive_demo(
 
     Truth-free inputs (``config.use_truth`` False): ``joints`` per frame and
     ``model_view_joints`` (name → position: the self filter's), ``seeds`` (slot → (3,) a point
-    on or in each object not held, ``base_link``, at frame 0: the user's click) and
-    ``model_view_seed`` ((3,) the same for the held object in its picture; None: every segment
-    near the largest one there).
+    on or in each object not held, ``base_link``, at frame 0: the user's click; or (2, 3) an
+    axis-aligned box around it, min and max corners) and ``model_view_seed`` ((3,) or (2, 3)
+    the same for the held object in its picture: a box names every segment with points inside
+    it; None: every segment near the largest one there). A box holding no segment's point, or
+    two objects' boxes that overlap, raise :class:`PerceptionError` naming the object.
 
     Truth (scoring; with ``use_truth`` also the four inputs the module docstring lists):
     ``true_poses`` slot → (T, 4, 4); ``centres`` slot → (T, 3) the true object centres;
@@ -334,9 +344,18 @@ def perceive_demo(
             if held_view.seg.n_clusters == 0:
                 raise PerceptionError(f"{held}: no segment in its model's picture")
             centre = held_view.seg.centroids[int(np.argmax(held_view.seg.sizes))]
-        named_pic = clusters_within(held_view.seg, centre, cfg.naming_distance)
-        named0 = name_by_seeds(views[0].seg, views[0].frame.points, seeds, cfg.naming_distance,
-                               exclude=[int(held_clusters[0])])
+        if np.shape(centre) == (2, 3):  # a box around it: every segment with points inside
+            named_pic = clusters_in_box(held_view.seg, held_view.frame.points, centre)
+            if not named_pic:
+                raise PerceptionError(f"{held}: its box (model_view seed) holds no segment's "
+                                      "point in its model's picture")
+        else:
+            named_pic = clusters_within(held_view.seg, centre, cfg.naming_distance)
+        try:
+            named0 = name_by_seeds(views[0].seg, views[0].frame.points, seeds,
+                                   cfg.naming_distance, exclude=[int(held_clusters[0])])
+        except ValueError as err:
+            raise PerceptionError(f"first frame: {err}") from err
         named0[held] = int(held_clusters[0])
 
     sv_held = _extruded(held_view, named_pic, cfg, held)
@@ -385,13 +404,18 @@ def perceive_demo(
                                     views[f].seg.cluster_points(views[f].frame.points, int(c)))
                    for f, c in enumerate(held_clusters) if c >= 0]
         up_hand = np.linalg.inv(H[0])[:3, :3] @ views[0].seg.plane[:3]
+        pictures = [DepthView(v.frame.depth, v.frame.valid, v.exclude, v.frame.T_base_camera,
+                              v.frame.intrinsics) for v in views]
         try:
-            T_hand_model, fit, rmse, upright = estimate_grasp(models[held][0], in_hand,
-                                                              up_hand, cfg.tracker)
+            est = estimate_grasp(models[held][0], in_hand, up_hand, cfg.tracker,
+                                 views=pictures if cfg.grasp_free_space else (), hands=H)
         except ValueError as err:
             raise PerceptionError(f"{held}: {err}") from err
-        grasped = H[0] @ T_hand_model
-        settings_extra["grasp_fit"] = {"fitness": fit, "rmse": rmse, "upright": upright}
+        grasped = H[0] @ est.T_hand_model
+        settings_extra["grasp_fit"] = {
+            "fitness": est.fitness, "rmse": est.rmse, "upright": est.upright,
+            "see_through": est.see_through, "consistency": est.consistency,
+            "hypotheses": est.hypotheses, "by_free_space": est.by_free_space}
     if held in T_object_model:
         mm, deg = pose_errors(grasped[None],
                               (np.asarray(true_poses[held][0]) @ T_object_model[held])[None])

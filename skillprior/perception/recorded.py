@@ -4,15 +4,16 @@
     import_frames_folder("recordings/place_0", "outputs/data/place_recorded.h5")
 
 The folder's layout is :mod:`skillprior.data.frames_folder`'s (depth pictures with camera
-intrinsics and poses, the joints at each picture, the hand's forward kinematics, a seed point
-per object not held). :func:`perceive_frames_folder` runs the truth-free head-Kinect perception
-(:func:`skillprior.perception.head_kinect.perceive_demo` with ``use_truth`` off: the self filter
-from the URDF at the recorded joints, the held object found by its motion with the hand, the
-others by their seeds, model frames from the segments) on the depth as recorded (the noise
-model off: the sensor's own noise is in it). :func:`import_frames_folder` stores the result as a
-one-demo task file: each object's "true" track (``ObjectTrack.pose``, ``points``) is its
-perceived one (there is no other), its parts unknown (``gt_part`` −1, no part names); the
-perceived records are the file's head-Kinect records as the simulator's demos have them.
+intrinsics and poses, the joints at each picture, the hand's forward kinematics, a seed per
+object not held: a point on it or a box around it). :func:`perceive_frames_folder` runs the
+truth-free head-Kinect perception (:func:`skillprior.perception.head_kinect.perceive_demo`
+with ``use_truth`` off: the self filter from the URDF at the recorded joints, the held object
+found by its motion with the hand, the others by their seeds, model frames from the segments)
+on the depth as recorded (the noise model off: the sensor's own noise is in it).
+:func:`import_frames_folder` stores the result as a one-demo task file: each object's "true"
+track (``ObjectTrack.pose``, ``points``) is its perceived one (there is no other), its parts
+unknown (``gt_part`` −1, no part names); the perceived records are the file's head-Kinect
+records as the simulator's demos have them.
 """
 
 from __future__ import annotations

@@ -33,8 +33,11 @@ API
   which cluster is which object, by the nearest expected position (Hungarian on the distance
   between cluster centroids and ``expected`` positions; the user naming the objects).
 * ``name_by_seeds(segmentation, points, seeds, max_distance, exclude=()) -> {name: cluster
-  or -1}``: the same from seed points a user clicks (on or in each object), by each seed's
-  distance to a cluster's nearest point.
+  or -1}``: the same from seeds a user gives: a point clicked on or in each object (by its
+  distance to a cluster's nearest point) or a box around it (the cluster with the most points
+  inside).
+* ``clusters_in_box(segmentation, points, box) -> [cluster, ...]``: the clusters with points
+  inside a box, the most first.
 """
 
 from __future__ import annotations
@@ -51,6 +54,7 @@ __all__ = [
     "SegmentationConfig",
     "SegmentationScore",
     "TableTopSegmentation",
+    "clusters_in_box",
     "clusters_within",
     "fit_plane_ransac",
     "name_by_seeds",
@@ -356,13 +360,76 @@ def clusters_within(segmentation: TableTopSegmentation, centre: np.ndarray,
     return [int(k) for k in order if dist[k] <= max_distance]
 
 
+def clusters_in_box(segmentation: TableTopSegmentation, points: np.ndarray,
+                    box: np.ndarray) -> list[int]:
+    """Every cluster with points inside ``box`` ((2, 3) min and max corners, ``base_link``),
+    the most points inside first; ``points``: the (H, W, 3) points the segmentation labelled."""
+    lo, hi = _box(box, "box")
+    counts = []
+    for c in range(segmentation.n_clusters):
+        p = segmentation.cluster_points(points, c)
+        n = int(np.sum(np.all((p >= lo) & (p <= hi), axis=1)))
+        if n:
+            counts.append((-n, c))
+    return [c for _, c in sorted(counts)]
+
+
+def _box(box: np.ndarray, what: str) -> tuple[np.ndarray, np.ndarray]:
+    b = np.asarray(box, dtype=np.float64)
+    if b.shape != (2, 3) or not np.isfinite(b).all() or not (b[0] < b[1]).all():
+        raise ValueError(f"{what}: a box is (2, 3) finite min and max corners, min below max "
+                         f"on every axis; got {b.tolist()}")
+    return b[0], b[1]
+
+
 def name_by_seeds(segmentation: TableTopSegmentation, points: np.ndarray,
                   seeds: Mapping[str, np.ndarray], max_distance: float,
                   exclude: Sequence[int] = ()) -> dict[str, int]:
-    """Object name → the cluster its seed ((3,) a point on or in the object, ``base_link``:
-    what a user clicks) belongs to: one-to-one (Hungarian) on each seed's distance to each
-    cluster's nearest point, −1 where none lies within ``max_distance``; ``points``: the
-    (H, W, 3) points the segmentation labelled; clusters in ``exclude`` are no one's."""
+    """Object name → the cluster its seed names, a seed being (3,) a point on or in the object
+    (what a user clicks) or (2, 3) an axis-aligned box around it (min and max corners; both
+    ``base_link``); ``points``: the (H, W, 3) points the segmentation labelled; clusters in
+    ``exclude`` are no one's.
+
+    A box names the cluster with the most points inside it; a box holding no cluster's point,
+    or two boxes naming the same cluster, raise ValueError naming the objects, and two objects'
+    boxes may not overlap. The points are then matched one-to-one (Hungarian) to the other
+    clusters on each seed's distance to each cluster's nearest point, −1 where none lies within
+    ``max_distance``."""
+    out: dict[str, int] = {}
+    shapes = {name: np.shape(seeds[name]) for name in seeds}
+    bad = {n: sh for n, sh in shapes.items() if sh not in ((3,), (2, 3))}
+    if bad:
+        raise ValueError(f"seeds: each is a point (3,) or a box (2, 3), got the shapes {bad}")
+    boxes = {n: _box(seeds[n], f"seeds[{n!r}]") for n, sh in shapes.items() if sh == (2, 3)}
+    names = list(boxes)
+    for i, a in enumerate(names):
+        for b in names[i + 1:]:
+            if (np.maximum(boxes[a][0], boxes[b][0]) < np.minimum(boxes[a][1], boxes[b][1])).all():
+                raise ValueError(f"seeds: the boxes of {a!r} and {b!r} overlap (each box must "
+                                 "hold one object)")
+    taken: dict[int, str] = {}
+    excluded = {int(c) for c in exclude}
+    for name, box in boxes.items():
+        inside = [c for c in clusters_in_box(segmentation, points, np.stack(box))
+                  if c not in excluded]
+        if not inside:
+            raise ValueError(f"seeds: the box of {name!r} holds no segment's point (min "
+                             f"{box[0].tolist()}, max {box[1].tolist()})")
+        if inside[0] in taken:
+            raise ValueError(f"seeds: the boxes of {taken[inside[0]]!r} and {name!r} name the "
+                             f"same segment")
+        taken[inside[0]] = name
+        out[name] = inside[0]
+    point_seeds = {n: seeds[n] for n in seeds if n not in boxes}
+    out.update(_name_by_points(segmentation, points, point_seeds, max_distance,
+                               [*excluded, *taken]))
+    return {name: out[name] for name in seeds}
+
+
+def _name_by_points(segmentation: TableTopSegmentation, points: np.ndarray,
+                    seeds: Mapping[str, np.ndarray], max_distance: float,
+                    exclude: Sequence[int] = ()) -> dict[str, int]:
+    """:func:`name_by_seeds` for seed points."""
     names = list(seeds)
     out = {name: -1 for name in names}
     keep = [c for c in range(segmentation.n_clusters) if c not in set(exclude)]
