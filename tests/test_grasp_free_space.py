@@ -151,3 +151,18 @@ def test_without_pictures_the_registration_stands(scene):
     assert mm[0] > 20, mm
     with pytest.raises(ValueError, match="hands"):
         estimate_grasp(model, clouds, np.array([0.0, 0.0, 1.0]), views=views)
+
+
+def test_the_pages_table_is_the_archives():
+    """docs/truth_free_perception.md's grasp table is rendered from the committed figures."""
+    from pathlib import Path
+
+    from script_modules import load_script
+
+    report = load_script("grasp_report")
+    root = Path(__file__).resolve().parents[1]
+    ((page, name, render, folder),) = report.DOC_BLOCKS
+    text = (root / page).read_text()
+    block = render(root / folder)
+    assert block.startswith(f"<!-- {name}:begin -->") and block in text
+    assert report.replace_block(text, block) == text

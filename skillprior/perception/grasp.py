@@ -19,8 +19,9 @@ blade lies under the gripper, its handle's end seen in one frame) fits as well e
 slid along itself: the fits are then judged by every in-hand picture's free space
 (:mod:`skillprior.perception.free_space`): a fit that puts the model where the camera saw
 through it (the table behind) is contradicted, points behind the measured surface or the
-robot's own pixels say nothing, and the fit with the most net evidence (points seen less
-points seen through) wins over the registration's own choice when clearly better.
+robot's own pixels say nothing. When the pictures contradict the registration's choice, the
+fit with the most net evidence (points seen less points seen through) among many more
+hypotheses wins over it if clearly better.
 """
 
 from __future__ import annotations
@@ -146,10 +147,12 @@ def _rotations_about(z: np.ndarray, steps: int) -> list[np.ndarray]:
 @dataclass(frozen=True)
 class GraspEstimate:
     """``T_hand_model`` (4, 4); ``fitness`` and ``rmse`` of the fused in-hand cloud against the
-    posed model; ``upright``: the model's z along the table's normal; ``see_through``: the share
-    of the posed model's in-picture points the in-hand pictures saw through (0 without
-    pictures); ``hypotheses``: how many fits the pictures judged; ``by_free_space``: the free
-    space chose another fit than the registration's own choice."""
+    posed model; ``upright``: the model's z along the table's normal; ``see_through`` and
+    ``consistency``: the :class:`~skillprior.perception.free_space.FreeSpaceScore` shares of
+    the chosen fit in the in-hand pictures (0 without pictures); ``hypotheses``: how many fits
+    the pictures judged (1: the registration's, which they did not contradict);
+    ``by_free_space``: the free space chose another fit than the registration's own choice;
+    ``registered_see_through``: the registration's choice's ``see_through``."""
 
     T_hand_model: np.ndarray
     fitness: float
@@ -159,6 +162,7 @@ class GraspEstimate:
     consistency: float = 0.0
     hypotheses: int = 0
     by_free_space: bool = False
+    registered_see_through: float = 0.0
 
 
 def _principal_flips(points: np.ndarray) -> list[np.ndarray]:
@@ -181,7 +185,8 @@ def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
                    views: Sequence[DepthView] = (), hands: np.ndarray | None = None,
                    yaw_steps: int = 12, free_yaw_steps: int = 4,
                    upright_slack: float = 1.5, fitness_margin: float = 0.1,
-                   explain_margin: float = 0.05, evidence_margin: float = 0.02,
+                   contradicted: float = 0.02, explain_margin: float = 0.05,
+                   evidence_margin: float = 0.02,
                    free_space_margin: float = 0.01, free_space_px: int = 2,
                    anchor_spacing: float = 0.03, search_yaw_steps: int = 36,
                    seed_fitness: float = 0.5, refine: int = 16) -> GraspEstimate:
@@ -204,16 +209,20 @@ def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
     with 0.84-0.87, the single-view model lacking the back of its shoulder).
 
     Free space (with ``views``). A partial view of a tool (a knife's handle end, its blade
-    hidden under the gripper) fits the model as well end over end. The fits judged: every
-    refined hypothesis of both families, and the chosen fit's half turns about the model's
-    three principal axes, refined again (upright ones stay upright). Those that explain the
-    cloud nearly as well as the chosen fit (fitness at least its own less ``explain_margin``,
-    RMS distance at most ``upright_slack`` times its own) are posed by each hand pose into each
-    picture; the fit with the smallest share of points the camera saw through
-    (:func:`~skillprior.perception.free_space.see_through_fraction`, ``free_space_margin`` and
-    ``free_space_px``) wins if that share is below the chosen fit's by more than
-    ``see_through_margin``; otherwise the registration's choice stands (a round cup's turns
-    about its axis are equally consistent)."""
+    hidden under the gripper) fits the model as well end over end or slid along itself. The
+    chosen fit is posed by each hand pose into each picture
+    (:func:`~skillprior.perception.free_space.free_space_score`, ``free_space_margin`` and
+    ``free_space_px``). If the camera saw through at most ``contradicted`` of its posed points,
+    the pictures agree with it and it stands. Otherwise more hypotheses are judged: the fused
+    cloud's centroid at anchors ``anchor_spacing`` apart over the model's footprint, upright at
+    ``search_yaw_steps`` turns, and the chosen fit's half turns about the model's principal
+    axes at the same anchors; the ``refine`` seeds with the most evidence among those that
+    explain at least ``seed_fitness`` of the cloud are kept, each as it is and refined by ICP.
+    Of these and the registration's fits, those that explain the cloud nearly as well as the
+    chosen fit (fitness at least its own less ``explain_margin``, RMS distance at most
+    ``upright_slack`` times its own) compete: the one with the most net evidence (points
+    seen less points seen through, :attr:`FreeSpaceScore.consistency`) wins if its evidence
+    exceeds the chosen fit's by more than ``evidence_margin``."""
     cfg = dataclasses.replace(config or TrackerConfig(), min_fitness=0.0, max_rmse=1.0)
     model = TrackingModel(model_points, cfg)
     cloud = np.concatenate([np.asarray(c, np.float64).reshape(-1, 3) for c in clouds_hand])
@@ -263,6 +272,16 @@ def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
         chosen = upright
     if not views:
         return GraspEstimate(chosen[0], float(chosen[1]), float(chosen[2]), chosen[3])
+    hands = np.asarray(hands, np.float64)
+
+    def evidence(T: np.ndarray) -> FreeSpaceScore:
+        return free_space_score([transform_points(Hf @ T, model.points) for Hf in hands],
+                                views, free_space_margin, free_space_px)
+
+    own = evidence(chosen[0])
+    if own.see_through <= contradicted:  # the pictures agree with the registration
+        return GraspEstimate(chosen[0], float(chosen[1]), float(chosen[2]), chosen[3],
+                             own.see_through, own.consistency, 1, False, own.see_through)
 
     # more hypotheses: the fused cloud's centroid at anchors over the whole model (a partial
     # view fits a tool's handle or blade anywhere along it), upright ones at every turn, and
@@ -277,12 +296,6 @@ def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
         T = np.eye(4)
         T[:3, :3], T[:3, 3] = R, mean - R @ anchor
         return T
-
-    hands = np.asarray(hands, np.float64)
-
-    def evidence(T: np.ndarray) -> FreeSpaceScore:
-        return free_space_score([transform_points(Hf @ T, model.points) for Hf in hands],
-                                views, free_space_margin, free_space_px)
 
     seeds = []
     for R in _rotations_about(up, search_yaw_steps):
@@ -305,11 +318,11 @@ def estimate_grasp(model_points: np.ndarray, clouds_hand: Sequence[np.ndarray],
     fits = [x for x in [*uprights, *frees, *more]
             if x[1] >= chosen[1] - explain_margin and np.isfinite(x[2])
             and x[2] <= upright_slack * chosen[2]]
-    own = evidence(chosen[0])
     judged = [(evidence(x[0]), x) for x in fits]
     score, top = max(judged, key=lambda j: (j[0].consistency, -j[1][2]), default=(own, chosen))
     if score.consistency > own.consistency + evidence_margin:
         return GraspEstimate(top[0], float(top[1]), float(top[2]), bool(top[3]),
-                             score.see_through, score.consistency, len(judged), True)
+                             score.see_through, score.consistency, len(judged), True,
+                             own.see_through)
     return GraspEstimate(chosen[0], float(chosen[1]), float(chosen[2]), chosen[3],
-                         own.see_through, own.consistency, len(judged), False)
+                         own.see_through, own.consistency, len(judged), False, own.see_through)

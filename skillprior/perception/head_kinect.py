@@ -415,7 +415,8 @@ def perceive_demo(
         settings_extra["grasp_fit"] = {
             "fitness": est.fitness, "rmse": est.rmse, "upright": est.upright,
             "see_through": est.see_through, "consistency": est.consistency,
-            "hypotheses": est.hypotheses, "by_free_space": est.by_free_space}
+            "hypotheses": est.hypotheses, "by_free_space": est.by_free_space,
+            "registered_see_through": est.registered_see_through}
     if held in T_object_model:
         mm, deg = pose_errors(grasped[None],
                               (np.asarray(true_poses[held][0]) @ T_object_model[held])[None])
