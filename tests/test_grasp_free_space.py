@@ -62,6 +62,10 @@ BLADE = ([-0.045, -0.015, 0.0], [0.125, 0.015, 0.004])
 
 @pytest.fixture(scope="module")
 def scene():
+    return _scene(arm_over_blade=True)
+
+
+def _scene(arm_over_blade: bool):
     rng = np.random.default_rng(0)
     model = np.concatenate([_surface(*HANDLE, 0.004, rng), _surface(*BLADE, 0.004, rng)])
     # the grasp: the hand (axes as the world's) holds the handle 8 cm from its end, the knife
@@ -77,8 +81,11 @@ def scene():
         T = T_base_hand @ T_hand_model
         knife = np.concatenate([_box(*HANDLE), _box(*BLADE)])
         knife = transform_points(T, knife.reshape(-1, 3)).reshape(-1, 3, 3)
-        # the arm: a slab 10 cm above the knife over all but the handle's last 3.5 cm
-        arm = transform_points(T, _box([-0.09, -0.07, 0.1], [0.25, 0.07, 0.15]).reshape(-1, 3))
+        # the arm: a slab 10 cm above the knife over all but the handle's last 3.5 cm (or, not
+        # over the blade, beside the knife)
+        lo, hi = ([-0.09, -0.07, 0.1], [0.25, 0.07, 0.15]) if arm_over_blade \
+            else ([-0.05, 0.05, 0.1], [0.25, 0.2, 0.15])
+        arm = transform_points(T, _box(lo, hi).reshape(-1, 3))
         arm = arm.reshape(-1, 3, 3)
         table = np.array([[[-2, -2, 0], [2, -2, 0], [2, 2, 0]],
                           [[-2, -2, 0], [2, 2, 0], [-2, 2, 0]]], float)
@@ -151,6 +158,16 @@ def test_without_pictures_the_registration_stands(scene):
     assert mm[0] > 20, mm
     with pytest.raises(ValueError, match="hands"):
         estimate_grasp(model, clouds, np.array([0.0, 0.0, 1.0]), views=views)
+
+
+def test_pictures_that_agree_leave_the_registration_alone():
+    """The whole knife in view: the registered fit is not contradicted, nothing else judged."""
+    model, T_true, views, hands, clouds = _scene(arm_over_blade=False)
+    est = estimate_grasp(model, clouds, np.array([0.0, 0.0, 1.0]), views=views, hands=hands)
+    assert est.hypotheses == 1 and not est.by_free_space
+    assert est.see_through == est.registered_see_through <= 0.02
+    mm, deg = pose_errors(est.T_hand_model[None], T_true[None])
+    assert mm[0] < 10 and deg[0] < 3, (mm, deg)  # (the registration's own: its height rule)
 
 
 def test_the_pages_table_is_the_archives():
