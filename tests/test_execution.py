@@ -405,6 +405,38 @@ def test_part_library_groups_the_demos_by_instance(monkeypatch):
         part_library(SimpleNamespace(demos=demos), task)
 
 
+def test_part_library_maps_segment_framed_models_into_the_object_frame(monkeypatch):
+    """A truth-free demo's model is in its segment's frame (``model_frames``: T_object_model):
+    its prototype points are the model's points in the object's frame, where the new scenes'
+    clouds are; a demo without model frames (or identity ones) keeps its points."""
+    from types import SimpleNamespace
+
+    import skillprior.learn.task_skills as data_module
+    from skillprior.experiments.execution import part_library
+    from skillprior.features import ObjectParts as DemoParts
+
+    task = get_task("place")
+    rng = np.random.default_rng(2)
+    T = _random_pose(rng)  # the model's frame in the object's
+    obj = rng.normal(size=(20, 3))  # the same points in the object's frame, in both demos
+    model = (obj - T[:3, 3]) @ T[:3, :3]  # ... and in the model's frame
+    objects = {s: SimpleNamespace(name=getattr(task.object_sets[0], s).name) for s in SLOTS}
+    framed = SimpleNamespace(settings={"model_frames": {"o1": T.reshape(-1).tolist(),
+                                                        "o2": np.eye(4).reshape(-1).tolist()}})
+    demos = [SimpleNamespace(object_set=0, seed=0, objects=objects, kinect=framed),
+             SimpleNamespace(object_set=0, seed=1, objects=objects, kinect=None)]
+    labels = np.repeat([0, -1], 10)
+    per_demo = [{s: DemoParts(np.zeros((1, 7)), model if s == "o1" else obj, labels, 1)
+                 for s in SLOTS},
+                {s: DemoParts(np.zeros((1, 7)), obj, labels, 1) for s in SLOTS}]
+    monkeypatch.setattr(data_module, "extracted_parts", lambda data: (per_demo, None))
+    library = part_library(SimpleNamespace(demos=demos), task)
+    for slot in SLOTS:  # every instance: both demos' clouds on the object-frame points
+        np.testing.assert_allclose(library.prototypes[(slot, 0)].points, np.vstack([obj, obj]),
+                                   atol=1e-12)
+    assert np.abs(model - obj).max() > 0.01  # the test can fail: the two frames differ
+
+
 # -- failure reasons and wall times in the summary --------------------------------------------
 
 

@@ -76,6 +76,7 @@ from skillprior.data.skill_data import SkillData
 from skillprior.experiments.config_files import task_files as config_task_files
 from skillprior.experiments.sabotage import TABLE_FILE, sweep_controls, sweep_summary, sweep_table
 from skillprior.experiments.scene_pool import ordered_map, scene_workers
+from skillprior.geometry import transform_points
 from skillprior.learn.priors import PriorSpec, paper_specs
 from skillprior.learn.task_skills import PARTS, task_skills
 from skillprior.learn.training import PROGRAM_FILE, train_from_skills
@@ -186,13 +187,21 @@ def part_library(data: TaskData, task: Task) -> PartLibrary:
     transfer onto new scenes: key (slot, object set k) → the union of the object-frame clouds
     and matched part labels (:func:`skillprior.learn.task_skills.extracted_parts`, the same
     extraction and cache as training) of the demos of object set k (which showed
-    ``task.object_sets[k]``'s object in that slot; its catalogue name is checked)."""
+    ``task.object_sets[k]``'s object in that slot; its catalogue name is checked).
+
+    A perceived model whose frame is not the object's (the truth-free perception's, defined by
+    its segment: each demo's ``kinect.settings["model_frames"][slot]``, ``T_object_model``) is
+    mapped into the object's frame first, the frame the new scenes' clouds are in; without
+    that, the demos' clouds of one instance would be stacked turned and shifted against each
+    other and against the new cloud."""
     from skillprior.learn.task_skills import extracted_parts
 
     per_demo, _ = extracted_parts(data)
     clouds: dict[tuple[str, int], list] = {}
     n_parts: dict[tuple[str, int], int] = {}
     for d, objs in zip(data.demos, per_demo, strict=True):
+        kinect = getattr(d, "kinect", None)
+        frames = (kinect.settings.get("model_frames") or {}) if kinect is not None else {}
         k = int(d.object_set)
         if not 0 <= k < len(task.object_sets):
             raise ValueError(f"{task.name}: demo seed {d.seed} has object set {k}; the task "
@@ -203,7 +212,11 @@ def part_library(data: TaskData, task: Task) -> PartLibrary:
                 raise ValueError(f"{task.name}: demo seed {d.seed} (object set {k}) shows "
                                  f"{d.objects[slot].name!r} in {slot}; the task's set has "
                                  f"{want!r}: regenerate the file")
-            clouds.setdefault((slot, k), []).append((objs[slot].points, objs[slot].part_labels))
+            points = objs[slot].points
+            if slot in frames:
+                points = transform_points(np.asarray(frames[slot], np.float64).reshape(4, 4),
+                                          points)
+            clouds.setdefault((slot, k), []).append((points, objs[slot].part_labels))
             n_parts[(slot, k)] = int(objs[slot].n_parts)
     return PartLibrary({key: PartPrototype.union(c, n_parts[key]) for key, c in clouds.items()})
 
