@@ -1,0 +1,3 @@
+- data_dir=outputs/data_free
+- parts=[extracted]
+- experiments=[feature_selection,goal_prediction,execution]
