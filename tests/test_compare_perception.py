@@ -63,3 +63,28 @@ def test_a_page_without_the_block_is_refused():
         compare.replace_block("no markers here", "truth-free-perception", "x")
     text = "a\n<!-- b:begin -->\nold\n<!-- b:end -->\nz"
     assert compare.replace_block(text, "b", "new") == "a\n<!-- b:begin -->\nnew\n<!-- b:end -->\nz"
+
+
+def _demo(seed: int, hand: float, pose: float = 0.0):
+    from types import SimpleNamespace
+
+    import numpy as np
+
+    obj = SimpleNamespace(pose=np.full((4, 7), pose), points=np.zeros((5, 3)))
+    return SimpleNamespace(seed=seed, hand_pos=np.full((4, 3), hand),
+                           joint_pos=np.zeros((4, 7)), objects={"o1": obj})
+
+
+def test_same_demos_names_each_demo_that_differs_and_what():
+    from types import SimpleNamespace
+
+    a = SimpleNamespace(demos=[_demo(1, 0.0), _demo(2, 0.0), _demo(3, 0.0)])
+    b = SimpleNamespace(demos=[_demo(1, 0.0), _demo(2, 0.1), _demo(3, 0.0, pose=1.0)])
+    assert compare.same_demos(a, a) == {"demos": 3, "identical": 3, "differing": []}
+    assert compare.same_demos(a, b) == {
+        "demos": 3, "identical": 1,
+        "differing": [{"demo": 1, "differs": ["hand"]}, {"demo": 2, "differs": ["true_poses"]}]}
+    rejected = SimpleNamespace(attrs={"demos": [{"rejections": {"perception": 2}},
+                                                {"rejections": {}},
+                                                {"rejections": {"perception": 1, "table": 1}}]})
+    assert compare.rejections(rejected) == {"perception": 3, "table": 1}
