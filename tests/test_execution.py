@@ -408,7 +408,7 @@ def test_part_library_groups_the_demos_by_instance(monkeypatch):
 def test_part_library_maps_segment_framed_models_into_the_object_frame(monkeypatch):
     """A truth-free demo's model is in its segment's frame (``model_frames``: T_object_model):
     its prototype points are the model's points in the object's frame, where the new scenes'
-    clouds are; a demo without model frames (or identity ones) keeps its points."""
+    clouds are; a demo without model frames (or with identity ones) keeps its points."""
     from types import SimpleNamespace
 
     import skillprior.learn.task_skills as data_module
@@ -421,7 +421,8 @@ def test_part_library_maps_segment_framed_models_into_the_object_frame(monkeypat
     obj = rng.normal(size=(20, 3))  # the same points in the object's frame, in both demos
     model = (obj - T[:3, 3]) @ T[:3, :3]  # ... and in the model's frame
     objects = {s: SimpleNamespace(name=getattr(task.object_sets[0], s).name) for s in SLOTS}
-    framed = SimpleNamespace(settings={"model_frames": {"o1": T.reshape(-1).tolist(),
+    framed = SimpleNamespace(settings={"use_truth": False,
+                                       "model_frames": {"o1": T.reshape(-1).tolist(),
                                                         "o2": np.eye(4).reshape(-1).tolist()}})
     demos = [SimpleNamespace(object_set=0, seed=0, objects=objects, kinect=framed),
              SimpleNamespace(object_set=0, seed=1, objects=objects, kinect=None)]

@@ -189,8 +189,8 @@ def part_library(data: TaskData, task: Task) -> PartLibrary:
     extraction and cache as training) of the demos of object set k (which showed
     ``task.object_sets[k]``'s object in that slot; its catalogue name is checked).
 
-    A perceived model whose frame is not the object's (the truth-free perception's, defined by
-    its segment: each demo's ``kinect.settings["model_frames"][slot]``, ``T_object_model``) is
+    A truth-free perception's model, whose frame is its segment's (each demo's
+    ``kinect.settings["model_frames"][slot]``, ``T_object_model``, recorded for scoring), is
     mapped into the object's frame first, the frame the new scenes' clouds are in; without
     that, the demos' clouds of one instance would be stacked turned and shifted against each
     other and against the new cloud."""
@@ -201,7 +201,9 @@ def part_library(data: TaskData, task: Task) -> PartLibrary:
     n_parts: dict[tuple[str, int], int] = {}
     for d, objs in zip(data.demos, per_demo, strict=True):
         kinect = getattr(d, "kinect", None)
-        frames = (kinect.settings.get("model_frames") or {}) if kinect is not None else {}
+        frames = {}  # a truth-assisted model's frame is the object's (identity up to rounding)
+        if kinect is not None and not kinect.settings.get("use_truth", True):
+            frames = kinect.settings.get("model_frames") or {}
         k = int(d.object_set)
         if not 0 <= k < len(task.object_sets):
             raise ValueError(f"{task.name}: demo seed {d.seed} has object set {k}; the task "
