@@ -8,6 +8,7 @@
     .venv/bin/python scripts/experiments_page.py --archive-directions outputs/sabotage_directions
     .venv/bin/python scripts/experiments_page.py --archive-guards outputs/goal_guards/*
     .venv/bin/python scripts/experiments_page.py --archive-curriculum outputs/curriculum
+    .venv/bin/python scripts/experiments_page.py --archive-refinement outputs/refinement/<date>/<t>
 
 The archives (committed, small):
 
@@ -25,6 +26,8 @@ The archives (committed, small):
   (it writes them there itself).
 * ``docs/runs/curriculum/``: ``experiment=curriculum``'s ``summary.json``, its curve
   (``curve.json``) and ``run.json``.
+* ``docs/runs/refinement/``: ``experiment=refinement``'s ``summary.json``, each skill's
+  before / after successes and acceptance (``per_skill.json``) and ``run.json``.
 * ``docs/runs/sabotage_directions/``: ``experiment.sabotage_directions=true``'s
   ``sabotage_directions.md``, its summary's ``sabotage_directions`` (``sweep.json``) and
   ``run.json``.
@@ -57,6 +60,7 @@ DIRECTIONS = Path("docs/runs/sabotage_directions")
 GUARDS = Path("docs/runs/goal_guards")
 CURRICULUM = Path("docs/runs/curriculum")
 SHUFFLED = Path("docs/runs/shuffled_labels")
+REFINEMENT = Path("docs/runs/refinement")
 GUARD_KEYS = ("experiment.clip_features", "experiment.unobserved_features")
 """goal_prediction's two guards (options, off by default)."""
 MAIN_JOB_FILES = "the main job's task files (outputs/data, seed 0)"
@@ -587,6 +591,64 @@ def render_shuffled(archive: Path) -> str:
             f"the uniform prior {_scores_rp(true['uniform'])} %.")
 
 
+def archive_refinement(run: Path, dst: Path = REFINEMENT) -> Path:
+    """Copy an ``experiment=refinement`` run's ``summary.json`` and, per skill, its held-out
+    successes before and after, the search's executions and whether the refined skill was kept
+    (``per_skill.json``) into ``dst``."""
+    import yaml
+
+    metrics = _load(run / "metrics.json")
+    if metrics.get("status") != "complete" or metrics.get("experiment") != "refinement":
+        raise ValueError(f"{run}: not a complete refinement run")
+    _copy(run / "summary.json", dst / "summary.json")
+    rows = metrics["evaluation_trials"]
+    per_skill = {}
+    for skill, rec in metrics["per_skill"].items():
+        done = {ph: [r for r in rows if r["skill"] == skill and r["phase"] == ph]
+                for ph in ("before", "after")}
+        per_skill[skill] = {
+            "task": done["before"][0]["task"],
+            **{ph: {"successes": int(sum(r["success"] for r in v)), "executions": len(v)}
+               for ph, v in done.items()},
+            "accepted": bool(rec["accepted"]), "search_executions": int(rec["executions"])}
+    settings = metrics["settings"]
+    _write_json(dst / "per_skill.json", {"prior": next(iter(settings["prior"])),
+                                         "parts": settings["parts"], "seed": settings["seed"],
+                                         "refinement": settings["refinement"],
+                                         "skills": per_skill})
+    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
+    _run_json(dst, _span([metrics["started"]], [metrics["finished"]]),
+              "python -m skillprior.apps.experiment " + " ".join(
+                  o for o in overrides if not o.startswith(("hydra.", "data_dir="))),
+              data_dir=MAIN_JOB_FILES, wall_s=metrics["wall_s"])
+    return dst
+
+
+def render_refinement(archive: Path) -> str:
+    """Per skill, held-out successes before / after refinement and whether the refined skill
+    was kept (``archive/per_skill.json``), with the totals and the run's line."""
+    table, info = _load(archive / "per_skill.json"), _load(archive / "run.json")
+    skills = table["skills"]
+    cfg = table["refinement"]
+    lines = ["| skill | task | unrefined | refined | refined skill kept | search executions |",
+             "|---|---|---|---|---|---|"]
+    for skill, r in skills.items():
+        b, a = r["before"], r["after"]
+        lines.append(f"| {skill} | {r['task']} | {b['successes']}/{b['executions']} | "
+                     f"{a['successes']}/{a['executions']} | {'yes' if r['accepted'] else 'no'} "
+                     f"| {r['search_executions']} |")
+    before = sum(r["before"]["successes"] for r in skills.values())
+    after = sum(r["after"]["successes"] for r in skills.values())
+    n = sum(r["before"]["executions"] for r in skills.values())
+    kept = sum(r["accepted"] for r in skills.values())
+    return (f"From `{archive}` (seed {table['seed']}, prior `{table['prior']}`, "
+            f"{table['parts']} parts, {cfg['population']} candidates × {cfg['generations']} "
+            f"generations, {cfg['evaluations']} held-out scenes per task; "
+            f"{_run_line(archive)}, {info['wall_s'] / 60:.0f} min):\n\n" + "\n".join(lines)
+            + f"\n\nHeld-out successes: {before}/{n} unrefined, {after}/{n} refined; the "
+            f"refined skill was kept for {kept} of {len(skills)} skills.")
+
+
 def _execution_results(archive: Path) -> str:
     """``scripts/readme_results.py``'s execution block read from ``archive``, citing it (the
     table names the folder it was collected in)."""
@@ -606,7 +668,8 @@ DOC_BLOCKS = [(PAGE, "main-job-priors", render_main_job, MAIN_JOB),
               (PAGE, "execution-seeds-summary", render_seeds_summary, SEEDS),
               (PAGE, "sabotage-directions", render_directions, DIRECTIONS),
               (PAGE, "curriculum", render_curriculum, CURRICULUM),
-              (PAGE, "shuffled-labels", render_shuffled, SHUFFLED)]
+              (PAGE, "shuffled-labels", render_shuffled, SHUFFLED),
+              (PAGE, "refinement", render_refinement, REFINEMENT)]
 """The experiments page's blocks this script writes, for ``scripts/docs_blocks.py``."""
 
 
@@ -655,6 +718,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     parser.add_argument("--archive-directions", type=Path, metavar="RUN",
                         help="first copy an execution run with "
                              f"experiment.sabotage_directions=true into {DIRECTIONS}")
+    parser.add_argument("--archive-refinement", type=Path, metavar="RUN",
+                        help=f"first copy an experiment=refinement run into {REFINEMENT}")
     args = parser.parse_args(argv)
     root = Path(__file__).resolve().parents[1]
     try:
@@ -666,6 +731,8 @@ def main(argv: Sequence[str] | None = None) -> int:
             print(f"{archive_guards(args.archive_guards, root / GUARDS)}")
         if args.archive_curriculum:
             print(f"{archive_curriculum(args.archive_curriculum, root / CURRICULUM)}")
+        if args.archive_refinement:
+            print(f"{archive_refinement(args.archive_refinement, root / REFINEMENT)}")
         if args.archive_directions:
             print(f"{archive_directions(args.archive_directions, root / DIRECTIONS)}")
         text = rendered_page(root)

@@ -12,9 +12,7 @@ from script_modules import load_script
 
 page_script = load_script("experiments_page")
 ROOT = Path(__file__).resolve().parents[1]
-ARCHIVES = (page_script.MAIN_JOB, page_script.SEEDS, page_script.DIAGNOSE,
-            page_script.DIRECTIONS, page_script.GUARDS, page_script.CURRICULUM,
-            page_script.SHUFFLED)
+ARCHIVES = tuple(dict.fromkeys(archive for *_, archive in page_script.DOC_BLOCKS))
 
 
 def _copy_repo(tmp_path: Path) -> Path:
@@ -115,3 +113,15 @@ def test_seeds_are_archived_unchanged_and_an_incomplete_root_refused(tmp_path):
     (src / "seeds.json").write_text(json.dumps({**table, "complete": False}))
     with pytest.raises(ValueError, match="not every seed is complete"):
         page_script.archive_seeds(src, tmp_path / "again")
+
+
+def test_the_refinement_counts_agree_with_the_run_s_own_summary():
+    """per_skill.json's counts (from the evaluation trials) against summary.json's rates."""
+    archive = ROOT / page_script.REFINEMENT
+    table = json.loads((archive / "per_skill.json").read_text())["skills"]
+    summary = json.loads((archive / "summary.json").read_text())
+    for skill, r in table.items():
+        for phase in ("before", "after"):
+            assert r[phase]["successes"] == round(summary[phase][skill] * r[phase]["executions"])
+        assert r["accepted"] == summary["accepted"][skill]
+        assert r["search_executions"] == summary["executions_per_skill"][skill]
