@@ -46,7 +46,6 @@ import json
 import math
 import os
 import re
-import shutil
 import statistics
 import sys
 from collections.abc import Mapping, Sequence
@@ -83,12 +82,19 @@ def _write_json(path: Path, obj) -> None:
 
 
 def _copy(src: Path, dst: Path) -> None:
-    if not src.is_file():
-        raise FileNotFoundError(f"{src} is missing")
-    dst.parent.mkdir(parents=True, exist_ok=True)
-    tmp = dst.with_name(f".{dst.name}.tmp")
-    shutil.copyfile(src, tmp)
-    os.replace(tmp, dst)
+    from skillprior.runs.folders import copy_file_atomic
+
+    copy_file_atomic(src, dst)
+
+
+def _experiment_command(run: Path) -> str:
+    """The ``skillprior.apps.experiment`` command line of the Hydra run ``run`` (its
+    overrides less Hydra's own and the machine's ``data_dir``)."""
+    import yaml
+
+    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
+    return "python -m skillprior.apps.experiment " + " ".join(
+        o for o in overrides if not o.startswith(("hydra.", "data_dir=")))
 
 
 def _span(starts: Sequence[str], ends: Sequence[str]) -> str:
@@ -154,9 +160,7 @@ def archive_diagnose(runs: Sequence[Path], dst: Path = DIAGNOSE) -> Path:
                                             if k in metrics})
         if i == 0 and (run / "diagnose_meta.png").is_file():
             _copy(run / "diagnose_meta.png", dst / "diagnose_meta.png")
-        overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
-        commands.append("python -m skillprior.apps.experiment " + " ".join(
-            o for o in overrides if not o.startswith(("hydra.", "data_dir="))))
+        commands.append(_experiment_command(run))
         dates.append((metrics["started"], metrics["finished"]))
     _run_json(dst, _span([d[0] for d in dates], [d[1] for d in dates]), "; ".join(commands),
               data_dir=MAIN_JOB_FILES)
@@ -165,8 +169,6 @@ def archive_diagnose(runs: Sequence[Path], dst: Path = DIAGNOSE) -> Path:
 
 def archive_directions(run: Path, dst: Path = DIRECTIONS) -> Path:
     """Copy an execution run with ``experiment.sabotage_directions=true`` into ``dst``."""
-    import yaml
-
     metrics = json.loads((run / "metrics.json").read_text())
     if metrics.get("status") != "complete":
         raise ValueError(f"{run}: the run is not complete")
@@ -179,10 +181,7 @@ def archive_directions(run: Path, dst: Path = DIRECTIONS) -> Path:
                                      "wall_s": metrics.get("wall_s"),
                                      "executions": metrics["settings"]["execution"]
                                      ["executions"]})
-    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
-    _run_json(dst, _span([metrics["started"]], [metrics["finished"]]),
-              "python -m skillprior.apps.experiment " + " ".join(
-                  o for o in overrides if not o.startswith(("hydra.", "data_dir="))),
+    _run_json(dst, _span([metrics["started"]], [metrics["finished"]]), _experiment_command(run),
               data_dir=MAIN_JOB_FILES)
     return dst
 
@@ -498,8 +497,7 @@ def archive_guards(runs: Sequence[Path], dst: Path = GUARDS) -> Path:
                      "note": "the aggregate's goal RMSE rows (metric rmse_cm) only",
                      "rows": [r for r in agg["rows"] if r["metric"] == "rmse_cm"]})
         spans.append((metrics["started"], metrics["finished"]))
-        commands.append("python -m skillprior.apps.experiment " + " ".join(
-            o for o in overrides if not o.startswith(("hydra.", "data_dir="))))
+        commands.append(_experiment_command(run))
     _run_json(dst, _span([s[0] for s in spans], [s[1] for s in spans]), "; ".join(commands),
               data_dir=MAIN_JOB_FILES)
     return dst
@@ -533,18 +531,13 @@ def render_guards(archive: Path) -> str:
 def archive_curriculum(run: Path, dst: Path = CURRICULUM) -> Path:
     """Copy an ``experiment=curriculum`` run's ``summary.json`` and its curve (``curve.json``:
     settings, orders, scores by the number of earlier skills, per skill) into ``dst``."""
-    import yaml
-
     metrics = _load(run / "metrics.json")
     if metrics.get("status") != "complete" or metrics.get("experiment") != "curriculum":
         raise ValueError(f"{run}: not a complete curriculum run")
     _copy(run / "summary.json", dst / "summary.json")
     _write_json(dst / "curve.json", {k: metrics[k] for k in
                                      ("settings", "orders", "by_n_earlier", "per_skill")})
-    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
-    _run_json(dst, _span([metrics["started"]], [metrics["finished"]]),
-              "python -m skillprior.apps.experiment " + " ".join(
-                  o for o in overrides if not o.startswith(("hydra.", "data_dir="))),
+    _run_json(dst, _span([metrics["started"]], [metrics["finished"]]), _experiment_command(run),
               data_dir=MAIN_JOB_FILES, wall_s=metrics["wall_s"])
     return dst
 
@@ -595,8 +588,6 @@ def archive_refinement(run: Path, dst: Path = REFINEMENT) -> Path:
     """Copy an ``experiment=refinement`` run's ``summary.json`` and, per skill, its held-out
     successes before and after, the search's executions and whether the refined skill was kept
     (``per_skill.json``) into ``dst``."""
-    import yaml
-
     metrics = _load(run / "metrics.json")
     if metrics.get("status") != "complete" or metrics.get("experiment") != "refinement":
         raise ValueError(f"{run}: not a complete refinement run")
@@ -616,10 +607,7 @@ def archive_refinement(run: Path, dst: Path = REFINEMENT) -> Path:
                                          "parts": settings["parts"], "seed": settings["seed"],
                                          "refinement": settings["refinement"],
                                          "skills": per_skill})
-    overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
-    _run_json(dst, _span([metrics["started"]], [metrics["finished"]]),
-              "python -m skillprior.apps.experiment " + " ".join(
-                  o for o in overrides if not o.startswith(("hydra.", "data_dir="))),
+    _run_json(dst, _span([metrics["started"]], [metrics["finished"]]), _experiment_command(run),
               data_dir=MAIN_JOB_FILES, wall_s=metrics["wall_s"])
     return dst
 

@@ -42,7 +42,6 @@ import json
 import os
 import platform
 import re
-import shutil
 import sys
 from pathlib import Path
 
@@ -76,21 +75,18 @@ def archive_run(run: Path, archive: Path) -> Path:
     for p in (run / "metrics.json", run / "results.md"):
         if not p.is_file():
             raise FileNotFoundError(f"{p} is missing: {run} is not a finished pipeline run")
-    from skillprior.runs.folders import write_json_atomic
+    from skillprior.runs.folders import copy_file_atomic, write_json_atomic
     from skillprior.runs.machine import machine_stamp
 
-    archive.mkdir(parents=True, exist_ok=True)
     for name in ("metrics.json", "results.md"):
-        shutil.copyfile(run / name, archive / name)
+        copy_file_atomic(run / name, archive / name)
     overrides = run / ".hydra" / "overrides.yaml"
     if overrides.is_file():
-        shutil.copyfile(overrides, archive / "overrides.yaml")
+        copy_file_atomic(overrides, archive / "overrides.yaml")
     for agg in sorted(run.glob("*/aggregate")):
-        out = archive / agg.parent.name
-        out.mkdir(exist_ok=True)
         for f in sorted([*agg.glob("*.png"), agg / "results.json"]):
             if f.is_file():
-                shutil.copyfile(f, out / f.name)
+                copy_file_atomic(f, archive / agg.parent.name / f.name)
     stamp = machine_stamp()
     day, time = (run.parts[-2:] if len(run.parts) >= 2 else ("", run.name))
     date = f"{day} {time.replace('-', ':')}".strip()  # Hydra's <date>/<time> folders
@@ -164,13 +160,11 @@ DOC_BLOCKS = [(README, "pipeline-results", render, MAIN_JOB_ARCHIVE),
 
 def copy_strip(png: Path, to: Path = STRIP) -> Path:
     """Copy an execution's picture strip ``png`` to ``to`` (atomically); returns ``to``."""
+    from skillprior.runs.folders import copy_file_atomic
+
     if not png.is_file():
         raise FileNotFoundError(f"{png} is missing: give a strip from an execution run's png/")
-    to.parent.mkdir(parents=True, exist_ok=True)
-    tmp = to.with_name(f".{to.name}.tmp")
-    shutil.copyfile(png, tmp)
-    os.replace(tmp, to)
-    return to
+    return copy_file_atomic(png, to)
 
 
 def main(argv=None) -> int:

@@ -158,3 +158,16 @@ def test_the_strip_is_copied_to_the_one_place_the_docs_show(tmp_path, monkeypatc
     root = Path(__file__).resolve().parents[1]
     assert (root / readme_results.STRIP).is_file()
     assert f"]({readme_results.STRIP})" in (root / "README.md").read_text()
+
+
+def test_an_atomic_copy_copies_the_bytes_and_refuses_a_missing_source(tmp_path):
+    from skillprior.runs.folders import copy_file_atomic
+
+    src = tmp_path / "a.bin"
+    src.write_bytes(bytes(range(256)) * 3)
+    out = copy_file_atomic(src, tmp_path / "deep" / "er" / "b.bin")
+    assert out.read_bytes() == src.read_bytes()
+    assert [p.name for p in out.parent.iterdir()] == ["b.bin"]  # no temporary left
+    with pytest.raises(FileNotFoundError, match=r"nothing\.bin is missing"):
+        copy_file_atomic(tmp_path / "nothing.bin", tmp_path / "c.bin")
+    assert not (tmp_path / "c.bin").exists()

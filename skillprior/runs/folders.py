@@ -30,6 +30,7 @@ import logging
 import math
 import os
 import secrets
+import shutil
 import socket
 import time
 import traceback
@@ -95,6 +96,19 @@ def write_text_atomic(path: str | os.PathLike, text: str) -> Path:
     tmp.write_text(text, encoding="utf-8")
     os.replace(tmp, path)
     return path
+
+
+def copy_file_atomic(src: str | os.PathLike, dst: str | os.PathLike) -> Path:
+    """Copy the file ``src`` to ``dst`` through a temporary file and a rename (a reader never
+    sees half a file); raises FileNotFoundError naming ``src`` if it is not a file."""
+    src, dst = Path(src), Path(dst)
+    if not src.is_file():
+        raise FileNotFoundError(f"{src} is missing")
+    dst.parent.mkdir(parents=True, exist_ok=True)
+    tmp = dst.parent / f".{dst.name}.{os.getpid()}.tmp"
+    shutil.copyfile(src, tmp)
+    os.replace(tmp, dst)
+    return dst
 
 
 def comparable(config: Mapping) -> dict:
