@@ -16,7 +16,8 @@ data_dir: ${paths.data}
 out: null          # a file (one task) or a directory (several); null: each task.<name>.file
 png: false         # first and last frame of each set's first demo, in the run directory's png/
 progress: true     # tqdm bar
-perception_truth: true  # false: perceive without the simulator's truth (URDF self filter, seeds)
+perception_truth: false  # true: the simulator's truth names, frames and grasps the objects
+                         # (false: as a real robot, from the URDF self filter, seeds, motion)
 jobs: 1            # tasks generated at once, one process (and one thread) each; the same files
 
 hydra:

@@ -10,8 +10,10 @@ defaults:
   - _self_
 
 seed: 0
-data_dir: ${paths.data}           # the six task files; reused when valid and made with `seed`
-                                  # and the sim settings, generated otherwise
+data_dir: ${paths.data}           # the six task files; reused when valid and made with `seed`,
+                                  # the sim settings and perception_truth, generated otherwise
+perception_truth: false           # the demos perceived as a real robot would (no simulator
+                                  # truth); true: the simulator's truth names, frames, grasps
 parts: [extracted, oracle]
 experiments: [feature_selection, goal_prediction, execution]
 # The execution experiment's parts: extracted, as the paper's robot executed skills learned from

@@ -122,6 +122,24 @@ def test_made_with_compares_the_seed_and_the_sim_settings(rendered_task):
         sim_settings({"n_demos": 3})
 
 
+def test_a_file_perceived_in_the_other_mode_is_not_made_with_it(rendered_task):
+    """The default perception is truth-free; a file perceived with the simulator's truth (or
+    from before the mode was recorded, which was perceived with it) is not the main job's."""
+    import copy
+
+    from skillprior.sim.teach.generate import made_with, sim_settings
+
+    data = read_task(rendered_task("tilt", **TILT5, perceive=True))
+    assert all(d.kinect.settings["use_truth"] is False for d in data.demos)
+    settings = sim_settings({"n_per_set": 1, "object_sets": [0]})
+    assert made_with(data, 5, settings) and made_with(data, 5, settings, use_truth=False)
+    assert not made_with(data, 5, settings, use_truth=True)
+    older = copy.deepcopy(data)
+    del older.demos[0].kinect.settings["use_truth"]
+    assert made_with(older, 5, settings, use_truth=True)
+    assert not made_with(older, 5, settings, use_truth=False)
+
+
 def test_the_main_job_reuses_matching_files_and_regenerates_the_others(rendered_task, tmp_path):
     import shutil
 

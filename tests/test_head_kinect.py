@@ -23,8 +23,14 @@ from skillprior.sim.tasks import get_task
 
 @pytest.fixture(scope="module")
 def recorded():
-    from skillprior.apps.generate import perceive
+    """A place demo perceived in the truth-assisted mode (this module's subject; the default,
+    truth-free mode: test_truth_free_perception.py)."""
+    import functools
+
+    from skillprior.apps.generate import perceive as truth_free
     from skillprior.sim.teach.demonstrator import Demonstrator, DemonstratorConfig
+
+    perceive = functools.partial(truth_free, use_truth=True)
 
     task = get_task("place")
     teacher = Demonstrator(task, 0)

@@ -6,7 +6,7 @@ perceived by the head Kinect.
     python -m skillprior.apps.generate task=cut sim.n_per_set=1 png=true
     python -m skillprior.apps.generate task=all sim=quick           # 2 demos per object set
     python -m skillprior.apps.generate task=all jobs=2              # two tasks at a time
-    python -m skillprior.apps.generate task=place perception_truth=false  # no simulator truth
+    python -m skillprior.apps.generate task=place perception_truth=true  # with simulator truth
     python -m skillprior.apps.generate task=my_lab.tasks:StackTask  # a plug-in task
 
 A Hydra app (``conf/generate.yaml``; run directory under ``outputs/generate/``). ``task`` is the
@@ -44,12 +44,15 @@ from skillprior.sim.teach.generate import (
 )
 
 
-def perceive(demo: Demo, frames: DemoFrames, use_truth: bool = True) -> None:
+def perceive(demo: Demo, frames: DemoFrames, use_truth: bool = False) -> None:
     """The head Kinect's perception of ``demo`` from its ``frames``, stored in it
     (``demo.kinect``, every object's ``perceived``); its noise from ``[demo.seed, 1]``.
-    ``use_truth`` False: without the simulator's truth (the URDF self filter at the recorded
-    joints, the objects named by seed points: each one's true centre at the first frame, given
-    as the points a user would click; see :mod:`skillprior.perception.head_kinect`).
+    By default without the simulator's truth, as a real robot perceives (the URDF self filter
+    at the recorded joints, the objects named by seed points: each one's true centre at the
+    first frame, given as the points a user would click; the held object found by its motion
+    with the hand and its grasp registered; see :mod:`skillprior.perception.head_kinect`).
+    ``use_truth`` True: the simulator's robot mask, ids and true poses name, frame and grasp
+    the objects instead (the truth-assisted mode).
 
     An object not held that has no segment in the first frame (a spatula flatter than the
     segmentation's 1 cm) keeps its fused model as a stand-in (``model_kind`` 3) and is never
@@ -94,9 +97,9 @@ def _app(cfg: DictConfig) -> None:
                     else Path(cfg.data_dir) / f"{n}.h5") for n in names]
     else:
         targets = task_paths(names, cfg.out)
-    truth = bool(cfg.get("perception_truth", True))
+    truth = bool(cfg.get("perception_truth", False))
     kwargs = {**sim_settings(cfg.sim), "png_dir": png_dir, "progress": bool(cfg.progress),
-              "perception": perceive if truth else functools.partial(perceive, use_truth=False)}
+              "perception": functools.partial(perceive, use_truth=truth)}
     seed = check_seed(cfg.seed)
     for _, path in targets:  # every file's directory, before the first demo is generated
         check_writable(path)

@@ -52,12 +52,16 @@ from skillprior.runs.task_configs import register as register_task_configs
 log = logging.getLogger(__name__)
 
 
-def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
-                      progress: bool = True) -> dict[str, Path]:
+def ensure_task_files(data_dir, seed: int, tasks=None, sim=None, progress: bool = True,
+                      perception_truth: bool = False) -> dict[str, Path]:
     """task → file: reuse valid files made with the same seed and ``sim`` settings (a
-    ``conf/sim/`` config; None: the defaults) and valid files the simulator did not make (other
-    data, e.g. a real robot's, is never overwritten); generate the rest. A file that is not a
-    valid task file is kept as ``<task>.invalid.h5`` before its task is generated."""
+    ``conf/sim/`` config; None: the defaults) and perceived in the same mode
+    (``perception_truth``: with the simulator's truth, or as a real robot without it), and
+    valid files the simulator did not make (other data, e.g. a real robot's, is never
+    overwritten); generate the rest. A file that is not a valid task file is kept as
+    ``<task>.invalid.h5`` before its task is generated."""
+    import functools
+
     from skillprior.apps.generate import perceive
     from skillprior.data import DatasetError, write_task
     from skillprior.learn.task_skills import read_task_file
@@ -79,12 +83,14 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None,
                 os.replace(path, kept)
         if data is not None and not simulated(data):
             log.info("reusing %s (not made by the simulator: used as it is)", path)
-        elif data is not None and made_with(data, seed, settings):
+        elif data is not None and made_with(data, seed, settings, use_truth=perception_truth):
             log.info("reusing %s", path)
         else:
-            log.info("generating %s (seed %d)", path, seed)
-            write_task(path, generate_task(task, seed, progress=progress, perception=perceive,
-                                           **settings))
+            log.info("generating %s (seed %d, perception %s)", path, seed,
+                     "with the simulator's truth" if perception_truth else "truth-free")
+            write_task(path, generate_task(
+                task, seed, progress=progress,
+                perception=functools.partial(perceive, use_truth=perception_truth), **settings))
         files[task] = path
     return files
 

@@ -58,7 +58,7 @@ def run_stages(cfg, run_dir: Path, caught, compose, ensure_task_files: Callable
     """The main job's stages, each inside a ``caught`` stage (:class:`WarningLog`); returns the
     results table (markdown, also written to ``results.md``) and the summary (``metrics.json``,
     the last stdout line). ``compose``: Hydra's; ``ensure_task_files(data_dir, seed, tasks=,
-    sim=)`` makes or reuses the task files."""
+    sim=, perception_truth=)`` makes or reuses the task files."""
     from skillprior.learn.task_skills import loaded_once
 
     with loaded_once():  # the task files read, and each kind of parts' skills computed, once
@@ -79,7 +79,8 @@ def _run_stages(cfg, run_dir: Path, caught, compose, ensure_task_files: Callable
     tasks = list(resolve_config_tasks(cfg.get("task") or {})) or list(TASK_NAMES)
     with caught.stage("demonstrations"):
         ensure_task_files(cfg.data_dir, int(cfg.seed), tasks=list(dict.fromkeys(
-            [*tasks, *TASK_NAMES])), sim=cfg.sim)
+            [*tasks, *TASK_NAMES])), sim=cfg.sim,
+            perception_truth=bool(cfg.get("perception_truth", False)))
     timings["demonstrations_s"] = time.perf_counter() - start
 
     start = time.perf_counter()

@@ -297,12 +297,21 @@ def simulated(data: TaskData) -> bool:
     return isinstance(made, Mapping) and made.get("module") == GENERATOR
 
 
-def made_with(data: TaskData, seed: int, settings: Mapping[str, Any]) -> bool:
-    """Whether ``data`` was generated with ``seed`` and :func:`sim_settings`' ``settings``."""
+def made_with(data: TaskData, seed: int, settings: Mapping[str, Any],
+              use_truth: bool | None = None) -> bool:
+    """Whether ``data`` was generated with ``seed`` and :func:`sim_settings`' ``settings``, and
+    (``use_truth`` not None, a perceived file) perceived in that mode: every demo's head-Kinect
+    perception with (True) or without (False) the simulator's truth."""
     made = data.attrs.get("generator") or {}
     task = get_task(data.task)
     sets = settings["object_sets"]
     sets = list(range(len(task.object_sets))) if sets is None else list(sets)
-    return (data.seed == int(seed) and made.get("n_per_set") == settings["n_per_set"]
+    same = (data.seed == int(seed) and made.get("n_per_set") == settings["n_per_set"]
             and list(made.get("object_sets") or []) == sets
             and made.get("demonstrator") == settings["config"].as_dict())
+    if same and use_truth is not None and settings["config"].perceive:
+        # files from before the mode was recorded were perceived with the truth
+        same = all(d.kinect is not None
+                   and bool(d.kinect.settings.get("use_truth", True)) == bool(use_truth)
+                   for d in data.demos)
+    return same
