@@ -3,14 +3,14 @@
     .venv/bin/python scripts/bench_perception.py [--tasks place,push] [--demos 1]
                                                  [--out outputs/bench/perception.json]
 
-For each task, ``--demos`` demonstrations of object set 0 (the generator's seeds, run seed 0)
-are recorded twice by the same teacher, with the perception on and off (the demo itself is the
-same: its random stream does not depend on it). The JSON holds per task the median wall seconds
-per demo with and without, the perception's own seconds (``DemoInfo.perception_s``: render,
-noise, segmentation, models, tracking), the number of frames, the objects' first-frame
-segmentation IoU, and the median and 95th-percentile tracking error (mm, degrees) of the
-objects that are not held, over the frames where they were not lost, with the lost share; and
-the load average before and after (a figure from a shared machine says so). The teacher's
+For each task, ``--demos`` demonstrations of object set 0 (the generator's seeds, run seed 0) are
+recorded twice by the same teacher, with the perception (the default, truth-free) on and off (the
+demo itself is the same: its random stream does not depend on it). The JSON holds per task the
+median wall seconds per demo with and without, the perception's own seconds
+(``DemoInfo.perception_s``: render, noise, segmentation, models, tracking), the number of frames,
+the objects' first-frame segmentation IoU, and the median and 95th-percentile tracking error (mm,
+degrees) of the objects that are not held, over the frames where they were not lost, with the lost
+share; and the load average before and after (a figure from a shared machine says so). The teacher's
 scene is built and its renderer warmed up before timing. The last line printed is the JSON.
 """
 

@@ -1,11 +1,10 @@
 """Compare the truth-assisted and the truth-free head-Kinect perception on the same demos.
 
-    python -m skillprior.apps.generate task=all seed=0 out=outputs/data_free \\
-        perception_truth=false                      # the main job's demos, perceived truth-free
-    .venv/bin/python scripts/compare_perception.py outputs/data outputs/data_free \\
+    python -m skillprior.apps.generate task=all seed=0 out=outputs/data_truth \\
+        perception_truth=true                       # the main job's demos, perceived with truth
+    .venv/bin/python scripts/compare_perception.py outputs/data_truth outputs/data \\
         --archive docs/runs/truth_free              # score both, keep perception.json
-    python -m skillprior.apps.pipeline data_dir=outputs/data_free "parts=[extracted]" \\
-        "experiments=[feature_selection,goal_prediction,execution]"
+    python -m skillprior.apps.pipeline data_dir=outputs/data_truth perception_truth=true
     .venv/bin/python scripts/compare_perception.py --pipeline outputs/pipeline/<date>/<time> \\
         --archive docs/runs/truth_free              # keep that run's artefacts too
     .venv/bin/python scripts/compare_perception.py --archive docs/runs/truth_free  # blocks only
@@ -25,11 +24,11 @@ rejections per mode), and writes them side by side as JSON (``--out``, or ``perc
 generation's wall times per task from the generator's log lines (``--truth-log`` the
 truth-assisted run's).
 
-``--pipeline RUN --archive DIR`` copies the pipeline run's artefacts into ``DIR/pipeline``
-(:func:`readme_results.archive_run`, without the charts). With ``--archive`` the script then
-rewrites its ``DOC_BLOCKS`` in ``docs/truth_free_perception.md`` from ``DIR`` and the main
-job's archive ``docs/runs/main_job`` alone: the perception scores per task and mode, and the
-experiments on the truth-free files beside the main job's.
+``--pipeline RUN --archive DIR`` copies a pipeline run on the truth-assisted files into
+``DIR/pipeline`` (:func:`readme_results.archive_run`, without the charts). With ``--archive``
+the script then rewrites its ``DOC_BLOCKS`` in ``docs/truth_free_perception.md`` from ``DIR``
+and the main job's archive ``docs/runs/main_job`` alone: the perception scores per task and
+mode, and the experiments on the truth-assisted files beside the main job's (truth-free).
 """
 
 from __future__ import annotations
@@ -344,21 +343,21 @@ def _successes(summary: dict, prior: str, skill: str = "overall") -> str:
 
 
 def render_experiments(archive: Path) -> str:
-    """Feature selection, goal prediction and execution on the truth-free files beside the
-    main job's (truth-assisted) figures, from ``archive/pipeline`` and ``docs/runs/main_job``."""
-    main, free = _results(MAIN_JOB), _results(Path(archive) / "pipeline")
-    lines = ["| experiment (extracted parts) | prior | main job (truth) | truth-free |",
+    """Feature selection, goal prediction and execution on the truth-assisted files beside
+    the main job's (truth-free) figures, from ``archive/pipeline`` and ``docs/runs/main_job``."""
+    truth, free = _results(Path(archive) / "pipeline"), _results(MAIN_JOB)
+    lines = ["| experiment (extracted parts) | prior | truth-assisted | main job (truth-free) |",
              "|---|---|---|---|"]
     moved, per_skill = [], []
     fs = "feature_selection/extracted"
     if fs in free:
         for metric in ("precision", "recall", "accuracy"):
             for prior in PRIORS:
-                a, b = main[fs].get(prior), free[fs].get(prior)
+                a, b = truth[fs].get(prior), free[fs].get(prior)
                 lines.append(f"| feature selection: {metric} (%) | {prior} | "
                              f"{_pct(a and a[metric], a and a[metric + '_std'])} | "
                              f"{_pct(b and b[metric], b and b[metric + '_std'])} |")
-        a, b = main[fs]["world"], free[fs]["world"]
+        a, b = truth[fs]["world"], free[fs]["world"]
         lines.append(f"| feature selection: parts per scene, relevant pairs (%) | – | "
                      f"{a['parts_per_scene']:.1f}, {_pct(a['relevant_fraction'])} | "
                      f"{b['parts_per_scene']:.1f}, {_pct(b['relevant_fraction'])} |")
@@ -369,28 +368,29 @@ def render_experiments(archive: Path) -> str:
     gp = "goal_prediction/extracted"
     if gp in free:
         for prior in ("ground_truth", *PRIORS, "all"):
-            a, b = main[gp].get(prior), free[gp].get(prior)
+            a, b = truth[gp].get(prior), free[gp].get(prior)
             lines.append(f"| goal prediction: RMSE (cm) | {prior} | {_rmse(a)} | {_rmse(b)} |")
     ex = "execution/extracted"
     if ex in free:
         for prior in (*PRIORS, *CONTROLS):
-            lines.append(f"| execution: success | {prior} | {_successes(main[ex], prior)} | "
+            lines.append(f"| execution: success | {prior} | {_successes(truth[ex], prior)} | "
                          f"{_successes(free[ex], prior)} |")
         skills = [k for k in free[ex]["meta"]["success"] if k != "overall"]
-        per_skill = ["", "Execution per skill (extracted parts), main job / truth-free:", "",
+        per_skill = ["", "Execution per skill (extracted parts), truth-assisted / main job "
+                     "(truth-free):", "",
                      "| skill | " + " | ".join(PRIORS) + " |", "|---|" + "---|" * len(PRIORS)]
         for skill in skills:
-            cells = [f"{_successes(main[ex], p, skill)} / {_successes(free[ex], p, skill)}"
+            cells = [f"{_successes(truth[ex], p, skill)} / {_successes(free[ex], p, skill)}"
                      for p in PRIORS]
             per_skill.append(f"| {skill} | " + " | ".join(cells) + " |")
     if moved:
-        lines += ["", f"Parts per scene, main job → truth-free, where they differ: "
+        lines += ["", f"Parts per scene, truth-assisted → truth-free, where they differ: "
                   f"{', '.join(moved)}."]
     lines += per_skill
     stamp = json.loads((Path(archive) / "pipeline" / "run.json").read_text())
     main_stamp = json.loads((MAIN_JOB / "run.json").read_text())
-    lines += ["", f"Truth-free: the pipeline run of {stamp['date']} ({stamp['cpus']} CPUs) on "
-              f"`{Path(archive) / 'pipeline'}`; main job: the run of {main_stamp['date']} on "
+    lines += ["", f"Truth-assisted: the pipeline run of {stamp['date']} ({stamp['cpus']} CPUs) "
+              f"on `{Path(archive) / 'pipeline'}`; main job: the run of {main_stamp['date']} on "
               f"`{MAIN_JOB}` (± 1 std over the trials for feature selection, ± 1 s.e. for goal "
               "prediction; seed 0, 9 skills × 10 repetitions, execution 3 per skill)."]
     return "\n".join(lines)
@@ -454,7 +454,8 @@ def main(argv=None) -> int:
     parser.add_argument("--archive", type=Path, default=None, metavar="DIR",
                         help="keep the artefacts in DIR (committed) and rewrite the page's blocks")
     parser.add_argument("--pipeline", type=Path, default=None, metavar="RUN",
-                        help="a pipeline run on the truth-free files, copied into DIR/pipeline")
+                        help="a pipeline run on the truth-assisted files, copied into "
+                        "DIR/pipeline")
     parser.add_argument("--generate-log", type=Path, default=None,
                         help="the truth-free generation's log (its per-task wall times)")
     parser.add_argument("--truth-log", type=Path, default=None,

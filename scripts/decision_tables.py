@@ -444,7 +444,8 @@ def main(argv=None) -> int:
         write_json_atomic(args.out / "run.json", {
             "date": time.strftime("%Y-%m-%d %H:%M:%S"), "machine": stamp["machine"],
             "cpus": stamp["cpus"], "command": "scripts/decision_tables.py " + " ".join(given),
-            "ran": ran, "data": "DATA: the main job's task files (seed 0, six tasks × 15 demos)",
+            "ran": ran, "data": "DATA: the main job's task files (seed 0, six tasks × 15 demos, "
+                    "perceived truth-free)",
             "wall_s": round(time.perf_counter() - begin, 1)})
     if args.docs:
         for page in write_docs():

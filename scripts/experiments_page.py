@@ -62,7 +62,7 @@ SHUFFLED = Path("docs/runs/shuffled_labels")
 REFINEMENT = Path("docs/runs/refinement")
 GUARD_KEYS = ("experiment.clip_features", "experiment.unobserved_features")
 """goal_prediction's two guards (options, off by default)."""
-MAIN_JOB_FILES = "the main job's task files (outputs/data, seed 0)"
+MAIN_JOB_FILES = "the main job's task files (outputs/data, seed 0, perceived truth-free)"
 """What the archived runs read (their ``data_dir``), as ``run.json`` records it."""
 PARTS = ("oracle", "extracted")
 PRIORS = ("meta", "uniform", "meta_calibrated")

@@ -1,7 +1,7 @@
 """The truth-free grasp per demonstration, in task files perceived in different ways, side by side.
 
-    python -m skillprior.apps.generate task=cut sim=quick out=outputs/grasp/after/cut.h5 \\
-        perception_truth=false                     # (and pour, place; the same for a baseline)
+    python -m skillprior.apps.generate task=cut sim=quick out=outputs/grasp/after/cut.h5
+                                                   # (and pour, place; the same for a baseline)
     .venv/bin/python scripts/grasp_report.py --run before=outputs/grasp/before \\
         --run after=outputs/grasp/after --run truth=outputs/grasp/truth \\
         --archive docs/runs/grasp_free_space       # keep the figures in the repository

@@ -9,8 +9,10 @@
 1. Demonstrations: the files of ``task.tasks`` (the ``task`` group: the six by default, or a
    plug-in, ``task=my_lab.tasks:StackTask``; docs/tasks.md) and the six tasks' files in
    ``data_dir`` (15 demos each) are reused when they are
-   valid task files made with ``seed`` and the ``sim`` settings (``conf/sim/``); the others are
-   generated (SAPIEN, about 3 min for all).
+   valid task files made with ``seed``, the ``sim`` settings (``conf/sim/``) and perceived in
+   the mode ``perception_truth`` asks for (default false: truth-free, as a real robot); the
+   others are generated (SAPIEN, about 8 min for all on 2 cores; 3 min with
+   ``perception_truth=true``).
 2. Parts: extracted from the demonstrations and scored against the ground truth
    (:func:`skillprior.perception.evaluate.evaluate`; Fig. 5-like PNGs in ``parts/``).
 3. The experiments (feature selection, goal prediction), each with extracted and oracle parts,

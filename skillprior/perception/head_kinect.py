@@ -43,9 +43,10 @@ clouds from its true pose at the first frame (where its model's frame is defined
 without a segment are lost (the pose is carried). Poses between frames are interpolated (the
 held object's in the hand's frame).
 
-Without simulator truth (``PerceptionConfig.use_truth`` False; what a real robot can do, and
-what :mod:`skillprior.perception.recorded` runs on recorded frames) the four uses of the truth
-above are replaced:
+Without simulator truth (``PerceptionConfig.use_truth`` False, the default: what a real robot
+can do, what :mod:`skillprior.perception.recorded` runs on recorded frames and what the
+simulated datasets are perceived with unless ``perception_truth=true``) the four uses of the
+truth above are replaced:
 
 1. the self filter renders the PR2's URDF meshes at the recorded joints
    (:mod:`skillprior.perception.self_filter`: depth within ``self_filter_tolerance`` of the
@@ -132,16 +133,16 @@ class PerceptionConfig:
     """Settings of :func:`perceive_demo` (metres).
 
     ``self_filter_px``: the robot mask's dilation (2 px: 2.5 σ of the lateral noise);
-    ``naming_distance``: a segment's centroid at most this far from the object's true centre
-    is that object at the model's picture; ``association_distance``: the furthest a segment's
-    centroid may move between two frames (1 s apart at 1 Hz) and stay the same object;
-    ``explain_distance``: points this close to the held object's posed model are its (the
-    tracker's inlier distance); ``voxel``: the stored clouds' spacing; ``use_truth``: the
-    simulator's robot mask, ids and true poses name, frame and grasp the objects (else the
-    truth-free steps of the module docstring: ``self_filter_tolerance``, ``hand_distance``
-    and ``follow_distance`` are theirs, see :func:`~skillprior.perception.grasp.find_held`;
-    ``grasp_free_space``: the grasp's fits are checked against every in-hand picture's free
-    space, see :func:`~skillprior.perception.grasp.estimate_grasp`).
+    ``naming_distance``: a segment's centroid at most this far from the object's true centre is that
+    object at the model's picture; ``association_distance``: the furthest a segment's centroid may
+    move between two frames (1 s apart at 1 Hz) and stay the same object; ``explain_distance``:
+    points this close to the held object's posed model are its (the tracker's inlier distance);
+    ``voxel``: the stored clouds' spacing; ``use_truth`` (default False): the simulator's robot
+    mask, ids and true poses name, frame and grasp the objects (False: the truth-free steps of the
+    module docstring: ``self_filter_tolerance``, ``hand_distance`` and ``follow_distance`` are
+    theirs, see :func:`~skillprior.perception.grasp.find_held`; ``grasp_free_space``: the grasp's
+    fits are checked against every in-hand picture's free space, see
+    :func:`~skillprior.perception.grasp.estimate_grasp`).
     """
 
     noise: KinectNoise = field(default_factory=KinectNoise)
@@ -155,7 +156,7 @@ class PerceptionConfig:
     explain_distance: float = 0.01
     voxel: float = 0.005
     register_held: bool = False
-    use_truth: bool = True
+    use_truth: bool = False
     hand_distance: float = 0.06
     follow_distance: float = 0.03
     grasp_free_space: bool = True

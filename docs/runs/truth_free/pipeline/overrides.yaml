@@ -1,3 +1,1 @@
-- data_dir=outputs/data_free
-- parts=[extracted]
-- experiments=[feature_selection,goal_prediction,execution]
+[]
