@@ -64,6 +64,15 @@ def archive_structure(dst: Path = WORLD) -> Path:
     return dst
 
 
+def _finished(run: Path) -> str:
+    """When the run wrote its ``metrics.json`` (UTC): the run folder's name need not be Hydra's
+    default ``<date>/<time>`` (``hydra.run.dir=`` chooses another)."""
+    from datetime import UTC, datetime
+
+    stamp = (run / "metrics.json").stat().st_mtime
+    return datetime.fromtimestamp(stamp, UTC).strftime("%Y-%m-%d %H:%M:%S UTC")
+
+
 def archive_evaluate(run: Path, dst: Path = WORLD) -> Path:
     """Copy a finished ``skillprior.apps.evaluate`` run's summary (``metrics.json`` less its
     per-object ``tasks`` detail) to ``dst/evaluate-<inputs>.json``, and its date and command to
@@ -81,9 +90,8 @@ def archive_evaluate(run: Path, dst: Path = WORLD) -> Path:
     _write_json(dst / f"evaluate-{inputs}.json", {k: v for k, v in metrics.items()
                                                   if k != "tasks"})
     overrides = yaml.safe_load((run / ".hydra" / "overrides.yaml").read_text()) or []
-    date = f"{run.parent.name} {run.name.replace('-', ':')}"
     _update_run_json(dst, inputs, {
-        "date": date, "command": "python -m skillprior.apps.evaluate " + " ".join(
+        "date": _finished(run), "command": "python -m skillprior.apps.evaluate " + " ".join(
             "data=outputs/data" if o.startswith("data=") else o for o in overrides
             if not o.startswith("hydra."))})
     return dst

@@ -49,3 +49,23 @@ def test_an_evaluation_of_other_inputs_is_refused(tmp_path):
     with pytest.raises(ValueError, match="not a grabcut evaluation"):
         page_script.archive_evaluate(run, tmp_path / "out")
     assert not (tmp_path / "out").exists()
+
+
+def test_an_evaluation_in_any_folder_is_dated_by_when_it_finished(tmp_path):
+    """The date is when the run wrote its metrics, not read from the folder's name (a
+    ``hydra.run.dir=`` of the user's choosing is not ``<date>/<time>``)."""
+    import os
+
+    run = tmp_path / "my_eval"
+    (run / ".hydra").mkdir(parents=True)
+    (run / ".hydra" / "overrides.yaml").write_text("- data=/somewhere/else\n- hydra.run.dir=x\n")
+    metrics = run / "metrics.json"
+    metrics.write_text(json.dumps({"mode": "grabcut", "inputs": "single_view_tracked",
+                                   "per_task": {t: {} for t in page_script.TASKS},
+                                   "tasks": {"place": "detail"}}))
+    os.utime(metrics, (1798000000, 1798000000))  # 2026-12-23 04:26:40 UTC
+    out = page_script.archive_evaluate(run, tmp_path / "out")
+    entry = json.loads((out / "run.json").read_text())["runs"]["single_view_tracked"]
+    assert entry == {"date": "2026-12-23 04:26:40 UTC",
+                     "command": "python -m skillprior.apps.evaluate data=outputs/data"}
+    assert "tasks" not in json.loads((out / "evaluate-single_view_tracked.json").read_text())
