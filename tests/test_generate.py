@@ -87,6 +87,23 @@ def test_task_group_composes():
     assert list(every.task.tasks) == list(TASK_NAMES)
 
 
+def test_the_simulated_demos_are_perceived_truth_free_by_default():
+    """The generate app, the main job, ``perceive`` and ``PerceptionConfig`` all default to
+    what a real robot can do; ``perception_truth=true`` asks for the truth-assisted mode."""
+    import inspect
+
+    from skillprior.perception.head_kinect import PerceptionConfig
+
+    with initialize_config_dir(config_dir=str(ROOT / "conf"), version_base="1.3"):
+        gen = compose(config_name="generate")
+        job = compose(config_name="pipeline")
+        truth = compose(config_name="generate", overrides=["perception_truth=true"])
+    assert gen.perception_truth is False and job.perception_truth is False
+    assert truth.perception_truth is True
+    assert inspect.signature(perceive).parameters["use_truth"].default is False
+    assert PerceptionConfig().use_truth is False
+
+
 def test_same_seed_same_file(rendered_task, tmp_path):
     """Every dataset and attribute, the head Kinect's frames, models and tracks included (that
     another seed gives other demos: the main job's test below, which generates seed 6)."""
