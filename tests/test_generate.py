@@ -291,6 +291,26 @@ def test_cli_rejects_a_bad_seed_naming_it(tmp_path):
     assert not (tmp_path / "tilt.h5").exists()
 
 
+def test_a_misspelt_perception_flag_is_refused_not_read_as_true(tmp_path):
+    """``perception_truth=flase`` reaches the app as a string, which ``bool`` would read as
+    true: the generate app and the main job's file stage name the flag instead, before
+    anything is written."""
+    from skillprior.apps.pipeline import ensure_task_files
+    from skillprior.sim.teach.generate import check_flag
+
+    assert check_flag(True, "f") is True and check_flag(np.bool_(False), "f") is False
+    for bad in ("flase", "false", 0, 1, None):
+        with pytest.raises(ValueError, match=r"^f must be true or false, got "):
+            check_flag(bad, "f")
+    run = run_app(generate_main, "task=tilt", "perception_truth=flase",
+                  f"out={tmp_path / 'tilt.h5'}", "progress=false",
+                  f"hydra.run.dir={tmp_path / 'run'}", check=False)
+    assert str(run.error) == "perception_truth must be true or false, got 'flase'"
+    with pytest.raises(ValueError, match="perception_truth must be true or false, got 'yes'"):
+        ensure_task_files(tmp_path, 0, ["tilt"], perception_truth="yes", progress=False)
+    assert not list(tmp_path.glob("*.h5"))
+
+
 @pytest.mark.parametrize("jobs", [0, -1, 1.5, True])
 def test_jobs_must_be_a_positive_integer(jobs, tmp_path):
     with pytest.raises(ValueError, match="jobs"):

@@ -35,6 +35,7 @@ from skillprior.runs.task_configs import command
 from skillprior.sim.tasks.registry import resolve_config_tasks
 from skillprior.sim.teach.demonstrator import DemoError
 from skillprior.sim.teach.generate import (
+    check_flag,
     check_seed,
     check_writable,
     sim_settings,
@@ -97,7 +98,7 @@ def _app(cfg: DictConfig) -> None:
                     else Path(cfg.data_dir) / f"{n}.h5") for n in names]
     else:
         targets = task_paths(names, cfg.out)
-    truth = bool(cfg.get("perception_truth", False))
+    truth = check_flag(cfg.get("perception_truth", False), "perception_truth")
     kwargs = {**sim_settings(cfg.sim), "png_dir": png_dir, "progress": bool(cfg.progress),
               "perception": functools.partial(perceive, use_truth=truth)}
     seed = check_seed(cfg.seed)

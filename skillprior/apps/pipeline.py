@@ -68,8 +68,15 @@ def ensure_task_files(data_dir, seed: int, tasks=None, sim=None, progress: bool 
     from skillprior.data import DatasetError, write_task
     from skillprior.learn.task_skills import read_task_file
     from skillprior.sim.tasks import TASK_NAMES
-    from skillprior.sim.teach.generate import generate_task, made_with, sim_settings, simulated
+    from skillprior.sim.teach.generate import (
+        check_flag,
+        generate_task,
+        made_with,
+        sim_settings,
+        simulated,
+    )
 
+    perception_truth = check_flag(perception_truth, "perception_truth")
     data_dir = Path(data_dir)
     settings = sim_settings(sim)
     files = {}

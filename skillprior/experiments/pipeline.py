@@ -80,7 +80,7 @@ def _run_stages(cfg, run_dir: Path, caught, compose, ensure_task_files: Callable
     with caught.stage("demonstrations"):
         ensure_task_files(cfg.data_dir, int(cfg.seed), tasks=list(dict.fromkeys(
             [*tasks, *TASK_NAMES])), sim=cfg.sim,
-            perception_truth=bool(cfg.get("perception_truth", False)))
+            perception_truth=cfg.get("perception_truth", False))
     timings["demonstrations_s"] = time.perf_counter() - start
 
     start = time.perf_counter()

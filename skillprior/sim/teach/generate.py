@@ -77,6 +77,15 @@ def check_seed(seed: Any, name: str = "seed") -> int:
     return int(seed)
 
 
+def check_flag(value: Any, name: str) -> bool:
+    """``value`` as a Python bool, or ``ValueError`` naming ``name`` unless it is true or false
+    (a misspelt ``false`` on the command line arrives as a string, which ``bool`` reads as
+    true)."""
+    if not isinstance(value, bool | np.bool_):
+        raise ValueError(f"{name} must be true or false, got {value!r}")
+    return bool(value)
+
+
 def demo_seed(seed: int, task: str, object_set: int, index: int) -> int:
     """The seed (a non-negative int64) of demonstration ``index`` of ``object_set`` of the task
     named ``task`` (its name, not a spec: the stream is keyed by :func:`name_key`)."""
